@@ -1,0 +1,58 @@
+cmake_minimum_required(VERSION 3.20)
+project(quicksand VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(QS_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
+option(QS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(QS_BUILD_TESTS "Build the GoogleTest suite" ON)
+
+add_compile_options(-Wall -Wextra)
+if(QS_NATIVE)
+  add_compile_options(-march=native)
+endif()
+if(QS_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# Bitwise agreement with LIGGGHTS and across builds: no fused multiply-add contraction.
+add_compile_options(-ffp-contract=off)
+
+find_package(fmt REQUIRED)
+find_package(CLI11 CONFIG QUIET)
+find_path(TOML11_INCLUDE toml.hpp REQUIRED)
+find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
+
+execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+                OUTPUT_VARIABLE QS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT QS_GIT_REVISION)
+  set(QS_GIT_REVISION "unknown")
+endif()
+
+# Engine and kernels: no files, no command line.
+add_library(quicksand_core STATIC
+  engine/particles.cpp engine/domain.cpp engine/materials.cpp engine/contacts.cpp
+  engine/neighbor.cpp engine/system.cpp
+  kernels/pair_kernel.cpp kernels/wall_kernel.cpp)
+target_include_directories(quicksand_core PUBLIC ${CMAKE_SOURCE_DIR})
+
+# Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
+add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)
+target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
+target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
+target_link_libraries(quicksand_app PUBLIC quicksand_core fmt::fmt)
+
+add_executable(quicksand app/main.cpp)
+target_link_libraries(quicksand PRIVATE quicksand_app)
+
+if(QS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

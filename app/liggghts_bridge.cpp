@@ -1,0 +1,197 @@
+#include "liggghts_bridge.hpp"
+
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fmt/format.h>
+#include <fmt/os.h>
+#include <fstream>
+#include <sstream>
+
+#include "engine/error.hpp"
+
+namespace qs {
+
+namespace fs = std::filesystem;
+
+void write_liggghts(const System& s, const std::string& dir, const LiggghtsExport& opt) {
+  fs::create_directories(dir);
+  const Particles& p = s.particles;
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p.glue[i] != kFree)
+      throw Error("LIGGGHTS export: particle id " + std::to_string(p.id[i]) +
+                  " is glued or frozen; the bridge does not export glued particles yet");
+  for (const auto& w : s.walls)
+    if (w.velocity[w.axis] != 0.0)
+      throw Error("LIGGGHTS export: wall '" + w.name +
+                  "' moves along its normal; LIGGGHTS primitive walls cannot move (only 'shear')");
+  const int nt = s.materials.ntypes();
+  const char* ax = "xyz";
+
+  {  // data file: all materials are atom types 1..nt (walls use theirs too)
+    auto out = fmt::output_file((fs::path(dir) / opt.data_file).string());
+    out.print("LIGGGHTS data file written by quicksand {} ({} particles)\n\n", QS_VERSION, p.size());
+    out.print("{} atoms\n{} atom types\n\n", p.size(), nt);
+    for (int a = 0; a < 3; ++a)
+      out.print("{:.17g} {:.17g} {}lo {}hi\n", s.domain.lo[a], s.domain.hi[a], ax[a], ax[a]);
+    // Rows in id order: LIGGGHTS then sums energies in the same order as we do.
+    std::vector<std::size_t> order(p.size());
+    for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+    std::sort(order.begin(), order.end(), [&](auto a, auto b) { return p.id[a] < p.id[b]; });
+    out.print("\nAtoms\n\n");
+    for (auto i : order)
+      out.print("{} {} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], p.type[i] + 1, 2.0 * p.radius[i],
+                s.materials.material(p.type[i]).density, p.x[0][i], p.x[1][i], p.x[2][i]);
+    out.print("\nVelocities\n\n");
+    for (auto i : order)
+      out.print("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], p.v[0][i], p.v[1][i], p.v[2][i],
+                p.omega[0][i], p.omega[1][i], p.omega[2][i]);
+  }
+
+  auto out = fmt::output_file((fs::path(dir) / opt.input_file).string());
+  const auto& st = s.settings;
+  out.print("# LIGGGHTS 3.8.0 input written by quicksand {} (rev {}) -- the same scene as the engine's.\n",
+            QS_VERSION, QS_GIT_REVISION);
+  out.print("units si\natom_style granular\n");
+  out.print("atom_modify map array sort 0 0.0\n");  // no spatial re-sorting: same summation order
+  out.print("boundary {} {} {}\n", s.domain.periodic[0] ? "p" : "f", s.domain.periodic[1] ? "p" : "f",
+            s.domain.periodic[2] ? "p" : "f");
+  out.print("newton off\ncommunicate single vel yes\nprocessors 1 1 1\n");
+  out.print("read_data {}\n", opt.data_file);
+  out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", st.skin);
+  out.print("hard_particles yes\n");
+  auto per_type = [&](auto get) {
+    std::string r;
+    for (int t = 0; t < nt; ++t) r += fmt::format(" {:.17g}", get(s.materials.material(t)));
+    return r;
+  };
+  auto per_pair = [&](auto get) {
+    std::string r = fmt::format(" {}", nt);
+    for (int a = 0; a < nt; ++a)
+      for (int b = 0; b < nt; ++b) r += fmt::format(" {:.17g}", get(s.materials.pair(a, b)));
+    return r;
+  };
+  out.print("fix m1 all property/global youngsModulus peratomtype{}\n",
+            per_type([](const Material& m) { return m.youngs_modulus; }));
+  out.print("fix m2 all property/global poissonsRatio peratomtype{}\n",
+            per_type([](const Material& m) { return m.poisson_ratio; }));
+  out.print("fix m3 all property/global coefficientRestitution peratomtypepair{}\n",
+            per_pair([](const PairCoefficients& c) { return c.restitution; }));
+  out.print("fix m4 all property/global coefficientFriction peratomtypepair{}\n",
+            per_pair([](const PairCoefficients& c) { return c.friction; }));
+  std::string model = "model hertz tangential history";
+  if (st.rolling != RollingModel::None) {
+    model += std::string(" rolling_friction ") + to_string(st.rolling);
+    out.print("fix m5 all property/global coefficientRollingFriction peratomtypepair{}\n",
+              per_pair([](const PairCoefficients& c) { return c.rolling_friction; }));
+    if (st.rolling != RollingModel::Epsd2)
+      out.print("fix m6 all property/global coefficientRollingViscousDamping peratomtypepair{}\n",
+                per_pair([](const PairCoefficients& c) { return c.rolling_damping; }));
+    if (st.rolling == RollingModel::Epsd3)
+      out.print("fix m7 all property/global rollingStiffness scalar {:.17g}\n", st.rolling_stiffness);
+  }
+  out.print("pair_style gran {}\npair_coeff * *\n", model);
+  out.print("timestep {:.17g}\n", st.dt);
+  for (std::size_t w = 0; w < s.walls.size(); ++w) {
+    const Wall& wl = s.walls[w];
+    std::string shear;
+    for (int a = 0; a < 3; ++a) {
+      if (a == wl.axis || wl.velocity[a] == 0.0) continue;
+      if (!shear.empty())
+        throw Error("LIGGGHTS export: wall '" + wl.name + "' moves along two tangential axes; 'shear' takes one");
+      shear = fmt::format(" shear {} {:.17g}", ax[a], wl.velocity[a]);
+    }
+    out.print("fix wall{} all wall/gran {} primitive type {} {}plane {:.17g}{}\n", w, model, wl.type + 1, ax[wl.axis],
+              wl.position, shear);
+  }
+  out.print("fix integr all nve/sphere\n");
+  const Vec3 g = st.gravity;
+  const double gmag = norm(g);
+  if (gmag > 0.0)
+    out.print("fix grav all gravity {:.17g} vector {:.17g} {:.17g} {:.17g}\n", gmag, g.x / gmag, g.y / gmag,
+              g.z / gmag);
+  out.print("compute erot all erotate/sphere\ncompute pv all pressure thermo_temp virial\n");
+  out.print("thermo_style custom step atoms ke c_erot c_pv[1] c_pv[2] c_pv[3] c_pv[4] c_pv[5] c_pv[6] vol\n");
+  out.print("thermo_modify format float %.17g norm no lost error\n");
+  out.print("thermo {}\n", std::max<std::int64_t>(1, opt.thermo_every));
+  if (opt.dump_every > 0) {
+    out.print("dump d1 all custom {} {} id type x y z vx vy vz omegax omegay omegaz fx fy fz tqx tqy tqz radius\n",
+              opt.dump_every, opt.dump_file);
+    std::string f = "%d %d";
+    for (int k = 0; k < 16; ++k) f += " %.17g";
+    out.print("dump_modify d1 sort id format \"{}\"\n", f);
+  }
+  out.print("run {}\n", opt.steps);
+}
+
+std::vector<DumpFrame> read_liggghts_dump(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot open LIGGGHTS dump '" + path + "'");
+  std::vector<DumpFrame> frames;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("ITEM: TIMESTEP", 0) != 0) continue;
+    DumpFrame f;
+    std::getline(in, line);
+    f.step = std::stoll(line);
+    std::getline(in, line);  // ITEM: NUMBER OF ATOMS
+    std::getline(in, line);
+    const std::size_t n = std::stoul(line);
+    for (int k = 0; k < 4; ++k) std::getline(in, line);  // box bounds
+    std::getline(in, line);
+    std::istringstream hdr(line.substr(std::string("ITEM: ATOMS").size()));
+    std::vector<std::string> names;
+    for (std::string w; hdr >> w;) names.push_back(w);
+    for (const auto& nm : names) f.col[nm].reserve(n);
+    for (std::size_t r = 0; r < n; ++r) {
+      if (!std::getline(in, line)) throw Error("LIGGGHTS dump '" + path + "' is truncated");
+      std::istringstream row(line);
+      for (const auto& nm : names) {
+        double v;
+        row >> v;
+        f.col[nm].push_back(v);
+      }
+    }
+    frames.push_back(std::move(f));
+  }
+  return frames;
+}
+
+std::map<std::string, std::vector<double>> read_liggghts_thermo(const std::string& log_path) {
+  std::ifstream in(log_path);
+  if (!in) throw Error("cannot open LIGGGHTS log '" + log_path + "'");
+  std::map<std::string, std::vector<double>> out;
+  std::vector<std::string> names;
+  std::string line;
+  bool inside = false;
+  while (std::getline(in, line)) {
+    if (!inside) {
+      if (line.rfind("Step", 0) == 0 || line.rfind("    Step", 0) == 0 ||
+          (line.find("Step") != std::string::npos && line.find("Atoms") != std::string::npos)) {
+        std::istringstream h(line);
+        names.clear();
+        for (std::string w; h >> w;) names.push_back(w);
+        inside = true;
+      }
+      continue;
+    }
+    if (line.rfind("Loop time", 0) == 0) break;
+    if (line.rfind("WARNING", 0) == 0) continue;
+    std::istringstream row(line);
+    std::vector<double> vals;
+    for (double v; row >> v;) vals.push_back(v);
+    if (vals.size() != names.size()) continue;
+    for (std::size_t k = 0; k < names.size(); ++k) out[names[k]].push_back(vals[k]);
+  }
+  return out;
+}
+
+bool liggghts_available() { return std::system("command -v liggghts > /dev/null 2>&1") == 0; }
+
+int run_liggghts(const std::string& dir, const std::string& input, const std::string& log) {
+  const std::string cmd = "cd '" + dir + "' && liggghts -in '" + input + "' -log '" + log + "' > screen.txt 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return rc;
+}
+
+}  // namespace qs

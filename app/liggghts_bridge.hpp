@@ -1,0 +1,45 @@
+// The LIGGGHTS bridge: writes a System as a LIGGGHTS 3.8.0 data file plus a matching
+// input script (same materials, contact model, dt, walls, skin, gravity), so the
+// same scene runs in both; and reads back what that script writes (dump frames and
+// thermo rows) for side-by-side comparison. Formats were verified against the
+// Debian liggghts 3.8.0 binary (see docs/liggghts-bridge.md).
+#pragma once
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "engine/system.hpp"
+
+namespace qs {
+
+struct LiggghtsExport {
+  std::int64_t steps = 0;
+  std::int64_t thermo_every = 100;
+  std::int64_t dump_every = 100;
+  std::string data_file = "data.lmp";
+  std::string input_file = "in.lmp";
+  std::string dump_file = "dump.liggghts";
+};
+
+// Writes dir/data_file and dir/input_file. Throws qs::Error for what LIGGGHTS'
+// primitive walls cannot express (a wall moving along its normal, glued particles).
+void write_liggghts(const System& s, const std::string& dir, const LiggghtsExport& opt);
+
+// One dump frame: per-atom columns by name ("id", "x", "fx", ...), rows sorted by id.
+struct DumpFrame {
+  std::int64_t step = 0;
+  std::map<std::string, std::vector<double>> col;
+  std::size_t size() const { return col.empty() ? 0 : col.begin()->second.size(); }
+};
+std::vector<DumpFrame> read_liggghts_dump(const std::string& path);
+
+// Thermo rows from a LIGGGHTS log: column name -> values, one per printed step.
+std::map<std::string, std::vector<double>> read_liggghts_thermo(const std::string& log_path);
+
+// Runs `liggghts -in input -log log` in dir; returns the exit status. Empty
+// binary = look up "liggghts" on PATH.
+int run_liggghts(const std::string& dir, const std::string& input, const std::string& log);
+bool liggghts_available();
+
+}  // namespace qs

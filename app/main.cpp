@@ -1,0 +1,64 @@
+// quicksand: command-line front end.
+//   quicksand run SCENE.toml [--out DIR] [--steps N] [--liggghts] [--quiet]
+//   quicksand check SCENE.toml       validate a scene and print its time-step limits
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include "app/run.hpp"
+#include "app/scene.hpp"
+#include "engine/error.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
+               "resistance, as LIGGGHTS 3.8.0). Units are SI."};
+  app.set_version_flag("--version", std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")");
+  app.require_subcommand(1);
+
+  std::string scene_path, out_dir;
+  std::int64_t steps = -1;
+  bool liggghts = false, quiet = false;
+  auto* run = app.add_subcommand("run", "Run a scene file (TOML; see docs/scene-format.md)");
+  run->add_option("scene", scene_path, "Scene file")->required()->check(CLI::ExistingFile);
+  run->add_option("--out", out_dir, "Output directory (overrides [output] directory)");
+  run->add_option("--steps", steps, "Number of steps (overrides [run] steps)")->check(CLI::NonNegativeNumber);
+  run->add_flag("--liggghts", liggghts, "Also write the LIGGGHTS data file and input script of the scene");
+  run->add_flag("--quiet,-q", quiet, "Print nothing but errors");
+
+  std::string check_path;
+  auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
+  check->add_option("scene", check_path, "Scene file")->required()->check(CLI::ExistingFile);
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*run) {
+      qs::Scene sc = qs::load_scene(scene_path);
+      if (!out_dir.empty()) sc.output.directory = out_dir;
+      if (steps >= 0) sc.steps = steps;
+      if (liggghts) sc.output.liggghts = true;
+      qs::RunOptions opt;
+      opt.quiet = quiet;
+      return qs::run_scene(sc, opt);
+    }
+    if (*check) {
+      qs::Scene sc = qs::load_scene(check_path);
+      sc.system.setup();
+      const auto e = sc.system.estimate_time_step();
+      fmt::print("{}: valid; {} particles, {} walls, {} materials\n", check_path, sc.system.particles.size(),
+                 sc.system.walls.size(), sc.system.materials.ntypes());
+      fmt::print("Rayleigh time {:.6g} s, Hertz time {:.6g} s (at {:.4g} m/s); dt = {:.6g} s = {:.2f}% of the smaller; "
+                 "limit {:.6g} s (dt_fraction {})\n",
+                 e.rayleigh, e.hertz, e.speed, sc.system.settings.dt,
+                 100 * sc.system.settings.dt / std::min(e.rayleigh, e.hertz), e.limit(sc.system.settings.dt_fraction),
+                 sc.system.settings.dt_fraction);
+      if (!sc.system.dt_warning().empty()) fmt::print(stderr, "{}\n", sc.system.dt_warning());
+      return 0;
+    }
+  } catch (const qs::Error& e) {
+    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,417 @@
+#include "scene.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <optional>
+#include <random>
+#include <set>
+#include <sstream>
+#include <toml.hpp>
+
+#include "engine/error.hpp"
+
+namespace qs {
+
+namespace {
+
+std::string where(const toml::value& v) {
+  const auto loc = v.location();
+  return loc.file_name() + ":" + std::to_string(loc.line());
+}
+
+// A table being read: every lookup is recorded so unknown keys can be reported.
+class Reader {
+ public:
+  Reader(const toml::value& v, std::string path) : v_(v), path_(std::move(path)) {
+    if (!v_.is_table()) throw Error(where(v_) + ": '" + path_ + "' must be a table");
+  }
+
+  bool has(const std::string& k) const { return v_.as_table().count(k) != 0; }
+  const toml::value& raw(const std::string& k) {
+    used_.insert(k);
+    return v_.as_table().at(k);
+  }
+  std::string key(const std::string& k) const { return path_.empty() ? k : path_ + "." + k; }
+
+  double number(const std::string& k, std::optional<double> def = std::nullopt) {
+    if (!has(k)) return required(k, def);
+    const auto& x = raw(k);
+    if (x.is_floating()) return x.as_floating();
+    if (x.is_integer()) return static_cast<double>(x.as_integer());
+    throw Error(where(x) + ": key '" + key(k) + "' must be a number");
+  }
+  double positive(const std::string& k, std::optional<double> def = std::nullopt) {
+    const double x = number(k, def);
+    if (!(x > 0.0) || !std::isfinite(x)) fail(k, "must be > 0, got " + fmt(x));
+    return x;
+  }
+  double nonnegative(const std::string& k, std::optional<double> def = std::nullopt) {
+    const double x = number(k, def);
+    if (!(x >= 0.0) || !std::isfinite(x)) fail(k, "must be >= 0, got " + fmt(x));
+    return x;
+  }
+  std::int64_t integer(const std::string& k, std::optional<std::int64_t> def = std::nullopt) {
+    if (!has(k)) {
+      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
+      return *def;
+    }
+    const auto& x = raw(k);
+    if (!x.is_integer()) throw Error(where(x) + ": key '" + key(k) + "' must be an integer");
+    return x.as_integer();
+  }
+  bool boolean(const std::string& k, bool def) {
+    if (!has(k)) return def;
+    const auto& x = raw(k);
+    if (!x.is_boolean()) throw Error(where(x) + ": key '" + key(k) + "' must be true or false");
+    return x.as_boolean();
+  }
+  std::string string(const std::string& k, std::optional<std::string> def = std::nullopt) {
+    if (!has(k)) {
+      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
+      return *def;
+    }
+    const auto& x = raw(k);
+    if (!x.is_string()) throw Error(where(x) + ": key '" + key(k) + "' must be a string");
+    return x.as_string().str;
+  }
+  std::string choice(const std::string& k, const std::vector<std::string>& allowed, const std::string& def) {
+    const std::string s = string(k, def);
+    if (std::find(allowed.begin(), allowed.end(), s) == allowed.end()) {
+      std::string list;
+      for (const auto& a : allowed) list += (list.empty() ? "" : ", ") + ("'" + a + "'");
+      fail(k, "must be one of " + list + ", got '" + s + "'");
+    }
+    return s;
+  }
+  Vec3 vec3(const std::string& k, std::optional<Vec3> def = std::nullopt) {
+    if (!has(k)) {
+      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
+      return *def;
+    }
+    const auto& x = raw(k);
+    if (!x.is_array() || x.as_array().size() != 3)
+      throw Error(where(x) + ": key '" + key(k) + "' must be an array of 3 numbers");
+    Vec3 out;
+    for (int a = 0; a < 3; ++a) {
+      const auto& e = x.as_array()[static_cast<std::size_t>(a)];
+      if (e.is_floating()) out[a] = e.as_floating();
+      else if (e.is_integer()) out[a] = static_cast<double>(e.as_integer());
+      else throw Error(where(e) + ": key '" + key(k) + "' must be an array of 3 numbers");
+      if (!std::isfinite(out[a])) fail(k, "must be finite");
+    }
+    return out;
+  }
+  std::array<bool, 3> bool3(const std::string& k, std::array<bool, 3> def) {
+    if (!has(k)) return def;
+    const auto& x = raw(k);
+    if (!x.is_array() || x.as_array().size() != 3)
+      throw Error(where(x) + ": key '" + key(k) + "' must be an array of 3 booleans");
+    std::array<bool, 3> out{};
+    for (std::size_t a = 0; a < 3; ++a) {
+      const auto& e = x.as_array()[a];
+      if (!e.is_boolean()) throw Error(where(e) + ": key '" + key(k) + "' must be an array of 3 booleans");
+      out[a] = e.as_boolean();
+    }
+    return out;
+  }
+  // Array of tables (or absent).
+  std::vector<Reader> tables(const std::string& k) {
+    std::vector<Reader> out;
+    if (!has(k)) return out;
+    const auto& x = raw(k);
+    if (!x.is_array()) throw Error(where(x) + ": '" + key(k) + "' must be an array of tables ([[" + key(k) + "]])");
+    const auto& arr = x.as_array();
+    for (std::size_t i = 0; i < arr.size(); ++i) out.emplace_back(arr[i], key(k) + "[" + std::to_string(i) + "]");
+    return out;
+  }
+  std::optional<Reader> table(const std::string& k) {
+    if (!has(k)) return std::nullopt;
+    return Reader(raw(k), key(k));
+  }
+  // Refuses keys that were never looked up.
+  void finish() const {
+    for (const auto& [k, x] : v_.as_table())
+      if (!used_.count(k))
+        throw Error(where(x) + ": unknown key '" + key(k) + "'");
+  }
+  [[noreturn]] void fail(const std::string& k, const std::string& why) {
+    const auto& x = v_.as_table().count(k) ? v_.as_table().at(k) : v_;
+    throw Error(where(x) + ": key '" + key(k) + "' " + why);
+  }
+  std::string context() const { return where(v_) + (path_.empty() ? "" : " [" + path_ + "]"); }
+  const std::string& path() const { return path_; }
+
+ private:
+  static std::string fmt(double x) {
+    std::ostringstream s;
+    s << x;
+    return s.str();
+  }
+  double required(const std::string& k, std::optional<double> def) {
+    if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
+    return *def;
+  }
+  const toml::value& v_;
+  std::string path_;
+  std::set<std::string> used_;
+};
+
+int axis_of(Reader& r, const std::string& k) {
+  const std::string s = r.choice(k, {"x", "y", "z"}, "z");
+  return s == "x" ? 0 : (s == "y" ? 1 : 2);
+}
+
+int material_of(Reader& r, const std::string& k, const MaterialTable& mt) {
+  const std::string name = r.string(k);
+  const int t = mt.find(name);
+  if (t < 0) r.fail(k, "names an unknown material '" + name + "'");
+  return t;
+}
+
+PairCoefficients read_coefficients(Reader& r, const PairCoefficients& def) {
+  PairCoefficients c;
+  c.restitution = r.number("restitution", def.restitution);
+  if (!(c.restitution > 0.05 && c.restitution <= 1.0))
+    r.fail("restitution", "must be in (0.05, 1], got " + std::to_string(c.restitution));
+  c.friction = r.nonnegative("friction", def.friction);
+  c.rolling_friction = r.nonnegative("rolling_friction", def.rolling_friction);
+  c.rolling_damping = r.nonnegative("rolling_damping", def.rolling_damping);
+  return c;
+}
+
+// Random placement on a sparse lattice: sites spaced by `spacing` fill the region;
+// `count` of them are drawn without replacement by a seeded generator.
+void generate(Reader& g, System& s, std::int64_t& next_id) {
+  const std::int64_t count = g.integer("count");
+  if (count <= 0) g.fail("count", "must be > 0");
+  const int type = material_of(g, "material", s.materials);
+  double rmin, rmax;
+  if (g.has("radius")) {
+    rmin = rmax = g.positive("radius");
+    if (g.has("radius_min") || g.has("radius_max"))
+      g.fail("radius", "cannot be combined with radius_min / radius_max");
+  } else {
+    rmin = g.positive("radius_min");
+    rmax = g.positive("radius_max");
+    if (rmax < rmin) g.fail("radius_max", "must be >= radius_min");
+  }
+  const Vec3 dlo{s.domain.lo[0], s.domain.lo[1], s.domain.lo[2]};
+  const Vec3 dhi{s.domain.hi[0], s.domain.hi[1], s.domain.hi[2]};
+  const Vec3 lo = g.vec3("region_lo", dlo), hi = g.vec3("region_hi", dhi);
+  const double spacing = g.number("spacing", 2.0 * rmax * 1.05);
+  if (!(spacing >= 2.0 * rmax)) g.fail("spacing", "must be >= the largest diameter so that no two particles overlap");
+  const std::uint64_t seed = static_cast<std::uint64_t>(g.integer("seed", 1));
+  const double vmax = g.nonnegative("velocity_max", 0.0);
+  const double wmax = g.nonnegative("angular_velocity_max", 0.0);
+  int n[3];
+  for (int a = 0; a < 3; ++a) {
+    const double len = hi[a] - lo[a];
+    if (!(len >= spacing)) g.fail("region_hi", "region must be at least one lattice spacing wide on every axis");
+    n[a] = static_cast<int>(std::floor(len / spacing));
+  }
+  const std::int64_t sites = static_cast<std::int64_t>(n[0]) * n[1] * n[2];
+  if (sites < count)
+    g.fail("count", "is " + std::to_string(count) + " but the region holds only " + std::to_string(sites) +
+                        " lattice sites at spacing " + std::to_string(spacing) + " m");
+  std::mt19937_64 rng(seed);
+  std::vector<std::int64_t> site(static_cast<std::size_t>(sites));
+  for (std::int64_t k = 0; k < sites; ++k) site[static_cast<std::size_t>(k)] = k;
+  // Partial Fisher-Yates with our own index draw (std::uniform_int_distribution is
+  // not specified bit-for-bit across standard libraries).
+  auto draw = [&](std::uint64_t bound) { return rng() % bound; };
+  auto unif = [&](double a, double b) { return a + (b - a) * (static_cast<double>(rng() >> 11) * 0x1.0p-53); };
+  const double density = s.materials.material(type).density;
+  for (std::int64_t k = 0; k < count; ++k) {
+    const std::uint64_t pick = static_cast<std::uint64_t>(k) + draw(static_cast<std::uint64_t>(sites - k));
+    std::swap(site[static_cast<std::size_t>(k)], site[pick]);
+    const std::int64_t sidx = site[static_cast<std::size_t>(k)];
+    const int ix = static_cast<int>(sidx % n[0]);
+    const int iy = static_cast<int>((sidx / n[0]) % n[1]);
+    const int iz = static_cast<int>(sidx / (static_cast<std::int64_t>(n[0]) * n[1]));
+    const Vec3 pos{lo.x + (ix + 0.5) * spacing, lo.y + (iy + 0.5) * spacing, lo.z + (iz + 0.5) * spacing};
+    // Uniform in diameter between the bounds.
+    const double r = rmin == rmax ? rmin : unif(rmin, rmax);
+    const Vec3 v{unif(-vmax, vmax), unif(-vmax, vmax), unif(-vmax, vmax)};
+    const Vec3 w{unif(-wmax, wmax), unif(-wmax, wmax), unif(-wmax, wmax)};
+    s.particles.add(next_id++, type, r, density, pos, v, w);
+  }
+  g.finish();
+}
+
+}  // namespace
+
+Scene parse_scene(const std::string& text, const std::string& name) {
+  toml::value root;
+  try {
+    std::istringstream in(text);
+    root = toml::parse(in, name);
+  } catch (const std::exception& e) {
+    throw Error("cannot parse " + name + ": " + e.what());
+  }
+  Scene sc;
+  sc.source = name;
+  System& s = sc.system;
+  Reader top(root, "");
+
+  // [run]
+  {
+    auto r = top.table("run");
+    if (!r) throw Error(name + ": missing table [run] (dt and steps are required)");
+    Settings& st = s.settings;
+    st.dt = r->positive("dt");
+    sc.steps = r->integer("steps");
+    if (sc.steps < 0) r->fail("steps", "must be >= 0");
+    st.skin = r->nonnegative("skin", 0.0);
+    st.gravity = r->vec3("gravity", Vec3{});
+    st.lifetime = r->choice("history_lifetime", {"contact", "liggghts"}, "contact") == "liggghts"
+                      ? HistoryLifetime::Liggghts
+                      : HistoryLifetime::Contact;
+    st.dt_fraction = r->positive("dt_fraction", 0.2);
+    if (st.dt_fraction > 1.0) r->fail("dt_fraction", "must be <= 1");
+    st.impact_velocity = r->positive("impact_velocity", 1.0);
+    st.allow_large_dt = r->boolean("allow_large_dt", false);
+    r->finish();
+  }
+  // [domain]
+  {
+    auto d = top.table("domain");
+    if (!d) throw Error(name + ": missing table [domain]");
+    const Vec3 lo = d->vec3("lo"), hi = d->vec3("hi");
+    for (int a = 0; a < 3; ++a) {
+      if (!(hi[a] > lo[a])) d->fail("hi", "must exceed lo on every axis");
+      s.domain.lo[static_cast<std::size_t>(a)] = lo[a];
+      s.domain.hi[static_cast<std::size_t>(a)] = hi[a];
+    }
+    s.domain.periodic = d->bool3("periodic", {false, false, false});
+    d->finish();
+  }
+  // [[material]]
+  std::vector<Material> mats;
+  for (auto& m : top.tables("material")) {
+    Material mt;
+    mt.name = m.string("name");
+    mt.density = m.positive("density");
+    mt.youngs_modulus = m.positive("youngs_modulus");
+    mt.poisson_ratio = m.number("poisson_ratio");
+    if (!(mt.poisson_ratio > -1.0 && mt.poisson_ratio < 0.5)) m.fail("poisson_ratio", "must be in (-1, 0.5)");
+    for (const auto& o : mats)
+      if (o.name == mt.name) m.fail("name", "repeats material name '" + mt.name + "'");
+    m.finish();
+    mats.push_back(mt);
+  }
+  if (mats.empty()) throw Error(name + ": at least one [[material]] is required");
+  // [contact]
+  {
+    PairCoefficients def;
+    std::vector<std::pair<std::pair<int, int>, PairCoefficients>> overrides;
+    s.materials = MaterialTable(mats, def);
+    if (auto c = top.table("contact")) {
+      const std::string roll = c->choice("rolling", {"none", "epsd", "epsd2", "epsd3"}, "epsd3");
+      s.settings.rolling = roll == "none"    ? RollingModel::None
+                           : roll == "epsd"  ? RollingModel::Epsd
+                           : roll == "epsd2" ? RollingModel::Epsd2
+                                             : RollingModel::Epsd3;
+      s.settings.rolling_stiffness = c->number("rolling_stiffness", 2.25);
+      if (!(s.settings.rolling_stiffness >= 1.0)) c->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS)");
+      def = read_coefficients(*c, def);
+      s.materials = MaterialTable(mats, def);
+      for (auto& p : c->tables("pair")) {
+        const auto& arr = p.raw("materials");
+        if (!arr.is_array() || arr.as_array().size() != 2 || !arr.as_array()[0].is_string() ||
+            !arr.as_array()[1].is_string())
+          p.fail("materials", "must be an array of two material names");
+        const int a = s.materials.find(arr.as_array()[0].as_string().str);
+        const int b = s.materials.find(arr.as_array()[1].as_string().str);
+        if (a < 0 || b < 0) p.fail("materials", "names an unknown material");
+        s.materials.set_pair(a, b, read_coefficients(p, def));
+        p.finish();
+      }
+      c->finish();
+    }
+  }
+  // [[wall]]
+  for (auto& w : top.tables("wall")) {
+    Wall wl;
+    wl.name = w.string("name", "wall" + std::to_string(s.walls.size()));
+    wl.axis = axis_of(w, "axis");
+    wl.upper = w.choice("side", {"lower", "upper"}, "lower") == "upper";
+    wl.position = w.number("position");
+    wl.velocity = w.vec3("velocity", Vec3{});
+    wl.type = material_of(w, "material", s.materials);
+    if (s.domain.periodic[static_cast<std::size_t>(wl.axis)])
+      w.fail("axis", "is periodic in [domain]; walls need a bounded axis");
+    for (const auto& o : s.walls)
+      if (o.name == wl.name) w.fail("name", "repeats wall name '" + wl.name + "'");
+    w.finish();
+    s.walls.push_back(wl);
+  }
+  if (s.walls.size() > kMaxWalls) throw Error(name + ": at most 6 [[wall]] tables");
+  // [[particle]] and [[generate]]
+  std::int64_t next_id = 1;
+  std::set<std::int64_t> ids;
+  for (auto& p : top.tables("particle")) {
+    const std::int64_t id = p.integer("id", next_id);
+    if (id < 1) p.fail("id", "must be >= 1");
+    if (!ids.insert(id).second) p.fail("id", "repeats particle id " + std::to_string(id));
+    next_id = std::max(next_id, id + 1);
+    const int type = material_of(p, "material", s.materials);
+    const double r = p.positive("radius");
+    const Vec3 x = p.vec3("position"), v = p.vec3("velocity", Vec3{}), w = p.vec3("angular_velocity", Vec3{});
+    const std::string glued = p.string("glued", "none");
+    std::int8_t g = kFree;
+    if (glued == "frozen") g = kFrozen;
+    else if (glued != "none") {
+      auto it = std::find_if(s.walls.begin(), s.walls.end(), [&](const Wall& wl) { return wl.name == glued; });
+      if (it == s.walls.end()) p.fail("glued", "must be 'none', 'frozen' or a wall name, got '" + glued + "'");
+      g = static_cast<std::int8_t>(it - s.walls.begin());
+    }
+    p.finish();
+    s.particles.add(id, type, r, s.materials.material(type).density, x, v, w, g);
+  }
+  for (auto& g : top.tables("generate")) generate(g, s, next_id);
+  if (s.particles.size() == 0) throw Error(name + ": no particles ([[particle]] or [[generate]])");
+  // [[glued_layer]]: free particles whose centre lies within `thickness` of a wall.
+  for (auto& gl : top.tables("glued_layer")) {
+    const std::string wname = gl.string("wall");
+    auto it = std::find_if(s.walls.begin(), s.walls.end(), [&](const Wall& wl) { return wl.name == wname; });
+    if (it == s.walls.end()) gl.fail("wall", "names an unknown wall '" + wname + "'");
+    const double th = gl.positive("thickness");
+    gl.finish();
+    std::size_t count = 0;
+    for (std::size_t i = 0; i < s.particles.size(); ++i) {
+      if (s.particles.glue[i] != kFree) continue;
+      if (it->distance(s.particles.x[static_cast<std::size_t>(it->axis)][i]) < th) {
+        s.particles.glue[i] = static_cast<std::int8_t>(it - s.walls.begin());
+        ++count;
+      }
+    }
+    if (count == s.particles.size()) gl.fail("thickness", "glues every particle; nothing would move");
+  }
+  // [output]
+  if (auto o = top.table("output")) {
+    sc.output.directory = o->string("directory", "out");
+    sc.output.thermo_every = o->integer("thermo_every", 100);
+    if (sc.output.thermo_every < 0) o->fail("thermo_every", "must be >= 0");
+    sc.output.liggghts = o->boolean("liggghts", false);
+    sc.output.liggghts_dump_every = o->integer("liggghts_dump_every", 0);
+    if (sc.output.liggghts_dump_every < 0) o->fail("liggghts_dump_every", "must be >= 0");
+    o->finish();
+  }
+  top.finish();
+  return sc;
+}
+
+Scene load_scene(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot open scene file '" + path + "'");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  Scene sc = parse_scene(ss.str(), path);
+  // A relative output directory is taken relative to the working directory.
+  return sc;
+}
+
+}  // namespace qs

@@ -1,0 +1,34 @@
+// Scene files: the DEM equivalent of a LIGGGHTS input script, in TOML (read by
+// toml11). A scene gives the box, materials, contact model, walls, particles
+// (explicit or generated), glued layers, time step, number of steps and outputs.
+// Every key is checked before anything runs: unknown keys, wrong types and
+// out-of-range values are refused with the file, line and key path.
+// docs/scene-format.md lists every key with its unit, default and range.
+#pragma once
+#include <cstdint>
+#include <string>
+
+#include "engine/system.hpp"
+
+namespace qs {
+
+struct OutputSettings {
+  std::string directory = "out";
+  std::int64_t thermo_every = 100;  // steps between thermo rows; 0 = only first/last
+  bool liggghts = false;            // also write a LIGGGHTS data file + input script
+  std::int64_t liggghts_dump_every = 0;  // 0 = thermo_every
+};
+
+struct Scene {
+  System system;
+  std::int64_t steps = 0;
+  OutputSettings output;
+  std::string source;  // file name, for messages
+};
+
+// Reads and validates a scene file; throws qs::Error with file:line and key path.
+Scene load_scene(const std::string& path);
+// The same from TOML text (name used in messages).
+Scene parse_scene(const std::string& text, const std::string& name);
+
+}  // namespace qs

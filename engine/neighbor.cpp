@@ -1,0 +1,140 @@
+#include "neighbor.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "error.hpp"
+
+namespace qs {
+
+void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<Wall>& walls,
+                            double skin, PairList& pairs, WallContactList& wall_list,
+                            NeighborStats& stats) {
+  const std::size_t n = p.size();
+  pairs.clear();
+  wall_list.clear();
+  ++stats.builds;
+  stats.candidates_checked = 0;
+  if (n == 0) return;
+
+  double rmin = p.radius[0], rmax = p.radius[0];
+  for (double r : p.radius) {
+    rmin = std::min(rmin, r);
+    rmax = std::max(rmax, r);
+  }
+  const double cut_max = 2.0 * rmax + skin;
+
+  // Bounding region of the grid: the box on periodic axes, the particles' extent
+  // (clamped into cells) on bounded ones.
+  double glo[3], ghi[3];
+  int nc[3];
+  double h[3];
+  double cell = 2.0 * rmin + skin;
+  for (int a = 0; a < 3; ++a) {
+    if (dom.periodic[a]) {
+      if (dom.length(a) <= 2.0 * cut_max)
+        throw Error("periodic length along " + std::string(1, "xyz"[a]) + " (" +
+                    std::to_string(dom.length(a)) + " m) must exceed twice the largest cut-off 2(2 r_max + skin) = " +
+                    std::to_string(2.0 * cut_max) + " m");
+      glo[a] = dom.lo[a];
+      ghi[a] = dom.hi[a];
+    } else {
+      const auto [mn, mx] = std::minmax_element(p.x[a].begin(), p.x[a].end());
+      glo[a] = std::min(*mn, dom.lo[a]);
+      ghi[a] = std::max(*mx, dom.hi[a]);
+    }
+  }
+  // Keep the number of cells within a few per particle (sparse scenes).
+  const double vol = (ghi[0] - glo[0]) * (ghi[1] - glo[1]) * (ghi[2] - glo[2]);
+  cell = std::max(cell, std::cbrt(vol / (4.0 * static_cast<double>(n))));
+  for (int a = 0; a < 3; ++a) {
+    const double len = ghi[a] - glo[a];
+    nc[a] = std::max(1, static_cast<int>(std::floor(len / cell)));
+    nc[a] = std::min(nc[a], 1 << 10);
+    h[a] = len / nc[a];
+    stats.cells[static_cast<std::size_t>(a)] = nc[a];
+  }
+  const std::size_t ncell = static_cast<std::size_t>(nc[0]) * static_cast<std::size_t>(nc[1]) *
+                            static_cast<std::size_t>(nc[2]);
+  auto cell_coord = [&](int a, double xa) {
+    int c = static_cast<int>(std::floor((xa - glo[a]) / h[a]));
+    return std::clamp(c, 0, nc[a] - 1);
+  };
+
+  // Counting sort of particles by cell index (stable: ties keep their order).
+  cell_of_.resize(n);
+  cell_start_.assign(ncell + 1, 0);
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::size_t c = (static_cast<std::size_t>(cell_coord(2, p.x[2][i])) * static_cast<std::size_t>(nc[1]) +
+                           static_cast<std::size_t>(cell_coord(1, p.x[1][i]))) *
+                              static_cast<std::size_t>(nc[0]) +
+                          static_cast<std::size_t>(cell_coord(0, p.x[0][i]));
+    cell_of_[i] = static_cast<std::uint32_t>(c);
+    ++cell_start_[c + 1];
+  }
+  for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
+  order_.resize(n);
+  {
+    std::vector<std::uint32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
+    for (std::size_t i = 0; i < n; ++i) order_[fill[cell_of_[i]]++] = static_cast<std::uint32_t>(i);
+  }
+  p.permute(order_);
+
+  // Pair search: each particle i looks for partners j it "owns" (r_j < r_i, or equal
+  // radii and id_j > id_i) within 2 r_i + skin.
+  for (std::size_t i = 0; i < n; ++i) {
+    const double ri = p.radius[i];
+    const double reach = 2.0 * ri + skin;
+    const bool free_i = p.glue[i] == kFree;
+    int ci[3];
+    for (int a = 0; a < 3; ++a) {
+      ci[a] = cell_coord(a, p.x[a][i]);
+      const int k = static_cast<int>(std::ceil(reach / h[a]));
+      auto& rg = range_[a];
+      rg.clear();
+      if (dom.periodic[a] && 2 * k + 1 >= nc[a]) {
+        for (int c = 0; c < nc[a]; ++c) rg.push_back(static_cast<std::uint32_t>(c));
+      } else {
+        for (int c = ci[a] - k; c <= ci[a] + k; ++c) {
+          if (dom.periodic[a]) rg.push_back(static_cast<std::uint32_t>((c % nc[a] + nc[a]) % nc[a]));
+          else if (c >= 0 && c < nc[a]) rg.push_back(static_cast<std::uint32_t>(c));
+        }
+      }
+    }
+    for (std::uint32_t cz : range_[2])
+      for (std::uint32_t cy : range_[1])
+        for (std::uint32_t cx : range_[0]) {
+          const std::size_t c = (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + cy) *
+                                    static_cast<std::size_t>(nc[0]) + cx;
+          for (std::uint32_t jj = cell_start_[c]; jj < cell_start_[c + 1]; ++jj) {
+            const std::size_t j = jj;
+            if (j == i) continue;
+            const double rj = p.radius[j];
+            if (!(rj < ri || (rj == ri && p.id[j] > p.id[i]))) continue;
+            if (!free_i && p.glue[j] != kFree) continue;  // both move rigidly: no contact work
+            ++stats.candidates_checked;
+            std::array<std::int8_t, 3> img{};
+            double dsq = 0.0;
+            for (int a = 0; a < 3; ++a) {
+              const int im = dom.image(a, p.x[a][i], p.x[a][j]);
+              img[static_cast<std::size_t>(a)] = static_cast<std::int8_t>(im);
+              const double da = p.x[a][i] - (p.x[a][j] + im * dom.length(a));
+              dsq += da * da;
+            }
+            const double cut = ri + rj + skin;
+            if (dsq <= cut * cut) pairs.push(static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(j), img);
+          }
+        }
+  }
+
+  // Wall candidates: free particles within r_i + skin of a wall.
+  for (std::size_t w = 0; w < walls.size(); ++w)
+    for (std::size_t i = 0; i < n; ++i) {
+      if (p.glue[i] != kFree) continue;
+      if (walls[w].distance(p.x[static_cast<std::size_t>(walls[w].axis)][i]) <= p.radius[i] + skin)
+        wall_list.push(static_cast<std::uint8_t>(w), static_cast<std::uint32_t>(i));
+    }
+}
+
+}  // namespace qs

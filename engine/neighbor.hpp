@@ -1,0 +1,39 @@
+// Neighbour search: particles sorted by cell (so neighbours are near in memory),
+// then a Verlet list of candidate pairs within r_i + r_j + skin and of
+// particle-wall candidates within r_i + skin.
+//
+// Polydispersity: cells are sized for the smallest particles, and each pair is found
+// by its larger member (ties broken by id), which searches only 2 r_i + skin around
+// itself. The search volume then scales with each particle's own size, so a size
+// ratio of 4 (or 10) costs little more than a monodisperse packing.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "contacts.hpp"
+#include "domain.hpp"
+#include "particles.hpp"
+#include "walls.hpp"
+
+namespace qs {
+
+struct NeighborStats {
+  std::int64_t builds = 0;
+  std::size_t candidates_checked = 0;  // distance tests at the last build
+  std::array<int, 3> cells{0, 0, 0};
+};
+
+class NeighborBuilder {
+ public:
+  // Sorts particles by cell (permuting every particle array), then fills the pair
+  // and wall candidate lists (their histories zeroed). Throws qs::Error if a periodic
+  // length is too short for the cut-off.
+  void build(Particles& p, const Domain& dom, const std::vector<Wall>& walls, double skin,
+             PairList& pairs, WallContactList& wall_list, NeighborStats& stats);
+
+ private:
+  std::vector<std::uint32_t> cell_of_, order_, cell_start_;
+  std::vector<std::uint32_t> range_[3];
+};
+
+}  // namespace qs

@@ -1,0 +1,433 @@
+#include "system.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <numbers>
+#include <string>
+
+#include "../kernels/kernels.hpp"
+#include "error.hpp"
+
+namespace qs {
+
+namespace {
+
+std::string num(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+std::uint64_t pair_key(std::int64_t a, std::int64_t b) {
+  return (static_cast<std::uint64_t>(a) << 32) | static_cast<std::uint64_t>(b);
+}
+
+struct SavedHistory {
+  std::uint64_t key;
+  double s[3], m[3];
+  bool operator<(const SavedHistory& o) const { return key < o.key; }
+};
+
+}  // namespace
+
+double TimeStepEstimate::limit(double fraction) const { return fraction * std::min(rayleigh, hertz); }
+
+TimeStepEstimate System::estimate_time_step() const {
+  TimeStepEstimate e;
+  e.rayleigh = e.hertz = INFINITY;
+  double vmax = 0.0, wmax = 0.0;
+  for (std::size_t i = 0; i < particles.size(); ++i) vmax = std::max(vmax, norm(particles.vel(i)));
+  for (const auto& w : walls) wmax = std::max(wmax, norm(w.velocity));
+  e.speed = std::max({settings.impact_velocity, 2.0 * vmax, vmax + wmax});
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    const Material& m = materials.material(particles.type[i]);
+    const double r = particles.radius[i];
+    const double G = m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio));
+    const double tr = std::numbers::pi * r * std::sqrt(m.density / G) / (0.1631 * m.poisson_ratio + 0.8766);
+    const double ys = materials.constants(particles.type[i], particles.type[i]).Yeff;
+    const double mass = particles.mass[i];
+    const double th = 2.87 * std::pow(mass * mass / (0.5 * r * ys * ys * e.speed), 0.2);
+    e.rayleigh = std::min(e.rayleigh, tr);
+    e.hertz = std::min(e.hertz, th);
+  }
+  return e;
+}
+
+void System::setup() {
+  materials.validate();
+  const std::size_t n = particles.size();
+  if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0");
+  if (settings.rolling == RollingModel::Epsd3 && !(settings.rolling_stiffness >= 1.0))
+    throw Error("rolling_stiffness must be >= 1 (LIGGGHTS epsd3), got " + num(settings.rolling_stiffness));
+  if (!(settings.dt_fraction > 0.0 && settings.dt_fraction <= 1.0))
+    throw Error("dt_fraction must be in (0, 1]");
+  if (walls.size() > kMaxWalls) throw Error("at most 6 walls");
+  for (std::size_t w = 0; w < walls.size(); ++w) {
+    const Wall& wl = walls[w];
+    if (wl.axis < 0 || wl.axis > 2) throw Error("wall " + std::to_string(w) + ": axis must be x, y or z");
+    if (domain.periodic[static_cast<std::size_t>(wl.axis)])
+      throw Error("wall '" + wl.name + "' lies on periodic axis " + std::string(1, "xyz"[wl.axis]));
+    if (wl.type < 0 || wl.type >= materials.ntypes()) throw Error("wall '" + wl.name + "': unknown material");
+  }
+  for (int a = 0; a < 3; ++a)
+    if (!(domain.hi[a] > domain.lo[a])) throw Error("domain: hi must exceed lo on every axis");
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::string who = "particle id " + std::to_string(particles.id[i]) + ": ";
+    if (particles.id[i] < 0 || particles.id[i] >= (std::int64_t{1} << 31)) throw Error(who + "id out of range");
+    if (!(particles.radius[i] > 0.0) || !std::isfinite(particles.radius[i])) throw Error(who + "radius must be > 0");
+    if (particles.type[i] < 0 || particles.type[i] >= materials.ntypes()) throw Error(who + "unknown material");
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(particles.x[a][i]) || !std::isfinite(particles.v[a][i]) || !std::isfinite(particles.omega[a][i]))
+        throw Error(who + "non-finite position or velocity");
+    const int g = particles.glue[i];
+    if (g != kFree && g != kFrozen && (g < 0 || g >= static_cast<int>(walls.size())))
+      throw Error(who + "glued to a wall that does not exist");
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      const double dist = walls[w].distance(particles.x[static_cast<std::size_t>(walls[w].axis)][i]);
+      if (dist < 0.0) throw Error(who + "centre lies outside wall '" + walls[w].name + "'");
+      if (g != kFree && dist < particles.radius[i])
+        throw Error(who + "glued particle overlaps wall '" + walls[w].name + "'");
+    }
+  }
+  {  // ids must be unique
+    std::vector<std::int64_t> ids = particles.id;
+    std::sort(ids.begin(), ids.end());
+    auto dup = std::adjacent_find(ids.begin(), ids.end());
+    if (dup != ids.end()) throw Error("particle id " + std::to_string(*dup) + " appears twice");
+  }
+  if (settings.skin <= 0.0) {
+    double rmin = INFINITY;
+    for (double r : particles.radius) rmin = std::min(rmin, r);
+    settings.skin = n ? 0.5 * rmin : 1e-3;
+  }
+
+  dt_warning_.clear();
+  if (n > 0) {
+    const TimeStepEstimate e = estimate_time_step();
+    const double lim = e.limit(settings.dt_fraction);
+    if (settings.dt > lim) {
+      const std::string msg = "time step dt = " + num(settings.dt) + " s exceeds " + num(settings.dt_fraction) +
+                              " x min(Rayleigh " + num(e.rayleigh) + " s, Hertz " + num(e.hertz) +
+                              " s at " + num(e.speed) + " m/s) = " + num(lim) + " s";
+      if (!settings.allow_large_dt) throw Error(msg + "; reduce dt (or set allow_large_dt = true to override)");
+      dt_warning_ = "WARNING: " + msg + " -- allowed only because allow_large_dt = true; results may be unstable";
+    }
+  }
+
+  for (std::size_t i = 0; i < n; ++i) {
+    const int g = particles.glue[i];
+    if (g == kFree) continue;
+    const Vec3 vw = g >= 0 ? walls[static_cast<std::size_t>(g)].velocity : Vec3{};
+    for (int a = 0; a < 3; ++a) {
+      particles.v[a][i] = vw[a];
+      particles.omega[a][i] = 0.0;
+    }
+  }
+  refresh_integration_factors();
+  rebuild();
+  check_glued_layout();
+  compute_forces(true);
+  is_setup_ = true;
+}
+
+void System::check_glued_layout() const {
+  // Glued particles of two different walls (or a wall and the frozen set) that
+  // overlap would be pressed together by imposed motion: refuse the layout.
+  std::vector<std::size_t> glued;
+  for (std::size_t i = 0; i < particles.size(); ++i)
+    if (particles.glue[i] != kFree) glued.push_back(i);
+  for (std::size_t a = 0; a < glued.size(); ++a)
+    for (std::size_t b = a + 1; b < glued.size(); ++b) {
+      const std::size_t i = glued[a], j = glued[b];
+      if (particles.glue[i] == particles.glue[j]) continue;
+      double dsq = 0.0;
+      for (int c = 0; c < 3; ++c) {
+        const double d = particles.x[c][i] -
+                         (particles.x[c][j] + domain.image(c, particles.x[c][i], particles.x[c][j]) * domain.length(c));
+        dsq += d * d;
+      }
+      const double rs = particles.radius[i] + particles.radius[j];
+      if (dsq < rs * rs)
+        throw Error("overlapping glued layout: particles " + std::to_string(particles.id[i]) + " and " +
+                    std::to_string(particles.id[j]) + " are glued to different walls and overlap");
+    }
+}
+
+void System::refresh_integration_factors() {
+  // Same expressions as fix nve/sphere: dtf = dt/2, dtfrotate = dtf / 0.4.
+  const double dtf = 0.5 * settings.dt;
+  const double dtfrotate = dtf / 0.4;
+  const std::size_t n = particles.size();
+  dtfm_.resize(n);
+  dtirot_.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    dtfm_[i] = dtf / particles.mass[i];
+    dtirot_[i] = dtfrotate / (particles.radius[i] * particles.radius[i] * particles.mass[i]);
+  }
+  factors_dt_ = settings.dt;
+}
+
+void System::rebuild() {
+  // Save contact history by particle id. A pair's history survives the rebuild only
+  // if the pair overlaps at the rebuild positions (LIGGGHTS 3.8.0 rule; with the
+  // clean lifetime the history of an open contact is already zero, so the same rule
+  // serves both). Wall history is kept while the particle touches the wall.
+  std::vector<SavedHistory> saved;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    SavedHistory h{pair_key(particles.id[pairs.i[k]], particles.id[pairs.j[k]]), {}, {}};
+    bool any = false;
+    for (int a = 0; a < 3; ++a) {
+      h.s[a] = pairs.shear[a][k];
+      h.m[a] = pairs.roll[a][k];
+      any = any || h.s[a] != 0.0 || h.m[a] != 0.0;
+    }
+    if (any) saved.push_back(h);
+  }
+  std::vector<SavedHistory> wsaved;
+  for (std::size_t k = 0; k < wall_contacts.size(); ++k) {
+    if (!wall_contacts.touching[k]) continue;
+    SavedHistory h{pair_key(wall_contacts.wall[k], particles.id[wall_contacts.i[k]]), {}, {}};
+    for (int a = 0; a < 3; ++a) {
+      h.s[a] = wall_contacts.shear[a][k];
+      h.m[a] = wall_contacts.roll[a][k];
+    }
+    wsaved.push_back(h);
+  }
+  std::sort(saved.begin(), saved.end());
+  std::sort(wsaved.begin(), wsaved.end());
+
+  domain.wrap(particles);
+  builder_.build(particles, domain, walls, settings.skin, pairs, wall_contacts, neighbor_stats);
+  refresh_integration_factors();  // the per-particle factors follow the new order
+
+  auto find = [](const std::vector<SavedHistory>& s, std::uint64_t key) -> const SavedHistory* {
+    auto it = std::lower_bound(s.begin(), s.end(), SavedHistory{key, {}, {}});
+    return (it == s.end() || it->key != key) ? nullptr : &*it;
+  };
+  const double L[3] = {domain.length(0), domain.length(1), domain.length(2)};
+  for (std::size_t k = 0; k < pairs.size() && !saved.empty(); ++k) {
+    const auto i = pairs.i[k], j = pairs.j[k];
+    const SavedHistory* h = find(saved, pair_key(particles.id[i], particles.id[j]));
+    if (!h) continue;
+    double rsq = 0.0;
+    for (int a = 0; a < 3; ++a) {
+      const double d = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * L[a]);
+      rsq += d * d;
+    }
+    const double radsum = particles.radius[i] + particles.radius[j];
+    if (!(rsq < radsum * radsum)) continue;
+    for (int a = 0; a < 3; ++a) {
+      pairs.shear[a][k] = h->s[a];
+      pairs.roll[a][k] = h->m[a];
+    }
+  }
+  for (std::size_t k = 0; k < wall_contacts.size() && !wsaved.empty(); ++k) {
+    const SavedHistory* h = find(wsaved, pair_key(wall_contacts.wall[k], particles.id[wall_contacts.i[k]]));
+    if (!h) continue;
+    for (int a = 0; a < 3; ++a) {
+      wall_contacts.shear[a][k] = h->s[a];
+      wall_contacts.roll[a][k] = h->m[a];
+    }
+  }
+
+  for (int a = 0; a < 3; ++a) x_at_build_[a] = particles.x[a];
+  wall_at_build_.resize(walls.size());
+  for (std::size_t w = 0; w < walls.size(); ++w) wall_at_build_[w] = walls[w].position;
+  periodic_change_ = 0.0;
+}
+
+bool System::needs_rebuild() const {
+  double maxd2 = 0.0;
+  const std::size_t n = particles.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const double dx = particles.x[0][i] - x_at_build_[0][i];
+    const double dy = particles.x[1][i] - x_at_build_[1][i];
+    const double dz = particles.x[2][i] - x_at_build_[2][i];
+    maxd2 = std::max(maxd2, dx * dx + dy * dy + dz * dz);
+  }
+  const double skin = settings.skin;
+  // Pairs: each member may have moved sqrt(maxd2), a periodic image by the change of L.
+  const double budget = skin - periodic_change_;
+  if (budget <= 0.0 || maxd2 > 0.25 * budget * budget) return true;
+  // Walls: a particle and a wall approach by at most sqrt(maxd2) + wall displacement.
+  double wd = 0.0;
+  for (std::size_t w = 0; w < walls.size(); ++w) wd = std::max(wd, std::abs(walls[w].position - wall_at_build_[w]));
+  return wd > 0.0 && std::sqrt(maxd2) + wd > skin;
+}
+
+void System::set_periodic_length(int axis, double length) {
+  const double old = domain.length(axis);
+  domain.set_length(axis, length, particles);
+  periodic_change_ += std::abs(length - old);
+}
+
+void System::compute_forces(bool setup_pass) {
+  const std::size_t n = particles.size();
+  for (int a = 0; a < 3; ++a) {
+    std::fill(particles.force[a].begin(), particles.force[a].end(), 0.0);
+    std::fill(particles.torque[a].begin(), particles.torque[a].end(), 0.0);
+  }
+  KernelParams kp;
+  kp.dt = settings.dt;
+  kp.update_history = !setup_pass;
+  kp.lifetime = settings.lifetime;
+  kp.rolling = settings.rolling;
+  kp.rolling_stiffness = settings.rolling_stiffness;
+  pair_forces(particles, domain, materials, kp, pairs);
+  wall_forces(particles, walls, materials, kp, wall_contacts);
+
+  // Gather in list order (fixed order: deterministic).
+  auto& f = particles.force;
+  auto& t = particles.torque;
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.touching[k]) continue;
+    const auto i = pairs.i[k], j = pairs.j[k];
+    for (int a = 0; a < 3; ++a) {
+      f[a][i] += pairs.force[a][k];
+      f[a][j] -= pairs.force[a][k];
+      t[a][i] += pairs.torque_i[a][k];
+      t[a][j] += pairs.torque_j[a][k];
+    }
+  }
+  for (auto& w : walls) w.force = {};
+  for (std::size_t k = 0; k < wall_contacts.size(); ++k) {
+    if (!wall_contacts.touching[k]) continue;
+    const auto i = wall_contacts.i[k];
+    Wall& w = walls[wall_contacts.wall[k]];
+    for (int a = 0; a < 3; ++a) {
+      f[a][i] += wall_contacts.force[a][k];
+      t[a][i] += wall_contacts.torque[a][k];
+      w.force[a] -= wall_contacts.force[a][k];
+    }
+  }
+  // A glued layer is part of its wall: the contact force on it acts on the wall.
+  for (std::size_t i = 0; i < n; ++i) {
+    const int g = particles.glue[i];
+    if (g >= 0) walls[static_cast<std::size_t>(g)].force = walls[static_cast<std::size_t>(g)].force + particles.f(i);
+  }
+  const Vec3 g = settings.gravity;
+  if (g.x != 0.0 || g.y != 0.0 || g.z != 0.0)
+    for (std::size_t i = 0; i < n; ++i) {
+      if (particles.glue[i] != kFree) continue;
+      const double m = particles.mass[i];
+      f[0][i] += m * g.x;
+      f[1][i] += m * g.y;
+      f[2][i] += m * g.z;
+    }
+}
+
+void System::advance() {
+  if (!is_setup_) setup();
+  if (factors_dt_ != settings.dt) refresh_integration_factors();
+  const double dt = settings.dt;
+  const std::size_t n = particles.size();
+  auto& p = particles;
+  // (1) first half kick and drift
+  for (std::size_t i = 0; i < n; ++i) {
+    if (p.glue[i] != kFree) continue;
+    const double dtfm = dtfm_[i], dtir = dtirot_[i];
+    for (int a = 0; a < 3; ++a) {
+      p.v[a][i] += dtfm * p.force[a][i];
+      p.x[a][i] += dt * p.v[a][i];
+      p.omega[a][i] += dtir * p.torque[a][i];
+    }
+  }
+  // (2) walls and what is glued to them
+  for (auto& w : walls) w.position += dt * w.velocity[w.axis];
+  for (std::size_t i = 0; i < n; ++i)
+    if (p.glue[i] >= 0)
+      for (int a = 0; a < 3; ++a) p.x[a][i] += dt * p.v[a][i];
+  // (3) neighbour lists
+  if (needs_rebuild()) rebuild();
+  // (4) forces at x(n+1), v(n+1/2)
+  compute_forces(false);
+  // (5) second half kick
+  for (std::size_t i = 0; i < n; ++i) {
+    if (p.glue[i] != kFree) continue;
+    const double dtfm = dtfm_[i], dtir = dtirot_[i];
+    for (int a = 0; a < 3; ++a) {
+      p.v[a][i] += dtfm * p.force[a][i];
+      p.omega[a][i] += dtir * p.torque[a][i];
+    }
+  }
+  ++step;
+  time = static_cast<double>(step) * dt;
+}
+
+void System::run(std::int64_t nsteps) {
+  if (!is_setup_) setup();
+  for (std::int64_t s = 0; s < nsteps; ++s) advance();
+}
+
+Mat3 System::contact_stress(double volume) const {
+  if (volume <= 0.0) {
+    // Default: the box, with bounded axes measured between their walls.
+    volume = 1.0;
+    for (int a = 0; a < 3; ++a) {
+      double lo = domain.lo[a], hi = domain.hi[a];
+      for (const auto& w : walls)
+        if (w.axis == a) (w.upper ? hi : lo) = w.position;
+      volume *= hi - lo;
+    }
+  }
+  Mat3 s{};
+  const double L[3] = {domain.length(0), domain.length(1), domain.length(2)};
+  for (std::size_t k = 0; k < pairs.size(); ++k) {
+    if (!pairs.touching[k]) continue;
+    const auto i = pairs.i[k], j = pairs.j[k];
+    double l[3];
+    for (int a = 0; a < 3; ++a) l[a] = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * L[a]);
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) s[a][b] += l[a] * pairs.force[b][k];
+  }
+  for (std::size_t k = 0; k < wall_contacts.size(); ++k) {
+    if (!wall_contacts.touching[k]) continue;
+    const Wall& w = walls[wall_contacts.wall[k]];
+    const auto i = wall_contacts.i[k];
+    double l[3] = {0, 0, 0};
+    l[w.axis] = w.normal_sign() * w.distance(particles.x[static_cast<std::size_t>(w.axis)][i]);
+    for (int b = 0; b < 3; ++b) s[w.axis][b] += l[w.axis] * wall_contacts.force[b][k];
+  }
+  for (auto& row : s)
+    for (auto& v : row) v /= volume;
+  return s;
+}
+
+double System::kinetic_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    if (particles.glue[i] != kFree) continue;
+    const Vec3 v = particles.vel(i);
+    e += 0.5 * particles.mass[i] * dot(v, v);
+  }
+  return e;
+}
+
+double System::rotational_energy() const {
+  double e = 0.0;
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    if (particles.glue[i] != kFree) continue;
+    const Vec3 w = particles.ang(i);
+    const double I = 0.4 * particles.mass[i] * particles.radius[i] * particles.radius[i];
+    e += 0.5 * I * dot(w, w);
+  }
+  return e;
+}
+
+std::size_t System::contact_count() const {
+  return static_cast<std::size_t>(std::count(pairs.touching.begin(), pairs.touching.end(), 1));
+}
+
+std::size_t System::wall_contact_count() const {
+  return static_cast<std::size_t>(std::count(wall_contacts.touching.begin(), wall_contacts.touching.end(), 1));
+}
+
+Vec3 System::total_momentum() const {
+  Vec3 m{};
+  for (std::size_t i = 0; i < particles.size(); ++i)
+    if (particles.glue[i] == kFree) m = m + particles.mass[i] * particles.vel(i);
+  return m;
+}
+
+}  // namespace qs

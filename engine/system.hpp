@@ -1,0 +1,101 @@
+// The simulation state and its time loop: particles, box, walls, materials, contact
+// lists, and the velocity Verlet integrator in the order of LIGGGHTS' fix
+// nve/sphere:
+//   (1) v += dt/2 f/m;  x += dt v;  w += dt/2 tau / (0.4 m r^2)
+//   (2) move walls (and glued particles with them)
+//   (3) rebuild the neighbour lists if anything moved more than the skin allows
+//   (4) forces from x(n+1) and the half-step velocities
+//   (5) v += dt/2 f/m;  w += dt/2 tau / (0.4 m r^2)
+#pragma once
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "contacts.hpp"
+#include "domain.hpp"
+#include "materials.hpp"
+#include "neighbor.hpp"
+#include "particles.hpp"
+#include "walls.hpp"
+
+namespace qs {
+
+struct Settings {
+  double dt = 1e-6;      // s
+  double skin = 0.0;     // m; 0 picks 0.5 r_min at set-up
+  Vec3 gravity{};        // m/s^2
+  HistoryLifetime lifetime = HistoryLifetime::Contact;
+  RollingModel rolling = RollingModel::Epsd3;
+  double rolling_stiffness = 2.25;  // K_r of EPSD3 (LIGGGHTS requires >= 1)
+  // Time-step check: dt must not exceed dt_fraction * min(Rayleigh, Hertz).
+  double dt_fraction = 0.2;
+  double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate
+  bool allow_large_dt = false;   // override of the check (loudly reported)
+};
+
+using Mat3 = std::array<std::array<double, 3>, 3>;
+
+struct TimeStepEstimate {
+  double rayleigh = 0;  // s, min over particles
+  double hertz = 0;     // s, min over particles, at speed `speed`
+  double speed = 0;     // m/s used in the Hertz estimate
+  double limit(double fraction) const;
+};
+
+class System {
+ public:
+  Particles particles;
+  Domain domain;
+  std::vector<Wall> walls;
+  MaterialTable materials;
+  Settings settings;
+
+  PairList pairs;
+  WallContactList wall_contacts;
+  NeighborStats neighbor_stats;
+  std::int64_t step = 0;
+  double time = 0.0;
+
+  // Validates the state, checks the time step, builds the lists and evaluates the
+  // forces at the current positions (a set-up evaluation, which does not advance
+  // the tangential history). Throws qs::Error naming what is wrong.
+  void setup();
+  void run(std::int64_t nsteps);
+  void advance();  // one time step
+
+  TimeStepEstimate estimate_time_step() const;
+  // The warning printed when allow_large_dt let an over-large step through ("" if none).
+  const std::string& dt_warning() const { return dt_warning_; }
+
+  // Observers (SI). Stress: sigma = (1/V) sum l (x) f over particle-particle and
+  // particle-wall contacts (paper eq. 5), l the branch vector (centre to centre,
+  // minimum image; centre to contact point for walls), f the force on the particle at
+  // the head of l. Compression positive. V = box volume unless given.
+  Mat3 contact_stress(double volume = 0.0) const;
+  double kinetic_energy() const;     // translational, free particles
+  double rotational_energy() const;  // free particles
+  std::size_t contact_count() const;      // particle-particle contacts touching now
+  std::size_t wall_contact_count() const;
+  Vec3 total_momentum() const;
+
+  // Changes a periodic length, remapping positions affinely (for stress control).
+  void set_periodic_length(int axis, double length);
+
+ private:
+  void compute_forces(bool setup_pass);
+  void rebuild();
+  bool needs_rebuild() const;
+  void refresh_integration_factors();
+  void check_glued_layout() const;
+
+  NeighborBuilder builder_;
+  std::array<std::vector<double>, 3> x_at_build_;
+  std::vector<double> wall_at_build_;
+  double periodic_change_ = 0.0;  // sum |dL| since the last build
+  std::vector<double> dtfm_, dtirot_;
+  double factors_dt_ = -1.0;
+  bool is_setup_ = false;
+  std::string dt_warning_;
+};
+
+}  // namespace qs
