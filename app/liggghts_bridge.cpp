@@ -166,8 +166,8 @@ std::map<std::string, std::vector<double>> read_liggghts_thermo(const std::strin
   bool inside = false;
   while (std::getline(in, line)) {
     if (!inside) {
-      if (line.rfind("Step", 0) == 0 || line.rfind("    Step", 0) == 0 ||
-          (line.find("Step") != std::string::npos && line.find("Atoms") != std::string::npos)) {
+      const auto first = line.find_first_not_of(' ');
+      if (first != std::string::npos && line.compare(first, 5, "Step ") == 0) {
         std::istringstream h(line);
         names.clear();
         for (std::string w; h >> w;) names.push_back(w);

@@ -360,7 +360,7 @@ void System::run(std::int64_t nsteps) {
   for (std::int64_t s = 0; s < nsteps; ++s) advance();
 }
 
-Mat3 System::contact_stress(double volume) const {
+Mat3 System::contact_stress(double volume, bool include_walls) const {
   if (volume <= 0.0) {
     // Default: the box, with bounded axes measured between their walls.
     volume = 1.0;
@@ -381,7 +381,7 @@ Mat3 System::contact_stress(double volume) const {
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) s[a][b] += l[a] * pairs.force[b][k];
   }
-  for (std::size_t k = 0; k < wall_contacts.size(); ++k) {
+  for (std::size_t k = 0; include_walls && k < wall_contacts.size(); ++k) {
     if (!wall_contacts.touching[k]) continue;
     const Wall& w = walls[wall_contacts.wall[k]];
     const auto i = wall_contacts.i[k];

@@ -71,7 +71,7 @@ class System {
   // particle-wall contacts (paper eq. 5), l the branch vector (centre to centre,
   // minimum image; centre to contact point for walls), f the force on the particle at
   // the head of l. Compression positive. V = box volume unless given.
-  Mat3 contact_stress(double volume = 0.0) const;
+  Mat3 contact_stress(double volume = 0.0, bool include_walls = true) const;
   double kinetic_energy() const;     // translational, free particles
   double rotational_energy() const;  // free particles
   std::size_t contact_count() const;      // particle-particle contacts touching now

@@ -9,3 +9,8 @@ add_executable(qs_tests
 )
 target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit")
+
+# Parity with LIGGGHTS 3.8.0 (runs the Debian liggghts binary; skipped without it).
+add_executable(qs_parity test_liggghts_parity.cpp)
+target_link_libraries(qs_parity PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
+gtest_discover_tests(qs_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "parity" TIMEOUT 900)

@@ -1,0 +1,251 @@
+// Parity with LIGGGHTS 3.8.0 (issue 2, test 3). A dense polydisperse periodic box
+// with two walls, two particle materials and a wall material, sliding contacts and
+// capped rolling torques present, is run by quicksand and by the Debian liggghts
+// binary from the same state (data file + input script written by the bridge), with
+// the LIGGGHTS-compatible history lifetime.
+//   - per-particle forces and torques after the first step: 1e-10 relative;
+//   - pair stress tensor and kinetic energy every 100 steps over 2000 steps: 1e-6.
+// The test needs `liggghts` on PATH (scripts/install-deps.sh installs it); without it
+// the test is skipped with a message, never passed silently.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+
+#include "app/liggghts_bridge.hpp"
+#include "engine/system.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+
+qs::MaterialTable parity_materials() {
+  std::vector<qs::Material> m = {{"grainA", 2650, 5e8, 0.25}, {"grainB", 2500, 3e8, 0.3}, {"steel", 7800, 2e9, 0.28}};
+  qs::MaterialTable t(m, qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
+  t.set_pair(0, 1, qs::PairCoefficients{0.7, 0.4, 0.15, 0.25});
+  t.set_pair(1, 1, qs::PairCoefficients{0.5, 0.3, 0.05, 0.2});
+  t.set_pair(0, 2, qs::PairCoefficients{0.8, 0.6, 0.12, 0.4});
+  t.set_pair(1, 2, qs::PairCoefficients{0.65, 0.35, 0.08, 0.35});
+  return t;
+}
+
+// Compresses a sparse lattice of 1200 spheres (radii 0.5..1 mm) into a dense packing
+// by shrinking the periodic cell and moving the walls; returns the compressed state
+// with random velocities and spins so that contacts slide and rolling caps.
+qs::System make_dense_state() {
+  qs::System s;
+  const int nx = 10, ny = 10, nz = 12;
+  const double rmax = 1e-3, spacing = 2.1 * rmax;
+  s.domain.lo = {0, 0, 0};
+  s.domain.hi = {nx * spacing, ny * spacing, nz * spacing + 2 * rmax};
+  s.domain.periodic = {true, true, false};
+  s.materials = parity_materials();
+  s.settings.dt = 5e-7;
+  s.settings.skin = 2e-4;
+  s.settings.lifetime = qs::HistoryLifetime::Liggghts;
+  s.settings.rolling = qs::RollingModel::Epsd3;
+  s.settings.rolling_stiffness = 2.25;
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> ur(0.5e-3, 1e-3), uv(-0.05, 0.05);
+  std::int64_t id = 1;
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const double r = ur(rng);
+        const int type = (i + j + k) % 3 == 0 ? 1 : 0;
+        s.particles.add(id++, type, r, s.materials.material(type).density,
+                        {(i + 0.5) * spacing, (j + 0.5) * spacing, rmax + (k + 0.5) * spacing},
+                        {uv(rng), uv(rng), uv(rng)});
+      }
+  qs::Wall lo, hi;
+  lo.axis = hi.axis = 2;
+  lo.upper = false;
+  hi.upper = true;
+  lo.position = 0.0;
+  hi.position = s.domain.hi[2];
+  lo.type = hi.type = 2;
+  lo.name = "bottom";
+  hi.name = "top";
+  const double vwall = 0.25;  // m/s
+  lo.velocity = {0, 0, vwall};
+  hi.velocity = {0, 0, -vwall};
+  s.walls = {lo, hi};
+  s.setup();
+  const double L0 = s.domain.length(0);
+  const int nsteps = 37000;
+  for (int k = 0; k < nsteps; ++k) {
+    // Shrink x and y by 30% and the wall gap by a third: solid fraction ~0.2 -> ~0.6.
+    const double L = L0 * (1.0 - 0.3 * (k + 1) / nsteps);
+    s.set_periodic_length(0, L);
+    s.set_periodic_length(1, L);
+    s.advance();
+  }
+  for (auto& w : s.walls) w.velocity = {};
+  s.run(2000);
+  // Stir: random velocities and spins, so that contacts slide and rolling caps.
+  std::uniform_real_distribution<double> v1(-0.2, 0.2), w1(-300, 300);
+  for (std::size_t i = 0; i < s.particles.size(); ++i)
+    for (int a = 0; a < 3; ++a) {
+      s.particles.v[a][i] = v1(rng);
+      s.particles.omega[a][i] = w1(rng);
+    }
+  return s;
+}
+
+// A fresh System (zero history) holding the state of `src`.
+qs::System fresh_copy(const qs::System& src) {
+  qs::System s;
+  s.domain = src.domain;
+  s.materials = src.materials;
+  s.settings = src.settings;
+  s.settings.gravity = {0, 0, -9.81};
+  s.walls = src.walls;
+  for (auto& w : s.walls) w.force = {};
+  s.walls[1].velocity = {0.05, 0, 0};  // the top wall shears in x (LIGGGHTS `shear x`)
+  const auto& p = src.particles;
+  std::vector<std::size_t> order(p.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](auto a, auto b) { return p.id[a] < p.id[b]; });
+  for (auto i : order)
+    s.particles.add(p.id[i], p.type[i], p.radius[i], src.materials.material(p.type[i]).density, p.pos(i), p.vel(i),
+                    p.ang(i));
+  return s;
+}
+
+double rel(double a, double b, double scale) { return std::abs(a - b) / scale; }
+
+TEST(LiggghtsParity, DensePolydisperseBoxWithWalls) {
+  if (!qs::liggghts_available()) GTEST_SKIP() << "liggghts not on PATH: run scripts/install-deps.sh";
+  const qs::System dense = make_dense_state();
+  const fs::path dir = fs::temp_directory_path() / ("qs_parity_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+
+  // --- LIGGGHTS: one process for step 1 (dump every step), one for 2000 steps.
+  const std::int64_t nsteps = 2000, every = 100;
+  {
+    qs::System s = fresh_copy(dense);
+    s.settings.skin = dense.settings.skin;
+    qs::LiggghtsExport a;
+    a.steps = 1;
+    a.thermo_every = 1;
+    a.dump_every = 1;
+    a.input_file = "in.step1";
+    a.dump_file = "dump.step1";
+    qs::write_liggghts(s, dir.string(), a);
+    qs::LiggghtsExport b;
+    b.steps = nsteps;
+    b.thermo_every = every;
+    b.dump_every = 0;
+    b.input_file = "in.run";
+    qs::write_liggghts(s, dir.string(), b);
+  }
+  ASSERT_EQ(qs::run_liggghts(dir.string(), "in.step1", "log.step1"), 0) << "see " << dir / "screen.txt";
+  ASSERT_EQ(qs::run_liggghts(dir.string(), "in.run", "log.run"), 0) << "see " << dir / "screen.txt";
+  const auto frames = qs::read_liggghts_dump((dir / "dump.step1").string());
+  ASSERT_EQ(frames.size(), 2u);
+  const auto& f1 = frames[1];
+  ASSERT_EQ(f1.step, 1);
+  const auto thermo = qs::read_liggghts_thermo((dir / "log.run").string());
+  ASSERT_EQ(thermo.at("Step").size(), static_cast<std::size_t>(nsteps / every + 1));
+
+  // --- quicksand on the same state.
+  qs::System s = fresh_copy(dense);
+  s.setup();
+  const std::size_t n = s.particles.size();
+  ASSERT_EQ(f1.size(), n);
+  s.advance();
+
+  // Contacts present after step 1: sliding ones and capped rolling torques.
+  std::size_t touching = 0, sliding = 0, capped = 0;
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    if (!s.pairs.touching[k]) continue;
+    ++touching;
+    const auto i = s.pairs.i[k], j = s.pairs.j[k];
+    qs::Vec3 d;
+    for (int a = 0; a < 3; ++a)
+      d[a] = s.particles.x[a][i] - (s.particles.x[a][j] + s.pairs.image[a][k] * s.domain.length(a));
+    const double r = qs::norm(d);
+    const qs::Vec3 en = (1.0 / r) * d;
+    const qs::Vec3 F{s.pairs.force[0][k], s.pairs.force[1][k], s.pairs.force[2][k]};
+    const double Fn = qs::dot(F, en);
+    const qs::Vec3 Ft = F - Fn * en;
+    const auto& c = s.materials.constants(s.particles.type[i], s.particles.type[j]);
+    if (qs::norm(Ft) >= c.mu * std::abs(Fn) * (1 - 1e-9)) ++sliding;
+    const double delta = s.particles.radius[i] + s.particles.radius[j] - r;
+    const double cri = s.particles.radius[i] - 0.5 * delta;
+    const qs::Vec3 ti{s.pairs.torque_i[0][k], s.pairs.torque_i[1][k], s.pairs.torque_i[2][k]};
+    const qs::Vec3 M = -(ti + cri * qs::cross(en, Ft));
+    const double reff = s.particles.radius[i] * s.particles.radius[j] / (s.particles.radius[i] + s.particles.radius[j]);
+    if (qs::norm(M) >= c.mu_r * reff * std::abs(Fn) * (1 - 1e-9)) ++capped;
+  }
+  std::printf("parity scene: %zu particles, coordination %.2f, %zu touching pairs, %zu sliding, %zu capped rolling, %zu wall contacts\n",
+              n, 2.0 * touching / n, touching, sliding, capped, s.wall_contact_count());
+  EXPECT_GT(2 * touching, 4 * n) << "mean coordination below 4: the packing is not dense";
+  EXPECT_GT(sliding, 10u);
+  EXPECT_GT(capped, 10u);
+  EXPECT_GT(s.wall_contact_count(), 20u);
+
+  // Per-particle forces and torques after step 1. Relative error per particle,
+  // against the particle's own force, floored at 1e-6 of the RMS force so that a
+  // particle whose contact forces nearly cancel does not divide by ~0.
+  const auto idx = s.particles.index_of_ids();
+  double frms = 0, trms = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    frms += f1.col.at("fx")[r] * f1.col.at("fx")[r] + f1.col.at("fy")[r] * f1.col.at("fy")[r] +
+            f1.col.at("fz")[r] * f1.col.at("fz")[r];
+    trms += f1.col.at("tqx")[r] * f1.col.at("tqx")[r] + f1.col.at("tqy")[r] * f1.col.at("tqy")[r] +
+            f1.col.at("tqz")[r] * f1.col.at("tqz")[r];
+  }
+  frms = std::sqrt(frms / n);
+  trms = std::sqrt(trms / n);
+  double fmax = 0, tmax = 0, xmax = 0;
+  const char* fc[3] = {"fx", "fy", "fz"};
+  const char* tc[3] = {"tqx", "tqy", "tqz"};
+  const char* xc[3] = {"x", "y", "z"};
+  for (std::size_t r = 0; r < n; ++r) {
+    const auto i = static_cast<std::size_t>(idx[static_cast<std::size_t>(f1.col.at("id")[r])]);
+    double df = 0, dt = 0, fl = 0, tl = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double fa = f1.col.at(fc[a])[r], ta = f1.col.at(tc[a])[r];
+      df += std::pow(s.particles.force[a][i] - fa, 2);
+      dt += std::pow(s.particles.torque[a][i] - ta, 2);
+      fl += fa * fa;
+      tl += ta * ta;
+      xmax = std::max(xmax, std::abs(s.particles.x[a][i] - f1.col.at(xc[a])[r]));
+    }
+    fmax = std::max(fmax, std::sqrt(df) / std::max(std::sqrt(fl), 1e-6 * frms));
+    tmax = std::max(tmax, std::sqrt(dt) / std::max(std::sqrt(tl), 1e-6 * trms));
+  }
+  std::printf("step 1: max relative force deviation %.3e, torque %.3e, max position difference %.3e m\n", fmax, tmax,
+              xmax);
+  EXPECT_LT(fmax, 1e-10);
+  EXPECT_LT(tmax, 1e-10);
+
+  // Stress (pair part, box volume, upper triangle as LIGGGHTS' compute pressure) and
+  // kinetic energy every 100 steps. Off-diagonal components are measured relative to
+  // the mean normal stress p (they can be near zero).
+  const char* pv[6] = {"pv[1]", "pv[2]", "pv[3]", "pv[4]", "pv[5]", "pv[6]"};
+  const int comp[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+  double smax = 0, kmax = 0;
+  std::size_t row = 1;
+  while (s.step < nsteps) {
+    s.advance();
+    if (s.step % every) continue;
+    const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
+    const double p = std::abs(thermo.at(pv[0])[row] + thermo.at(pv[1])[row] + thermo.at(pv[2])[row]) / 3;
+    for (int c = 0; c < 6; ++c) smax = std::max(smax, rel(sig[comp[c][0]][comp[c][1]], thermo.at(pv[c])[row], p));
+    const double ke = thermo.at("KinEng")[row];
+    kmax = std::max(kmax, rel(s.kinetic_energy(), ke, ke));
+    ++row;
+  }
+  std::printf("over %lld steps: max relative stress deviation %.3e, kinetic energy %.3e\n",
+              static_cast<long long>(nsteps), smax, kmax);
+  EXPECT_LT(smax, 1e-6);
+  EXPECT_LT(kmax, 1e-6);
+  fs::remove_all(dir);
+}
+
+}  // namespace
