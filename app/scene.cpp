@@ -164,7 +164,9 @@ int axis_of(Reader& r, const std::string& k) {
   return s == "x" ? 0 : (s == "y" ? 1 : 2);
 }
 
+// A material name; may be omitted when the scene defines exactly one material.
 int material_of(Reader& r, const std::string& k, const MaterialTable& mt) {
+  if (!r.has(k) && mt.ntypes() == 1) return 0;
   const std::string name = r.string(k);
   const int t = mt.find(name);
   if (t < 0) r.fail(k, "names an unknown material '" + name + "'");

@@ -14,3 +14,6 @@ gtest_discover_tests(qs_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit")
 add_executable(qs_parity test_liggghts_parity.cpp)
 target_link_libraries(qs_parity PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "parity" TIMEOUT 900)
+
+add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
+set_tests_properties(cli PROPERTIES LABELS "unit" TIMEOUT 300)

@@ -1,2 +1,2 @@
 #include <gtest/gtest.h>
-TEST(Placeholder, Builds) { SUCCEED(); }
+TEST(Placeholder_test_invariants, Builds) { SUCCEED(); }
