@@ -14,6 +14,8 @@
 #include <cstdio>
 #include <filesystem>
 #include <random>
+#include <string>
+#include <unistd.h>
 
 #include "app/liggghts_bridge.hpp"
 #include "engine/system.hpp"
@@ -35,7 +37,7 @@ qs::MaterialTable parity_materials() {
 // Compresses a sparse lattice of 1200 spheres (radii 0.5..1 mm) into a dense packing
 // by shrinking the periodic cell and moving the walls; returns the compressed state
 // with random velocities and spins so that contacts slide and rolling caps.
-qs::System make_dense_state() {
+qs::System make_dense_state(qs::RollingModel rolling) {
   qs::System s;
   const int nx = 10, ny = 10, nz = 12;
   const double rmax = 1e-3, spacing = 2.1 * rmax;
@@ -46,7 +48,7 @@ qs::System make_dense_state() {
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
   s.settings.lifetime = qs::HistoryLifetime::Liggghts;
-  s.settings.rolling = qs::RollingModel::Epsd3;
+  s.settings.rolling = rolling;
   s.settings.rolling_stiffness = 2.25;
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> ur(0.5e-3, 1e-3), uv(-0.05, 0.05);
@@ -117,10 +119,15 @@ qs::System fresh_copy(const qs::System& src) {
 
 double rel(double a, double b, double scale) { return std::abs(a - b) / scale; }
 
-TEST(LiggghtsParity, DensePolydisperseBoxWithWalls) {
+class LiggghtsParity : public ::testing::TestWithParam<qs::RollingModel> {};
+
+TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   if (!qs::liggghts_available()) GTEST_SKIP() << "liggghts not on PATH: run scripts/install-deps.sh";
-  const qs::System dense = make_dense_state();
-  const fs::path dir = fs::temp_directory_path() / ("qs_parity_" + std::to_string(::getpid()));
+  const qs::RollingModel model = GetParam();
+  std::printf("rolling model %s\n", qs::to_string(model));
+  const qs::System dense = make_dense_state(model);
+  const fs::path dir = fs::temp_directory_path() /
+                       ("qs_parity_" + std::to_string(::getpid()) + "_" + qs::to_string(model));
   fs::remove_all(dir);
 
   // --- LIGGGHTS: one process for step 1 (dump every step), one for 2000 steps.
@@ -185,7 +192,9 @@ TEST(LiggghtsParity, DensePolydisperseBoxWithWalls) {
               n, 2.0 * touching / n, touching, sliding, capped, s.wall_contact_count());
   EXPECT_GT(2 * touching, 4 * n) << "mean coordination below 4: the packing is not dense";
   EXPECT_GT(sliding, 10u);
-  EXPECT_GT(capped, 10u);
+  if (model != qs::RollingModel::None) {
+    EXPECT_GT(capped, 10u);
+  }
   EXPECT_GT(s.wall_contact_count(), 20u);
 
   // Per-particle forces and torques after step 1. Relative error per particle,
@@ -247,5 +256,10 @@ TEST(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   EXPECT_LT(kmax, 1e-6);
   fs::remove_all(dir);
 }
+
+INSTANTIATE_TEST_SUITE_P(Rolling, LiggghtsParity,
+                         ::testing::Values(qs::RollingModel::Epsd3, qs::RollingModel::Epsd, qs::RollingModel::Epsd2,
+                                           qs::RollingModel::None),
+                         [](const auto& info) { return std::string(qs::to_string(info.param)); });
 
 }  // namespace
