@@ -10,7 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(QS_NATIVE "Compile for the build machine's CPU (-march=native)" OFF)
+option(QS_NATIVE "Compile for the build machine's CPU (-march=native): picks the SIMD architecture of the kernels" ON)
 option(QS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(QS_BUILD_TESTS "Build the GoogleTest suite" ON)
 
@@ -26,6 +26,8 @@ endif()
 add_compile_options(-ffp-contract=off)
 
 find_package(fmt REQUIRED)
+find_package(OpenMP REQUIRED)
+find_path(XSIMD_INCLUDE xsimd/xsimd.hpp REQUIRED)  # header-only; its CMake package wants xtl
 find_package(CLI11 CONFIG QUIET)
 find_path(TOML11_INCLUDE toml.hpp REQUIRED)
 find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
@@ -40,8 +42,10 @@ endif()
 add_library(quicksand_core STATIC
   engine/particles.cpp engine/domain.cpp engine/materials.cpp engine/contacts.cpp
   engine/neighbor.cpp engine/system.cpp
-  kernels/pair_kernel.cpp kernels/wall_kernel.cpp)
+  kernels/pair_kernel.cpp kernels/wall_kernel.cpp kernels/pair_kernel_simd.cpp)
 target_include_directories(quicksand_core PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(quicksand_core SYSTEM PUBLIC ${XSIMD_INCLUDE})
+target_link_libraries(quicksand_core PUBLIC OpenMP::OpenMP_CXX)
 
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)

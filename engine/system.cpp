@@ -1,6 +1,7 @@
 #include "system.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <numbers>
@@ -56,6 +57,7 @@ TimeStepEstimate System::estimate_time_step() const {
 
 void System::setup() {
   materials.validate();
+  features_ = kernel_features(materials);
   const std::size_t n = particles.size();
   if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0");
   if (settings.rolling == RollingModel::Epsd3 && !(settings.rolling_stiffness >= 1.0))
@@ -231,6 +233,7 @@ void System::rebuild() {
     }
   }
 
+  build_adjacency();
   for (int a = 0; a < 3; ++a) x_at_build_[a] = particles.x[a];
   wall_at_build_.resize(walls.size());
   for (std::size_t w = 0; w < walls.size(); ++w) wall_at_build_[w] = walls[w].position;
@@ -239,8 +242,9 @@ void System::rebuild() {
 
 bool System::needs_rebuild() const {
   double maxd2 = 0.0;
-  const std::size_t n = particles.size();
-  for (std::size_t i = 0; i < n; ++i) {
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+#pragma omp parallel for schedule(static) reduction(max : maxd2)
+  for (std::int64_t i = 0; i < n; ++i) {
     const double dx = particles.x[0][i] - x_at_build_[0][i];
     const double dy = particles.x[1][i] - x_at_build_[1][i];
     const double dz = particles.x[2][i] - x_at_build_[2][i];
@@ -262,69 +266,134 @@ void System::set_periodic_length(int axis, double length) {
   periodic_change_ += std::abs(length - old);
 }
 
-void System::compute_forces(bool setup_pass) {
-  const std::size_t n = particles.size();
-  for (int a = 0; a < 3; ++a) {
-    std::fill(particles.force[a].begin(), particles.force[a].end(), 0.0);
-    std::fill(particles.torque[a].begin(), particles.torque[a].end(), 0.0);
-  }
+KernelParams System::kernel_params(bool setup_pass) const {
   KernelParams kp;
   kp.dt = settings.dt;
   kp.update_history = !setup_pass;
   kp.lifetime = settings.lifetime;
-  kp.rolling = settings.rolling;
+  kp.rolling = features_.rolling ? settings.rolling : RollingModel::None;
   kp.rolling_stiffness = settings.rolling_stiffness;
-  pair_forces(particles, domain, materials, kp, pairs);
-  wall_forces(particles, walls, materials, kp, wall_contacts);
+  kp.friction = features_.friction;
+  kp.damping = features_.damping;
+  return kp;
+}
 
-  // Gather in list order (fixed order: deterministic).
+void System::build_adjacency() {
+  // Counting sort of contact ends by particle, in increasing contact index.
+  const std::size_t n = particles.size();
+  auto csr = [n](std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& adj, std::size_t m, auto ends) {
+    start.assign(n + 1, 0);
+    for (std::size_t k = 0; k < m; ++k) ends(k, [&](std::uint32_t p, std::uint32_t) { ++start[p + 1]; });
+    for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
+    adj.resize(start[n]);
+    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+    for (std::size_t k = 0; k < m; ++k) ends(k, [&](std::uint32_t p, std::uint32_t v) { adj[fill[p]++] = v; });
+  };
+  csr(adj_start_, adj_, pairs.size(), [&](std::size_t k, auto&& put) {
+    put(pairs.i[k], static_cast<std::uint32_t>(2 * k));
+    put(pairs.j[k], static_cast<std::uint32_t>(2 * k + 1));
+  });
+  csr(wadj_start_, wadj_, wall_contacts.size(),
+      [&](std::size_t k, auto&& put) { put(wall_contacts.i[k], static_cast<std::uint32_t>(k)); });
+}
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+}  // namespace
+
+void System::compute_forces(bool setup_pass) {
+  const KernelParams kp = kernel_params(setup_pass);
+  auto t0 = Clock::now();
+  if (settings.kernel == KernelFlavour::Simd) pair_forces_simd(particles, domain, materials, kp, pairs);
+  else pair_forces(particles, domain, materials, kp, pairs);
+  times.pair += since(t0);
+  t0 = Clock::now();
+  if (!walls.empty()) {
+    if (settings.kernel == KernelFlavour::Simd) wall_forces_simd(particles, walls, materials, kp, wall_contacts);
+    else wall_forces(particles, walls, materials, kp, wall_contacts);
+  }
+  times.wall += since(t0);
+  t0 = Clock::now();
+
+  // Per-particle gather in a fixed order (pairs by index, then walls, then gravity):
+  // the same bits for any thread count.
   auto& f = particles.force;
   auto& t = particles.torque;
-  for (std::size_t k = 0; k < pairs.size(); ++k) {
-    if (!pairs.touching[k]) continue;
-    const auto i = pairs.i[k], j = pairs.j[k];
-    for (int a = 0; a < 3; ++a) {
-      f[a][i] += pairs.force[a][k];
-      f[a][j] -= pairs.force[a][k];
-      t[a][i] += pairs.torque_i[a][k];
-      t[a][j] += pairs.torque_j[a][k];
+  const Vec3 g = settings.gravity;
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t ii = 0; ii < n; ++ii) {
+    const std::size_t i = static_cast<std::size_t>(ii);
+    double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
+    for (std::uint32_t e = adj_start_[i]; e < adj_start_[i + 1]; ++e) {
+      const std::uint32_t k = adj_[e] >> 1;
+      if (!pairs.touching[k]) continue;
+      if (adj_[e] & 1u) {
+        fx -= pairs.force[0][k];
+        fy -= pairs.force[1][k];
+        fz -= pairs.force[2][k];
+        tx += pairs.torque_j[0][k];
+        ty += pairs.torque_j[1][k];
+        tz += pairs.torque_j[2][k];
+      } else {
+        fx += pairs.force[0][k];
+        fy += pairs.force[1][k];
+        fz += pairs.force[2][k];
+        tx += pairs.torque_i[0][k];
+        ty += pairs.torque_i[1][k];
+        tz += pairs.torque_i[2][k];
+      }
     }
+    for (std::uint32_t e = wadj_start_[i]; e < wadj_start_[i + 1]; ++e) {
+      const std::uint32_t k = wadj_[e];
+      if (!wall_contacts.touching[k]) continue;
+      fx += wall_contacts.force[0][k];
+      fy += wall_contacts.force[1][k];
+      fz += wall_contacts.force[2][k];
+      tx += wall_contacts.torque[0][k];
+      ty += wall_contacts.torque[1][k];
+      tz += wall_contacts.torque[2][k];
+    }
+    if (particles.glue[i] == kFree) {
+      const double m = particles.mass[i];
+      fx += m * g.x;
+      fy += m * g.y;
+      fz += m * g.z;
+    }
+    f[0][i] = fx;
+    f[1][i] = fy;
+    f[2][i] = fz;
+    t[0][i] = tx;
+    t[1][i] = ty;
+    t[2][i] = tz;
   }
+  // Wall forces: minus the wall contact forces, plus the contact force on the glued
+  // layer (part of the wall), summed in a fixed order.
   for (auto& w : walls) w.force = {};
   for (std::size_t k = 0; k < wall_contacts.size(); ++k) {
     if (!wall_contacts.touching[k]) continue;
-    const auto i = wall_contacts.i[k];
     Wall& w = walls[wall_contacts.wall[k]];
-    for (int a = 0; a < 3; ++a) {
-      f[a][i] += wall_contacts.force[a][k];
-      t[a][i] += wall_contacts.torque[a][k];
-      w.force[a] -= wall_contacts.force[a][k];
-    }
+    for (int a = 0; a < 3; ++a) w.force[a] -= wall_contacts.force[a][k];
   }
-  // A glued layer is part of its wall: the contact force on it acts on the wall.
-  for (std::size_t i = 0; i < n; ++i) {
-    const int g = particles.glue[i];
-    if (g >= 0) walls[static_cast<std::size_t>(g)].force = walls[static_cast<std::size_t>(g)].force + particles.f(i);
+  for (std::size_t i = 0; i < particles.size(); ++i) {
+    const int gw = particles.glue[i];
+    if (gw >= 0) walls[static_cast<std::size_t>(gw)].force = walls[static_cast<std::size_t>(gw)].force + particles.f(i);
   }
-  const Vec3 g = settings.gravity;
-  if (g.x != 0.0 || g.y != 0.0 || g.z != 0.0)
-    for (std::size_t i = 0; i < n; ++i) {
-      if (particles.glue[i] != kFree) continue;
-      const double m = particles.mass[i];
-      f[0][i] += m * g.x;
-      f[1][i] += m * g.y;
-      f[2][i] += m * g.z;
-    }
+  times.gather += since(t0);
 }
 
 void System::advance() {
   if (!is_setup_) setup();
   if (factors_dt_ != settings.dt) refresh_integration_factors();
   const double dt = settings.dt;
-  const std::size_t n = particles.size();
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
   auto& p = particles;
+  auto t0 = Clock::now();
   // (1) first half kick and drift
-  for (std::size_t i = 0; i < n; ++i) {
+#pragma omp parallel for schedule(static)
+  for (std::int64_t ii = 0; ii < n; ++ii) {
+    const std::size_t i = static_cast<std::size_t>(ii);
     if (p.glue[i] != kFree) continue;
     const double dtfm = dtfm_[i], dtir = dtirot_[i];
     for (int a = 0; a < 3; ++a) {
@@ -335,15 +404,24 @@ void System::advance() {
   }
   // (2) walls and what is glued to them
   for (auto& w : walls) w.position += dt * w.velocity[w.axis];
-  for (std::size_t i = 0; i < n; ++i)
-    if (p.glue[i] >= 0)
-      for (int a = 0; a < 3; ++a) p.x[a][i] += dt * p.v[a][i];
+  if (!walls.empty())
+    for (std::int64_t ii = 0; ii < n; ++ii) {
+      const std::size_t i = static_cast<std::size_t>(ii);
+      if (p.glue[i] >= 0)
+        for (int a = 0; a < 3; ++a) p.x[a][i] += dt * p.v[a][i];
+    }
+  times.integrate += since(t0);
   // (3) neighbour lists
+  t0 = Clock::now();
   if (needs_rebuild()) rebuild();
+  times.neighbor += since(t0);
   // (4) forces at x(n+1), v(n+1/2)
   compute_forces(false);
   // (5) second half kick
-  for (std::size_t i = 0; i < n; ++i) {
+  t0 = Clock::now();
+#pragma omp parallel for schedule(static)
+  for (std::int64_t ii = 0; ii < n; ++ii) {
+    const std::size_t i = static_cast<std::size_t>(ii);
     if (p.glue[i] != kFree) continue;
     const double dtfm = dtfm_[i], dtir = dtirot_[i];
     for (int a = 0; a < 3; ++a) {
@@ -353,6 +431,7 @@ void System::advance() {
   }
   ++step;
   time = static_cast<double>(step) * dt;
+  times.integrate += since(t0);
 }
 
 void System::run(std::int64_t nsteps) {

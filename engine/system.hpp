@@ -11,6 +11,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "../kernels/kernels.hpp"
 #include "contacts.hpp"
 #include "domain.hpp"
 #include "materials.hpp"
@@ -19,6 +20,18 @@
 #include "walls.hpp"
 
 namespace qs {
+
+enum class KernelFlavour { Scalar, Simd };
+
+// Wall-clock seconds spent per phase of the time loop (summed over the run).
+struct PhaseTimes {
+  double neighbor = 0;   // rebuild checks, sorting, list building, history transfer
+  double pair = 0;       // particle-pair kernel
+  double wall = 0;       // particle-wall kernel
+  double gather = 0;     // per-particle sums of contact forces, gravity
+  double integrate = 0;  // velocity Verlet, wall and glued motion
+  double total() const { return neighbor + pair + wall + gather + integrate; }
+};
 
 struct Settings {
   double dt = 1e-6;      // s
@@ -31,6 +44,7 @@ struct Settings {
   double dt_fraction = 0.2;
   double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate
   bool allow_large_dt = false;   // override of the check (loudly reported)
+  KernelFlavour kernel = KernelFlavour::Simd;  // the scalar reference gives the same bits
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;
@@ -55,6 +69,7 @@ class System {
   NeighborStats neighbor_stats;
   std::int64_t step = 0;
   double time = 0.0;
+  PhaseTimes times;
 
   // Validates the state, checks the time step, builds the lists and evaluates the
   // forces at the current positions (a set-up evaluation, which does not advance
@@ -87,12 +102,19 @@ class System {
   bool needs_rebuild() const;
   void refresh_integration_factors();
   void check_glued_layout() const;
+  void build_adjacency();
+  KernelParams kernel_params(bool setup_pass) const;
 
   NeighborBuilder builder_;
   std::array<std::vector<double>, 3> x_at_build_;
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
   std::vector<double> dtfm_, dtirot_;
+  // Per-particle contact adjacency (CSR), rebuilt with the lists: entry = 2 k + role
+  // (role 0: the particle is i of pair k, 1: it is j), in increasing k, so the
+  // parallel gather adds every particle's contacts in one fixed order.
+  std::vector<std::uint32_t> adj_start_, adj_, wadj_start_, wadj_;
+  KernelFeatures features_;
   double factors_dt_ = -1.0;
   bool is_setup_ = false;
   std::string dt_warning_;

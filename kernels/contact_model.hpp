@@ -22,21 +22,30 @@ struct Normal {
 //   gamma_{n,t} = -2 sqrt(5/6) beta sqrt(S_{n,t} m*);  F_n = k_n delta - gamma_n v_n.
 // F_n is not clipped (limitForce off): it may turn slightly attractive at the end of
 // unloading, exactly as in LIGGGHTS.   ~ 14 flops + 3 sqrt
+// Damping = false drops the dashpots (every e = 1, beta = 0): the same bits.
+inline constexpr double kSqrtFiveOverSix = 0.91287092917527685576161630466800355658790782499663875;
+template <bool Damping = true>
 inline Normal hertz(const PairConstants& c, double reff, double meff, double deltan, double vn) {
-  constexpr double kSqrtFiveOverSix = 0.91287092917527685576161630466800355658790782499663875;
   const double sqrtval = std::sqrt(reff * deltan);
-  const double Sn = 2. * c.Yeff * sqrtval;
   const double St = 8. * c.Geff * sqrtval;
   const double kn = 4. / 3. * c.Yeff * sqrtval;
-  const double gamman = -2. * kSqrtFiveOverSix * c.beta * std::sqrt(Sn * meff);
-  const double gammat = -2. * kSqrtFiveOverSix * c.beta * std::sqrt(St * meff);
-  const double Fn = -gamman * vn + kn * deltan;
-  return {Fn, kn, St, gammat};
+  if constexpr (Damping) {
+    const double Sn = 2. * c.Yeff * sqrtval;
+    const double gamman = -2. * kSqrtFiveOverSix * c.beta * std::sqrt(Sn * meff);
+    const double gammat = -2. * kSqrtFiveOverSix * c.beta * std::sqrt(St * meff);
+    const double Fn = -gamman * vn + kn * deltan;
+    return {Fn, kn, St, gammat};
+  } else {
+    (void)meff;
+    (void)vn;
+    return {kn * deltan, kn, St, 0.0};
+  }
 }
 
 // History tangential spring with a Coulomb limit (LIGGGHTS tangential_model_history).
 // `update` is false for a set-up re-evaluation (no increment, no projection).
 // Returns the tangential force on i; updates the spring s in place.   ~ 40 flops
+template <bool Damping = true>
 inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double gammat,
                        double mu, double Fn, bool update) {
   if (update) {
@@ -64,10 +73,12 @@ inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double 
     } else {
       Ft = {};
     }
-  } else {  // sticking: spring plus tangential dashpot
+  } else if constexpr (Damping) {  // sticking: spring plus tangential dashpot
     Ft.x -= gammat * vtr.x;
     Ft.y -= gammat * vtr.y;
     Ft.z -= gammat * vtr.z;
+  } else {
+    (void)gammat;
   }
   return Ft;
 }

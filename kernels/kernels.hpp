@@ -19,12 +19,34 @@ struct KernelParams {
   HistoryLifetime lifetime = HistoryLifetime::Contact;
   RollingModel rolling = RollingModel::Epsd3;
   double rolling_stiffness = 2.25;  // K_r (EPSD3)
+  // What the scene needs, chosen once per run (template flags, not per-contact
+  // branches). Off only when no type pair uses it: friction = some mu > 0,
+  // damping = some e < 1; rolling = None when every mu_r = 0. Each light variant gives
+  // the same bits as the full kernel on such scenes (up to the sign of zero terms).
+  bool friction = true;
+  bool damping = true;
 };
+
+// What the material table needs (see KernelParams), decided once per run.
+struct KernelFeatures {
+  bool friction = true, damping = true, rolling = true;
+};
+KernelFeatures kernel_features(const MaterialTable& mt);
 
 void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt,
                  const KernelParams& kp, PairList& pl);
 
 void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                  const KernelParams& kp, WallContactList& wl);
+
+// SIMD (xsimd) flavours of the same kernels, for the architecture the build targets;
+// they agree with the scalar reference bit for bit (tests/test_simd_kernels.cpp).
+void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt,
+                      const KernelParams& kp, PairList& pl);
+void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
+                      const KernelParams& kp, WallContactList& wl);
+// Name of the SIMD architecture compiled in ("avx512bw", "avx2", "sse2", ...).
+const char* simd_arch_name();
+std::size_t simd_width();
 
 }  // namespace qs
