@@ -60,3 +60,7 @@ if(QS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+# Benchmarks (perf/): not part of the tests.
+add_executable(qs_bench perf/qs_bench.cpp)
+target_link_libraries(qs_bench PRIVATE quicksand_app)

@@ -56,7 +56,7 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
   out.print("atom_modify map array sort 0 0.0\n");  // no spatial re-sorting: same summation order
   out.print("boundary {} {} {}\n", s.domain.periodic[0] ? "p" : "f", s.domain.periodic[1] ? "p" : "f",
             s.domain.periodic[2] ? "p" : "f");
-  out.print("newton off\ncommunicate single vel yes\nprocessors 1 1 1\n");
+  out.print("newton off\ncommunicate single vel yes\nprocessors {}\n", opt.processors);
   out.print("read_data {}\n", opt.data_file);
   out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", st.skin);
   out.print("hard_particles yes\n");
@@ -122,6 +122,73 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
     out.print("dump_modify d1 sort id format \"{}\"\n", f);
   }
   out.print("run {}\n", opt.steps);
+}
+
+void read_liggghts_data(const std::string& path, System& s) {
+  std::ifstream in(path);
+  if (!in) throw Error("cannot open LIGGGHTS data file '" + path + "'");
+  std::string line;
+  std::size_t lineno = 0;
+  auto fail = [&](const std::string& why) -> void {
+    throw Error(path + ":" + std::to_string(lineno) + ": " + why);
+  };
+  std::int64_t natoms = -1;
+  std::map<std::int64_t, std::size_t> row_of;
+  const std::size_t first = s.particles.size();
+  std::string section;
+  std::getline(in, line);  // title
+  ++lineno;
+  while (std::getline(in, line)) {
+    ++lineno;
+    const auto hash = line.find('#');
+    if (hash != std::string::npos) line.resize(hash);
+    std::istringstream ls(line);
+    std::vector<std::string> w;
+    for (std::string t; ls >> t;) w.push_back(t);
+    if (w.empty()) continue;
+    try {
+      if (w.size() == 1 && (w[0] == "Atoms" || w[0] == "Velocities")) {
+        section = w[0];
+        continue;
+      }
+      if (section.empty()) {
+        if (w.size() >= 2 && w[1] == "atoms") natoms = std::stoll(w[0]);
+        else if (w.size() >= 4 && w[2].size() == 3 && w[2][1] == 'l' && w[2][2] == 'o') {
+          const int a = w[2][0] - 'x';
+          if (a < 0 || a > 2) fail("unknown box line");
+          s.domain.lo[static_cast<std::size_t>(a)] = std::stod(w[0]);
+          s.domain.hi[static_cast<std::size_t>(a)] = std::stod(w[1]);
+        }
+        continue;
+      }
+      if (section == "Atoms") {
+        if (w.size() < 7) fail("an Atoms line needs: id type diameter density x y z");
+        const std::int64_t id = std::stoll(w[0]);
+        const int type = std::stoi(w[1]) - 1;
+        if (type < 0 || type >= s.materials.ntypes())
+          fail("atom type " + w[1] + " has no material (the scene defines " + std::to_string(s.materials.ntypes()) + ")");
+        const double d = std::stod(w[2]), rho = std::stod(w[3]);
+        if (!(d > 0)) fail("diameter must be > 0");
+        row_of[id] = s.particles.size();
+        s.particles.add(id, type, 0.5 * d, rho, {std::stod(w[4]), std::stod(w[5]), std::stod(w[6])});
+      } else {
+        if (w.size() < 7) fail("a Velocities line needs: id vx vy vz wx wy wz");
+        auto it = row_of.find(std::stoll(w[0]));
+        if (it == row_of.end()) fail("velocity for unknown atom id " + w[0]);
+        for (int a = 0; a < 3; ++a) {
+          s.particles.v[a][it->second] = std::stod(w[static_cast<std::size_t>(1 + a)]);
+          s.particles.omega[a][it->second] = std::stod(w[static_cast<std::size_t>(4 + a)]);
+        }
+      }
+    } catch (const std::invalid_argument&) {
+      fail("cannot read a number");
+    } catch (const std::out_of_range&) {
+      fail("number out of range");
+    }
+  }
+  if (natoms >= 0 && static_cast<std::int64_t>(s.particles.size() - first) != natoms)
+    throw Error(path + ": header says " + std::to_string(natoms) + " atoms, found " +
+                std::to_string(s.particles.size() - first));
 }
 
 std::vector<DumpFrame> read_liggghts_dump(const std::string& path) {

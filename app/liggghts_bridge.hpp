@@ -20,11 +20,19 @@ struct LiggghtsExport {
   std::string data_file = "data.lmp";
   std::string input_file = "in.lmp";
   std::string dump_file = "dump.liggghts";
+  std::string processors = "1 1 1";  // "* * *" lets mpirun -np K decompose the box
 };
 
 // Writes dir/data_file and dir/input_file. Throws qs::Error for what LIGGGHTS'
 // primitive walls cannot express (a wall moving along its normal, glued particles).
 void write_liggghts(const System& s, const std::string& dir, const LiggghtsExport& opt);
+
+// Reads particles (id, type, diameter, density, position; velocities and angular
+// velocities if present) from a LIGGGHTS data file written by write_liggghts or
+// LIGGGHTS' write_data, into s.particles (appending) and s.domain's box. Atom type t
+// becomes material t-1, which must exist in s.materials. Throws qs::Error naming the
+// file and line on anything it cannot read.
+void read_liggghts_data(const std::string& path, System& s);
 
 // One dump frame: per-atom columns by name ("id", "x", "fx", ...), rows sorted by id.
 struct DumpFrame {

@@ -1,5 +1,5 @@
 // quicksand: command-line front end.
-//   quicksand run SCENE.toml [--out DIR] [--steps N] [--liggghts] [--quiet]
+//   quicksand run SCENE.toml [--out DIR] [--steps N] [--threads N] [--scalar] [--liggghts] [--quiet]
 //   quicksand check SCENE.toml       validate a scene and print its time-step limits
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
@@ -16,13 +16,17 @@ int main(int argc, char** argv) {
 
   std::string scene_path, out_dir;
   std::int64_t steps = -1;
-  bool liggghts = false, quiet = false;
+  bool liggghts = false, quiet = false, scalar = false;
+  int threads = 0;
   auto* run = app.add_subcommand("run", "Run a scene file (TOML; see docs/scene-format.md)");
   run->add_option("scene", scene_path, "Scene file")->required()->check(CLI::ExistingFile);
   run->add_option("--out", out_dir, "Output directory (overrides [output] directory)");
   run->add_option("--steps", steps, "Number of steps (overrides [run] steps)")->check(CLI::NonNegativeNumber);
   run->add_flag("--liggghts", liggghts, "Also write the LIGGGHTS data file and input script of the scene");
   run->add_flag("--quiet,-q", quiet, "Print nothing but errors");
+  run->add_option("--threads,-t", threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
+                  "bitwise the same for any count")->check(CLI::PositiveNumber);
+  run->add_flag("--scalar", scalar, "Use the scalar reference kernels instead of the SIMD ones (same bits, slower)");
 
   std::string check_path;
   auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
@@ -35,8 +39,10 @@ int main(int argc, char** argv) {
       if (!out_dir.empty()) sc.output.directory = out_dir;
       if (steps >= 0) sc.steps = steps;
       if (liggghts) sc.output.liggghts = true;
+      if (scalar) sc.system.settings.kernel = qs::KernelFlavour::Scalar;
       qs::RunOptions opt;
       opt.quiet = quiet;
+      opt.threads = threads;
       return qs::run_scene(sc, opt);
     }
     if (*check) {

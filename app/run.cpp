@@ -3,7 +3,10 @@
 #include <chrono>
 #include <filesystem>
 #include <fmt/format.h>
+#include <omp.h>
 #include <unistd.h>
+
+#include "kernels/kernels.hpp"
 
 #include "app/liggghts_bridge.hpp"
 #include "engine/error.hpp"
@@ -31,8 +34,45 @@ void write_thermo_row(std::FILE* f, const System& s) {
   fmt::print(f, "\n");
 }
 
+namespace {
+
+// The per-phase timing table: printed at the end of every run and stored beside the
+// other outputs, so users see where time goes without a profiler.
+void write_profile(const System& s, double wall_seconds, double io_seconds, std::int64_t steps, int threads,
+                   const std::string& path, bool print) {
+  const PhaseTimes& t = s.times;
+  const double other = std::max(0.0, wall_seconds - t.total() - io_seconds);
+  const std::pair<const char*, double> rows[] = {{"neighbour build and sort", t.neighbor},
+                                                 {"pair kernel", t.pair},
+                                                 {"wall kernel", t.wall},
+                                                 {"force gather", t.gather},
+                                                 {"integration", t.integrate},
+                                                 {"output (I/O)", io_seconds},
+                                                 {"other", other}};
+  const double ps = wall_seconds > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(steps) / wall_seconds : 0.0;
+  std::FILE* f = std::fopen(path.c_str(), "w");
+  if (!f) throw Error("cannot write '" + path + "'");
+  fmt::print(f, "phase,seconds,percent\n");
+  for (const auto& [name, sec] : rows) fmt::print(f, "{},{:.6f},{:.2f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
+  fmt::print(f, "total,{:.6f},100\n", wall_seconds);
+  fmt::print(f, "# particles {} steps {} threads {} kernel {} particle_steps_per_s {:.6g}\n", s.particles.size(), steps,
+             threads, s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar", ps);
+  std::fclose(f);
+  if (!print) return;
+  fmt::print("{:<26}{:>10}{:>8}\n", "phase", "seconds", "%");
+  for (const auto& [name, sec] : rows)
+    fmt::print("{:<26}{:>10.3f}{:>8.1f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
+  fmt::print("{:<26}{:>10.3f}{:>8.1f}\n", "total", wall_seconds, 100.0);
+  fmt::print("{:.3g} particle-steps/s on {} thread(s), kernel {}\n", ps, threads,
+             s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar");
+}
+
+}  // namespace
+
 int run_scene(Scene& scene, const RunOptions& opt) {
   System& s = scene.system;
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  const int threads = omp_get_max_threads();
   const auto& out = scene.output;
   fs::create_directories(out.directory);
   s.setup();
@@ -57,13 +97,19 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   if (!th) throw Error("cannot write '" + thermo_path + "'");
   write_thermo_header(th, s);
   write_thermo_row(th, s);
+  s.times = {};
+  double io = 0.0;
 
   const bool tty = opt.progress && !opt.quiet && isatty(STDOUT_FILENO);
   const auto t0 = std::chrono::steady_clock::now();
   auto last = t0;
   for (std::int64_t k = 0; k < scene.steps; ++k) {
     s.advance();
-    if ((out.thermo_every > 0 && s.step % out.thermo_every == 0) || k + 1 == scene.steps) write_thermo_row(th, s);
+    if ((out.thermo_every > 0 && s.step % out.thermo_every == 0) || k + 1 == scene.steps) {
+      const auto t_io = std::chrono::steady_clock::now();
+      write_thermo_row(th, s);
+      io += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_io).count();
+    }
     if (tty && (k & 255) == 0) {
       const auto now = std::chrono::steady_clock::now();
       if (now - last > std::chrono::milliseconds(500)) {
@@ -79,6 +125,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   std::fclose(th);
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   if (tty) fmt::print("\n");
+  write_profile(s, el, io, scene.steps, threads, (fs::path(out.directory) / "profile.csv").string(), !opt.quiet);
 
   const std::string fin = (fs::path(out.directory) / "final_particles.csv").string();
   std::FILE* fp = std::fopen(fin.c_str(), "w");
@@ -96,7 +143,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
     fmt::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), {} neighbour builds, {} contacts, "
                "KE = {:.6g} J\n",
                scene.steps, el, ps, s.neighbor_stats.builds, s.contact_count(), s.kinetic_energy());
-    fmt::print("outputs in {}/ (thermo.csv, final_particles.csv{})\n", out.directory,
+    fmt::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv{})\n", out.directory,
                out.liggghts ? ", liggghts/" : "");
   }
   return 0;

@@ -11,12 +11,14 @@ namespace qs {
 struct RunOptions {
   bool quiet = false;      // no progress lines
   bool progress = true;    // progress line on a terminal
+  int threads = 0;         // OpenMP threads; 0 = OpenMP's default (OMP_NUM_THREADS or all cores)
 };
 
 // Returns 0 on success. Writes into scene.output.directory:
 //   thermo.csv  step, time, kinetic and rotational energy, contacts, stress tensor,
 //               wall forces (one row every thermo_every steps, plus the first and last)
 //   final_particles.csv  id, type, radius, glue, position, velocity, angular velocity
+//   profile.csv  wall-clock time per phase (also printed as a table)
 //   liggghts/   data.lmp + in.lmp (output.liggghts = true)
 int run_scene(Scene& scene, const RunOptions& opt);
 

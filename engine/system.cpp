@@ -271,10 +271,11 @@ KernelParams System::kernel_params(bool setup_pass) const {
   kp.dt = settings.dt;
   kp.update_history = !setup_pass;
   kp.lifetime = settings.lifetime;
-  kp.rolling = features_.rolling ? settings.rolling : RollingModel::None;
+  const bool light = settings.light_kernels;
+  kp.rolling = (features_.rolling || !light) ? settings.rolling : RollingModel::None;
   kp.rolling_stiffness = settings.rolling_stiffness;
-  kp.friction = features_.friction;
-  kp.damping = features_.damping;
+  kp.friction = features_.friction || !light;
+  kp.damping = features_.damping || !light;
   return kp;
 }
 

@@ -45,6 +45,10 @@ struct Settings {
   double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate
   bool allow_large_dt = false;   // override of the check (loudly reported)
   KernelFlavour kernel = KernelFlavour::Simd;  // the scalar reference gives the same bits
+  // Skip model parts no material pair uses (rolling when every mu_r = 0, friction
+  // when every mu = 0, dashpots when every e = 1). false forces the full kernels:
+  // for tests and benchmarks, the bits are the same.
+  bool light_kernels = true;
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;

@@ -1,7 +1,20 @@
-// xsimd flavour of the particle-pair and particle-wall kernels (placeholder: calls
-// the scalar reference until the vector code lands).
-#include <xsimd/xsimd.hpp>
+// xsimd flavour of the particle-pair and particle-wall kernels (pair_kernel.cpp,
+// wall_kernel.cpp), for the architecture the build targets (xsimd::default_arch).
+//
+// One lane per contact, W = batch<double>::size contacts per step: the lane's indices
+// are loaded, particle state and pair constants gathered, the model evaluated with
+// masks instead of branches (contact_model_simd.hpp), and force, torque, history and
+// touching flag written back contiguously at offset k. The last n % W contacts go
+// through a scalar tail that is the reference per-contact code (copied below, calling
+// the same contact_model.hpp functions). Each lane performs the scalar kernel's IEEE
+// operations in its order, so results agree bit for bit (tests/test_simd_kernels.cpp).
+#include "contact_model_simd.hpp"  // first: it includes xsimd (see there)
 
+#include <array>
+#include <cstdint>
+#include <vector>
+
+#include "contact_model.hpp"
 #include "kernels.hpp"
 
 namespace qs {
@@ -9,14 +22,520 @@ namespace qs {
 const char* simd_arch_name() { return xsimd::default_arch::name(); }
 std::size_t simd_width() { return xsimd::batch<double>::size; }
 
+namespace {
+
+using B = xsimd::batch<double>;
+using BB = xsimd::batch_bool<double>;
+using V3 = model::simd::Vec3B<B>;
+using model::simd::flip_sign;  // never unary minus on batches (see contact_model_simd.hpp)
+constexpr std::size_t W = B::size;
+constexpr std::size_t kAlign = xsimd::default_arch::alignment() > 0 ? xsimd::default_arch::alignment() : 16;
+
+// Lane indices of one batch, widened for the hardware gather.
+using BI = xsimd::batch<std::int64_t>;
+static_assert(BI::size == W, "index and value batches must have the same lane count");
+struct Lanes {
+  alignas(kAlign) std::int64_t idx[W];
+  BI b;
+  void load() { b = BI::load_aligned(idx); }
+};
+
+#ifndef QS_SIMD_GATHER
+#define QS_SIMD_GATHER 1
+#endif
+inline B gather(const std::vector<double>& a, const Lanes& l) {
+#if QS_SIMD_GATHER == 1 && XSIMD_WITH_AVX512F
+  return _mm512_i64gather_pd(l.b, a.data(), sizeof(double));
+#elif QS_SIMD_GATHER == 1 && XSIMD_WITH_AVX2
+  return _mm256_i64gather_pd(a.data(), l.b, sizeof(double));
+#elif QS_SIMD_GATHER == 2
+  return B::gather(a.data(), l.b);
+#else
+  alignas(kAlign) double buf[W];
+  for (std::size_t q = 0; q < W; ++q) buf[q] = a[static_cast<std::size_t>(l.idx[q])];
+  return B::load_aligned(buf);
+#endif
+}
+inline V3 gather3(const std::array<std::vector<double>, 3>& a, const Lanes& l) {
+  return {gather(a[0], l), gather(a[1], l), gather(a[2], l)};
+}
+inline B load(const std::vector<double>& a, std::size_t k) { return B::load_unaligned(a.data() + k); }
+inline V3 load3(const std::array<std::vector<double>, 3>& a, std::size_t k) {
+  return {load(a[0], k), load(a[1], k), load(a[2], k)};
+}
+inline void store3(std::array<std::vector<double>, 3>& a, std::size_t k, const V3& v) {
+  v.x.store_unaligned(a[0].data() + k);
+  v.y.store_unaligned(a[1].data() + k);
+  v.z.store_unaligned(a[2].data() + k);
+}
+// Lane-wise: closed ? v : open_value.
+inline V3 select3(const BB& closed, const V3& v, const V3& open_value) {
+  return {xsimd::select(closed, v.x, open_value.x), xsimd::select(closed, v.y, open_value.y),
+          xsimd::select(closed, v.z, open_value.z)};
+}
+inline void store_touching(std::uint8_t* dst, const BB& closed) {
+  alignas(kAlign) bool t[W];
+  closed.store_aligned(t);
+  for (std::size_t l = 0; l < W; ++l) dst[l] = t[l] ? 1 : 0;
+}
+
+// Pair constants as structure of arrays, so each field is one gather.
+struct ConstantsSoA {
+  std::vector<double> Yeff, Geff, beta, mu, mu_r, eta_r;
+  explicit ConstantsSoA(const MaterialTable& mt) {
+    const std::size_t n = static_cast<std::size_t>(mt.ntypes()) * static_cast<std::size_t>(mt.ntypes());
+    const PairConstants* pc = mt.constants_data();
+    for (std::size_t q = 0; q < n; ++q) {
+      Yeff.push_back(pc[q].Yeff);
+      Geff.push_back(pc[q].Geff);
+      beta.push_back(pc[q].beta);
+      mu.push_back(pc[q].mu);
+      mu_r.push_back(pc[q].mu_r);
+      eta_r.push_back(pc[q].eta_r);
+    }
+  }
+  model::simd::PairConstantsB<B> gather(const Lanes& l) const {
+    return {qs::gather(Yeff, l), qs::gather(Geff, l), qs::gather(beta, l),
+            qs::gather(mu, l),   qs::gather(mu_r, l), qs::gather(eta_r, l)};
+  }
+};
+
+// ---------------------------------------------------------------------------------
+// Particle pairs
+// ---------------------------------------------------------------------------------
+
+// Scalar tail: the reference pair_contact of pair_kernel.cpp, verbatim.
+template <RollingModel R, bool Friction, bool Damping>
+inline void pair_contact(const Particles& p, const double (&L)[3], const PairConstants* pc, std::size_t nt,
+                         const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
+  const double dt = kp.dt;
+  const std::uint32_t i = pl.i[k], j = pl.j[k];
+  const double xj = p.x[0][j] + pl.image[0][k] * L[0];
+  const double yj = p.x[1][j] + pl.image[1][k] * L[1];
+  const double zj = p.x[2][j] + pl.image[2][k] * L[2];
+  const Vec3 d{p.x[0][i] - xj, p.x[1][i] - yj, p.x[2][i] - zj};
+  const double rsq = d.x * d.x + d.y * d.y + d.z * d.z;
+  const double radi = p.radius[i], radj = p.radius[j];
+  const double radsum = radi + radj;
+  if (rsq >= radsum * radsum) {
+    pl.touching[k] = 0;
+    if (kp.lifetime == HistoryLifetime::Contact) {
+      for (int a = 0; a < 3; ++a) pl.shear[a][k] = pl.roll[a][k] = 0.0;
+    }
+    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.torque_j[a][k] = 0.0;
+    return;
+  }
+  pl.touching[k] = 1;
+  const PairConstants& c = pc[static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(p.type[j])];
+  const double r = std::sqrt(rsq);
+  const double rinv = 1.0 / r;
+  const Vec3 en{d.x * rinv, d.y * rinv, d.z * rinv};
+  const double deltan = radsum - r;
+  const double mi = p.mass[i], mj = p.mass[j];
+  double meff = mi * mj / (mi + mj);
+  if (p.glue[i] != kFree) meff = mj;
+  if (p.glue[j] != kFree) meff = mi;
+  const double reff = radi * radj / (radi + radj);
+
+  const Vec3 vr{p.v[0][i] - p.v[0][j], p.v[1][i] - p.v[1][j], p.v[2][i] - p.v[2][j]};
+  const double vn = vr.x * en.x + vr.y * en.y + vr.z * en.z;
+  const model::Normal nm = model::hertz<Damping>(c, reff, meff, deltan, vn);
+  Vec3 F{nm.Fn * en.x, nm.Fn * en.y, nm.Fn * en.z};
+  Vec3 ti{}, tj{};
+  const Vec3 wi = p.ang(i), wj = p.ang(j);
+  if constexpr (Friction) {
+    const Vec3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
+    const double cri = radi - 0.5 * deltan, crj = radj - 0.5 * deltan;
+    const Vec3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv,
+                  (cri * wi.z + crj * wj.z) * rinv};
+    const Vec3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
+                   vt.z - (d.y * wr.x - d.x * wr.y)};
+    Vec3 s{pl.shear[0][k], pl.shear[1][k], pl.shear[2][k]};
+    const Vec3 Ft =
+        model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    pl.shear[0][k] = s.x;
+    pl.shear[1][k] = s.y;
+    pl.shear[2][k] = s.z;
+    F.x += Ft.x;
+    F.y += Ft.y;
+    F.z += Ft.z;
+    const Vec3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};
+    ti = {-cri * tor.x, -cri * tor.y, -cri * tor.z};
+    tj = {-crj * tor.x, -crj * tor.y, -crj * tor.z};
+  }
+  if constexpr (R != RollingModel::None) {
+    const double Ii = mi * radi * radi, Ij = mj * radj * radj;
+    const double I_r = 1.4 * Ii * Ij / (Ii + Ij);
+    const Vec3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
+    Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
+    const Vec3 M =
+        model::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    if (kp.update_history) {
+      pl.roll[0][k] = Mh.x;
+      pl.roll[1][k] = Mh.y;
+      pl.roll[2][k] = Mh.z;
+    }
+    ti = ti - M;
+    tj = tj + M;
+  }
+  for (int a = 0; a < 3; ++a) {
+    pl.force[a][k] = F[a];
+    pl.torque_i[a][k] = ti[a];
+    pl.torque_j[a][k] = tj[a];
+  }
+}
+
+// Contacts k .. k+W-1: pair_contact lane-wise.   ~ 190 flops + 6 sqrt + 4 div per lane
+template <RollingModel R, bool Friction, bool Damping>
+inline void pair_batch(const Particles& p, const double (&L)[3], const ConstantsSoA& cs, std::size_t nt,
+                       const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
+  const double dt = kp.dt;
+  const B zero(0.0);
+  const V3 zero3{zero, zero, zero};
+  const bool clear_open = kp.lifetime == HistoryLifetime::Contact;
+
+  Lanes li, lj;
+  alignas(kAlign) double img[3][W];
+  for (std::size_t l = 0; l < W; ++l) {
+    li.idx[l] = pl.i[k + l];
+    lj.idx[l] = pl.j[k + l];
+    for (int a = 0; a < 3; ++a) img[a][l] = pl.image[a][k + l];
+  }
+  li.load();
+  lj.load();
+
+  // Form the partner's image first, then subtract (LIGGGHTS' rounding).
+  const V3 xi = gather3(p.x, li), xjr = gather3(p.x, lj);
+  const B xj = xjr.x + B::load_aligned(img[0]) * B(L[0]);
+  const B yj = xjr.y + B::load_aligned(img[1]) * B(L[1]);
+  const B zj = xjr.z + B::load_aligned(img[2]) * B(L[2]);
+  const V3 d{xi.x - xj, xi.y - yj, xi.z - zj};
+  const B rsq = d.x * d.x + d.y * d.y + d.z * d.z;
+  const B radi = gather(p.radius, li), radj = gather(p.radius, lj);
+  const B radsum = radi + radj;
+  const BB closed = !(rsq >= radsum * radsum);
+
+  if (!xsimd::any(closed)) {  // all open: zeros, history per lifetime
+    for (std::size_t l = 0; l < W; ++l) pl.touching[k + l] = 0;
+    if (clear_open) {
+      store3(pl.shear, k, zero3);
+      store3(pl.roll, k, zero3);
+    }
+    store3(pl.force, k, zero3);
+    store3(pl.torque_i, k, zero3);
+    store3(pl.torque_j, k, zero3);
+    return;
+  }
+
+  Lanes lc;
+  alignas(kAlign) bool glued_i[W], glued_j[W];
+  for (std::size_t l = 0; l < W; ++l) {
+    const std::size_t i = static_cast<std::size_t>(li.idx[l]), j = static_cast<std::size_t>(lj.idx[l]);
+    lc.idx[l] = static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(p.type[j]));
+    glued_i[l] = p.glue[i] != kFree;
+    glued_j[l] = p.glue[j] != kFree;
+  }
+  lc.load();
+  const model::simd::PairConstantsB<B> c = cs.gather(lc);
+
+  const B r = xsimd::sqrt(rsq);
+  const B rinv = B(1.0) / r;
+  const V3 en{d.x * rinv, d.y * rinv, d.z * rinv};
+  const B deltan = radsum - r;
+  const B mi = gather(p.mass, li), mj = gather(p.mass, lj);
+  // A frozen or glued partner has infinite mass: m* is the other one's mass.
+  B meff = mi * mj / (mi + mj);
+  meff = xsimd::select(BB::load_aligned(glued_i), mj, meff);
+  meff = xsimd::select(BB::load_aligned(glued_j), mi, meff);
+  const B reff = radi * radj / (radi + radj);
+
+  const V3 vi = gather3(p.v, li), vj = gather3(p.v, lj);
+  const V3 vr{vi.x - vj.x, vi.y - vj.y, vi.z - vj.z};
+  const B vn = vr.x * en.x + vr.y * en.y + vr.z * en.z;
+  const model::simd::NormalB<B> nm = model::simd::hertz<Damping>(c, reff, meff, deltan, vn);
+  V3 F{nm.Fn * en.x, nm.Fn * en.y, nm.Fn * en.z};
+  V3 ti = zero3, tj = zero3;
+  V3 wi = zero3, wj = zero3;
+  if constexpr (Friction || R != RollingModel::None) {
+    wi = gather3(p.omega, li);
+    wj = gather3(p.omega, lj);
+  }
+  const V3 s_old = load3(pl.shear, k);
+  const V3 shear_open = clear_open ? zero3 : s_old;
+  if constexpr (Friction) {
+    const V3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
+    const B cri = radi - B(0.5) * deltan, crj = radj - B(0.5) * deltan;
+    const V3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv,
+                (cri * wi.z + crj * wj.z) * rinv};
+    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
+                 vt.z - (d.y * wr.x - d.x * wr.y)};
+    V3 s = s_old;
+    const V3 Ft =
+        model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    store3(pl.shear, k, select3(closed, s, shear_open));
+    F.x = F.x + Ft.x;
+    F.y = F.y + Ft.y;
+    F.z = F.z + Ft.z;
+    const V3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};
+    ti = {flip_sign(cri) * tor.x, flip_sign(cri) * tor.y, flip_sign(cri) * tor.z};
+    tj = {flip_sign(crj) * tor.x, flip_sign(crj) * tor.y, flip_sign(crj) * tor.z};
+  } else if (clear_open) {
+    store3(pl.shear, k, select3(closed, s_old, zero3));
+  }
+  const V3 M_old = load3(pl.roll, k);
+  const V3 roll_open = clear_open ? zero3 : M_old;
+  if constexpr (R != RollingModel::None) {
+    const B Ii = mi * radi * radi, Ij = mj * radj * radj;
+    const B I_r = B(1.4) * Ii * Ij / (Ii + Ij);
+    const V3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
+    V3 Mh = M_old;
+    const V3 M = model::simd::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    store3(pl.roll, k, select3(closed, kp.update_history ? Mh : M_old, roll_open));
+    ti = {ti.x - M.x, ti.y - M.y, ti.z - M.z};
+    tj = {tj.x + M.x, tj.y + M.y, tj.z + M.z};
+  } else if (clear_open) {
+    store3(pl.roll, k, select3(closed, M_old, zero3));
+  }
+  store3(pl.force, k, select3(closed, F, zero3));
+  store3(pl.torque_i, k, select3(closed, ti, zero3));
+  store3(pl.torque_j, k, select3(closed, tj, zero3));
+  store_touching(pl.touching.data() + k, closed);
+}
+
+template <RollingModel R, bool Friction, bool Damping>
+void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
+               PairList& pl) {
+  const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
+  const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
+  const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
+  const ConstantsSoA cs(mt);
+  const std::size_t n = pl.size();
+  const std::int64_t nb = static_cast<std::int64_t>(n / W);
+  // Contacts are independent: any thread count gives the same bits.
+#pragma omp parallel for schedule(static)
+  for (std::int64_t b = 0; b < nb; ++b)
+    pair_batch<R, Friction, Damping>(p, L, cs, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+  for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
+    pair_contact<R, Friction, Damping>(p, L, mt.constants_data(), nt, kp, K_r, pl, k);
+}
+
+template <RollingModel R>
+void pair_dispatch_flags(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
+                         PairList& pl) {
+  if (kp.friction) {
+    if (kp.damping) pair_loop<R, true, true>(p, dom, mt, kp, pl);
+    else pair_loop<R, true, false>(p, dom, mt, kp, pl);
+  } else {
+    if (kp.damping) pair_loop<R, false, true>(p, dom, mt, kp, pl);
+    else pair_loop<R, false, false>(p, dom, mt, kp, pl);
+  }
+}
+
+// ---------------------------------------------------------------------------------
+// Particle-wall contacts
+// ---------------------------------------------------------------------------------
+
+// Scalar tail: the reference wall_contact of wall_kernel.cpp, verbatim.
+template <RollingModel R, bool Friction, bool Damping>
+inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
+                         const KernelParams& kp, double K_r, WallContactList& wl, std::size_t k) {
+  const double dt = kp.dt;
+  const Wall& w = walls[wl.wall[k]];
+  const std::uint32_t i = wl.i[k];
+  const double radi = p.radius[i];
+  const double dist = w.distance(p.x[static_cast<std::size_t>(w.axis)][i]);
+  if (dist > radi) {
+    wl.touching[k] = 0;
+    for (int a = 0; a < 3; ++a) wl.shear[a][k] = wl.roll[a][k] = wl.force[a][k] = wl.torque[a][k] = 0.0;
+    return;
+  }
+  wl.touching[k] = 1;
+  const PairConstants& c = mt.constants(p.type[i], w.type);
+  Vec3 d{};
+  d[w.axis] = w.normal_sign() * dist;
+  const double r = dist;
+  const double rinv = 1.0 / r;
+  const Vec3 en{d.x * rinv, d.y * rinv, d.z * rinv};
+  const double deltan = radi - r;
+  const double mi = p.mass[i];
+  const double reff = radi;
+
+  const Vec3 vr = p.vel(i) - w.velocity;
+  const double vn = vr.x * en.x + vr.y * en.y + vr.z * en.z;
+  const double cr = radi - 0.5 * deltan;
+  const Vec3 wi = p.ang(i);
+  const Vec3 wr{cr * wi.x * rinv, cr * wi.y * rinv, cr * wi.z * rinv};
+  const model::Normal nm = model::hertz<Damping>(c, reff, mi, deltan, vn);
+  Vec3 F{nm.Fn * en.x, nm.Fn * en.y, nm.Fn * en.z};
+  Vec3 ti{};
+  if constexpr (Friction) {
+    const Vec3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
+    const Vec3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
+                   vt.z - (d.y * wr.x - d.x * wr.y)};
+    Vec3 s{wl.shear[0][k], wl.shear[1][k], wl.shear[2][k]};
+    const Vec3 Ft =
+        model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    for (int a = 0; a < 3; ++a) wl.shear[a][k] = s[a];
+    F = F + Ft;
+    const Vec3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};
+    ti = {-cr * tor.x, -cr * tor.y, -cr * tor.z};
+  }
+  if constexpr (R != RollingModel::None) {
+    const double I_r = 1.4 * mi * radi * radi;
+    Vec3 Mh{wl.roll[0][k], wl.roll[1][k], wl.roll[2][k]};
+    const Vec3 M = model::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    if (kp.update_history)
+      for (int a = 0; a < 3; ++a) wl.roll[a][k] = Mh[a];
+    ti = ti - M;
+  }
+  for (int a = 0; a < 3; ++a) {
+    wl.force[a][k] = F[a];
+    wl.torque[a][k] = ti[a];
+  }
+}
+
+// Contacts k .. k+W-1: wall_contact lane-wise. The wall's data (axis, side, position,
+// velocity, material) are per lane, read in a scalar pass; particle state is gathered.
+template <RollingModel R, bool Friction, bool Damping>
+inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const ConstantsSoA& cs,
+                       std::size_t nt, const KernelParams& kp, double K_r, WallContactList& wl, std::size_t k) {
+  const double dt = kp.dt;
+  const B zero(0.0);
+  const V3 zero3{zero, zero, zero};
+
+  Lanes li, lc;
+  alignas(kAlign) double xa[W], pos[W], sign[W], wv[3][W];
+  alignas(kAlign) bool upper[W], on_axis[3][W];
+  for (std::size_t l = 0; l < W; ++l) {
+    const Wall& w = walls[wl.wall[k + l]];
+    const std::uint32_t i = wl.i[k + l];
+    li.idx[l] = i;
+    lc.idx[l] = static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(w.type));
+    xa[l] = p.x[static_cast<std::size_t>(w.axis)][i];
+    pos[l] = w.position;
+    sign[l] = w.normal_sign();
+    upper[l] = w.upper;
+    for (int a = 0; a < 3; ++a) {
+      wv[a][l] = w.velocity[a];
+      on_axis[a][l] = w.axis == a;
+    }
+  }
+  li.load();
+  lc.load();
+
+  const B radi = gather(p.radius, li);
+  const B bxa = B::load_aligned(xa), bpos = B::load_aligned(pos);
+  const B dist = xsimd::select(BB::load_aligned(upper), bpos - bxa, bxa - bpos);
+  const BB closed = !(dist > radi);  // walls touch at zero overlap already
+  if (!xsimd::any(closed)) {  // wall history is always reset when open
+    for (std::size_t l = 0; l < W; ++l) wl.touching[k + l] = 0;
+    store3(wl.shear, k, zero3);
+    store3(wl.roll, k, zero3);
+    store3(wl.force, k, zero3);
+    store3(wl.torque, k, zero3);
+    return;
+  }
+  const model::simd::PairConstantsB<B> c = cs.gather(lc);
+  const B dn = B::load_aligned(sign) * dist;  // from the contact point to the centre
+  const V3 d{xsimd::select(BB::load_aligned(on_axis[0]), dn, zero),
+             xsimd::select(BB::load_aligned(on_axis[1]), dn, zero),
+             xsimd::select(BB::load_aligned(on_axis[2]), dn, zero)};
+  const B r = dist;
+  const B rinv = B(1.0) / r;
+  const V3 en{d.x * rinv, d.y * rinv, d.z * rinv};
+  const B deltan = radi - r;
+  const B mi = gather(p.mass, li);
+  const B reff = radi;
+
+  const V3 vi = gather3(p.v, li);
+  const V3 vr{vi.x - B::load_aligned(wv[0]), vi.y - B::load_aligned(wv[1]), vi.z - B::load_aligned(wv[2])};
+  const B vn = vr.x * en.x + vr.y * en.y + vr.z * en.z;
+  const B cr = radi - B(0.5) * deltan;
+  V3 wr = zero3;
+  if constexpr (Friction || R != RollingModel::None) {
+    const V3 wi = gather3(p.omega, li);
+    wr = {cr * wi.x * rinv, cr * wi.y * rinv, cr * wi.z * rinv};
+  }
+  const model::simd::NormalB<B> nm = model::simd::hertz<Damping>(c, reff, mi, deltan, vn);
+  V3 F{nm.Fn * en.x, nm.Fn * en.y, nm.Fn * en.z};
+  V3 ti = zero3;
+  if constexpr (Friction) {
+    const V3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
+    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
+                 vt.z - (d.y * wr.x - d.x * wr.y)};
+    V3 s = load3(wl.shear, k);
+    const V3 Ft =
+        model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    store3(wl.shear, k, select3(closed, s, zero3));
+    F = {F.x + Ft.x, F.y + Ft.y, F.z + Ft.z};
+    const V3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};
+    ti = {flip_sign(cr) * tor.x, flip_sign(cr) * tor.y, flip_sign(cr) * tor.z};
+  } else {
+    store3(wl.shear, k, select3(closed, load3(wl.shear, k), zero3));
+  }
+  const V3 M_old = load3(wl.roll, k);
+  if constexpr (R != RollingModel::None) {
+    // Rolling against a wall sees w_i (r_i - delta/2) / (r_i - delta) (LIGGGHTS quirk).
+    const B I_r = B(1.4) * mi * radi * radi;
+    V3 Mh = M_old;
+    const V3 M = model::simd::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    store3(wl.roll, k, select3(closed, kp.update_history ? Mh : M_old, zero3));
+    ti = {ti.x - M.x, ti.y - M.y, ti.z - M.z};
+  } else {
+    store3(wl.roll, k, select3(closed, M_old, zero3));
+  }
+  store3(wl.force, k, select3(closed, F, zero3));
+  store3(wl.torque, k, select3(closed, ti, zero3));
+  store_touching(wl.touching.data() + k, closed);
+}
+
+template <RollingModel R, bool Friction, bool Damping>
+void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
+               const KernelParams& kp, WallContactList& wl) {
+  const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
+  const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
+  const ConstantsSoA cs(mt);
+  const std::size_t n = wl.size();
+  const std::int64_t nb = static_cast<std::int64_t>(n / W);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t b = 0; b < nb; ++b)
+    wall_batch<R, Friction, Damping>(p, walls, cs, nt, kp, K_r, wl, static_cast<std::size_t>(b) * W);
+  for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
+    wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, k);
+}
+
+template <RollingModel R>
+void wall_dispatch_flags(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
+                         const KernelParams& kp, WallContactList& wl) {
+  if (kp.friction) {
+    if (kp.damping) wall_loop<R, true, true>(p, walls, mt, kp, wl);
+    else wall_loop<R, true, false>(p, walls, mt, kp, wl);
+  } else {
+    if (kp.damping) wall_loop<R, false, true>(p, walls, mt, kp, wl);
+    else wall_loop<R, false, false>(p, walls, mt, kp, wl);
+  }
+}
+
+}  // namespace
+
 void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                       PairList& pl) {
-  pair_forces(p, dom, mt, kp, pl);
+  switch (kp.rolling) {
+    case RollingModel::None: return pair_dispatch_flags<RollingModel::None>(p, dom, mt, kp, pl);
+    case RollingModel::Epsd: return pair_dispatch_flags<RollingModel::Epsd>(p, dom, mt, kp, pl);
+    case RollingModel::Epsd2: return pair_dispatch_flags<RollingModel::Epsd2>(p, dom, mt, kp, pl);
+    case RollingModel::Epsd3: return pair_dispatch_flags<RollingModel::Epsd3>(p, dom, mt, kp, pl);
+  }
 }
 
 void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                       const KernelParams& kp, WallContactList& wl) {
-  wall_forces(p, walls, mt, kp, wl);
+  switch (kp.rolling) {
+    case RollingModel::None: return wall_dispatch_flags<RollingModel::None>(p, walls, mt, kp, wl);
+    case RollingModel::Epsd: return wall_dispatch_flags<RollingModel::Epsd>(p, walls, mt, kp, wl);
+    case RollingModel::Epsd2: return wall_dispatch_flags<RollingModel::Epsd2>(p, walls, mt, kp, wl);
+    case RollingModel::Epsd3: return wall_dispatch_flags<RollingModel::Epsd3>(p, walls, mt, kp, wl);
+  }
 }
 
 }  // namespace qs

@@ -11,6 +11,11 @@ add_executable(qs_tests
 target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit")
 
+# Bitwise determinism across thread counts and kernel flavours.
+add_executable(qs_determinism test_determinism.cpp)
+target_link_libraries(qs_determinism PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
+gtest_discover_tests(qs_determinism DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "determinism" TIMEOUT 900)
+
 # Parity with LIGGGHTS 3.8.0 (runs the Debian liggghts binary; skipped without it).
 add_executable(qs_parity test_liggghts_parity.cpp)
 target_link_libraries(qs_parity PRIVATE quicksand_app GTest::gtest GTest::gtest_main)

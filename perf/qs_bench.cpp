@@ -1,0 +1,201 @@
+// Benchmark driver for perf/vs-liggghts.sh and the scaling table.
+//   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
+//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar]   median steps/s (JSON line)
+//   qs_bench export STATE.lmp DIR STEPS                   LIGGGHTS input for the same run
+// Materials and time step are the paper's (Table 1): rho 2650, E 70 GPa, nu 0.25,
+// e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
+#include <fmt/format.h>
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "app/liggghts_bridge.hpp"
+#include "engine/error.hpp"
+#include "engine/system.hpp"
+#include "kernels/kernels.hpp"
+
+namespace {
+
+constexpr double kDt = 2e-9;
+
+qs::System paper_system(double density_scale) {
+  qs::System s;
+  s.materials = qs::MaterialTable({qs::Material{"sand", 2650 * density_scale, 7e10, 0.25}},
+                                  qs::PairCoefficients{0.8, 0.5, 0.1, 0.3});
+  s.domain.periodic = {true, true, true};
+  s.settings.rolling = qs::RollingModel::Epsd3;
+  s.settings.rolling_stiffness = 2.25;
+  s.settings.lifetime = qs::HistoryLifetime::Liggghts;  // same as the LIGGGHTS twin
+  s.settings.dt = kDt;
+  s.settings.skin = 0.11e-3 * 0.25;
+  return s;
+}
+
+// Ottawa F65 gradation (study.md): CVD(d) = I_x(2,4), x = (d - 0.11)/(0.44 - 0.11) mm.
+double cvd(double x) { return 1.0 - std::pow(1 - x, 5) - 5 * x * std::pow(1 - x, 4); }
+
+std::vector<double> f65_diameters(std::size_t n) {
+  const int classes = 10;
+  const double dmin = 0.11e-3, dmax = 0.44e-3, w = (dmax - dmin) / classes;
+  std::vector<double> num(classes), dc(classes);
+  double tot = 0;
+  for (int c = 0; c < classes; ++c) {
+    dc[static_cast<std::size_t>(c)] = dmin + (c + 0.5) * w;
+    const double vf = cvd((c + 1.0) / classes) - cvd(static_cast<double>(c) / classes);
+    num[static_cast<std::size_t>(c)] = vf / std::pow(dc[static_cast<std::size_t>(c)], 3);
+    tot += num[static_cast<std::size_t>(c)];
+  }
+  std::vector<double> d;
+  double acc = 0;
+  for (int c = 0; c < classes; ++c) {
+    acc += num[static_cast<std::size_t>(c)] / tot;
+    const std::size_t upto = (c == classes - 1) ? n : static_cast<std::size_t>(std::llround(acc * static_cast<double>(n)));
+    while (d.size() < upto) d.push_back(dc[static_cast<std::size_t>(c)]);
+  }
+  return d;
+}
+
+double pressure(const qs::System& s) {
+  const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
+  return (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
+}
+
+int prepare(std::size_t n, const std::string& out) {
+  // Mass scaling by 1e4 during preparation (dt x 100); the real density is restored.
+  const double mscale = 1e4;
+  qs::System s = paper_system(mscale);
+  s.settings.dt = kDt * 100;
+  const std::vector<double> d = f65_diameters(n);
+  const int side = static_cast<int>(std::ceil(std::cbrt(static_cast<double>(n))));
+  const double spacing = 1.02 * 0.44e-3;
+  for (int a = 0; a < 3; ++a) s.domain.hi[static_cast<std::size_t>(a)] = side * spacing;
+  std::mt19937_64 rng(12345);
+  std::vector<std::size_t> sites(static_cast<std::size_t>(side) * side * side);
+  for (std::size_t k = 0; k < sites.size(); ++k) sites[k] = k;
+  std::shuffle(sites.begin(), sites.end(), rng);
+  for (std::size_t k = 0; k < n; ++k) {
+    const std::size_t c = sites[k];
+    const qs::Vec3 x{(c % side + 0.5) * spacing, ((c / side) % side + 0.5) * spacing, (c / (side * side) + 0.5) * spacing};
+    s.particles.add(static_cast<std::int64_t>(k + 1), 0, 0.5 * d[k], 2650 * mscale, x);
+  }
+  // Preparation friction mu_1 = 0.1 (as PA-D), then the paper's 0.5 in the result.
+  s.materials.set_pair(0, 0, qs::PairCoefficients{0.8, 0.1, 0.1, 0.3});
+  s.setup();
+  const double target = 1e5;
+  // Strain-rate servo on the periodic cell: fast while the packing is a gas (mean
+  // coordination below 2), then proportional to the pressure error with a cap that
+  // keeps the inertial number near 1e-2; a light viscous damping settles it.
+  for (int it = 0; it < 600000; ++it) {
+    const double p = pressure(s);
+    const double err = (target - p) / target;
+    const double z = 2.0 * static_cast<double>(s.contact_count()) / static_cast<double>(n);
+    const double rate = z < 2.0 ? 2e-5 : std::clamp(3e-6 * err, -1e-6, 3e-6);
+    const double L = s.domain.length(0) * (1.0 - rate);
+    for (int a = 0; a < 3; ++a) s.set_periodic_length(a, L);
+    for (int a = 0; a < 3; ++a)
+      for (std::size_t i = 0; i < s.particles.size(); ++i) {
+        s.particles.v[a][i] *= 0.9995;
+        s.particles.omega[a][i] *= 0.9995;
+      }
+    s.advance();
+    if (it % 5000 == 0) {
+      fmt::print(stderr, "prepare: step {} p = {:.4g} Pa, L = {:.5g} m, z = {:.3f}\n", it, p, L, z);
+      if (std::abs(err) < 0.01 && z > 3.5) break;
+    }
+  }
+  // Back to the real density, at rest.
+  qs::System r = paper_system(1.0);
+  r.domain = s.domain;
+  std::vector<std::size_t> order(s.particles.size());
+  for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
+  std::sort(order.begin(), order.end(), [&](auto a, auto b) { return s.particles.id[a] < s.particles.id[b]; });
+  for (auto i : order) r.particles.add(s.particles.id[i], 0, s.particles.radius[i], 2650, s.particles.pos(i));
+  qs::LiggghtsExport e;
+  e.steps = 0;
+  qs::write_liggghts(r, std::filesystem::path(out).parent_path().string(), [&] {
+    qs::LiggghtsExport x;
+    x.data_file = std::filesystem::path(out).filename().string();
+    x.input_file = x.data_file + ".in";
+    return x;
+  }());
+  fmt::print("prepared {} particles, p = {:.4g} Pa, box {:.6g} m, solid fraction {:.4f}\n", n, pressure(s),
+             s.domain.length(0), [&] {
+               double v = 0;
+               for (double rr : s.particles.radius) v += 4.0 / 3.0 * M_PI * rr * rr * rr;
+               return v / s.domain.volume();
+             }());
+  return 0;
+}
+
+qs::System load(const std::string& state) {
+  qs::System s = paper_system(1.0);
+  qs::read_liggghts_data(state, s);
+  s.domain.periodic = {true, true, true};
+  return s;
+}
+
+int time_run(const std::string& state, std::int64_t steps, int threads, int reps, bool scalar) {
+  omp_set_num_threads(threads);
+  std::vector<double> sps;
+  double p_end = 0, contacts = 0, pair_ns = 0;
+  std::size_t n = 0;
+  for (int r = 0; r < reps; ++r) {
+    qs::System s = load(state);
+    if (scalar) s.settings.kernel = qs::KernelFlavour::Scalar;
+    s.setup();
+    s.times = {};
+    const auto t0 = std::chrono::steady_clock::now();
+    s.run(steps);
+    const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    sps.push_back(static_cast<double>(steps) / el);
+    p_end = pressure(s);
+    contacts = static_cast<double>(s.contact_count()) / static_cast<double>(s.particles.size());
+    n = s.particles.size();
+    pair_ns = 1e9 * s.times.pair / (static_cast<double>(steps) * static_cast<double>(s.contact_count()));
+  }
+  std::sort(sps.begin(), sps.end());
+  const double med = sps[sps.size() / 2];
+  fmt::print("{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
+             "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
+             "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"runs\": [{}]}}\n",
+             n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
+             1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end,
+             fmt::join(sps, ", "));
+  return 0;
+}
+
+int export_run(const std::string& state, const std::string& dir, std::int64_t steps) {
+  qs::System s = load(state);
+  s.setup();
+  qs::LiggghtsExport e;
+  e.steps = steps;
+  e.thermo_every = steps;
+  e.dump_every = 0;
+  e.processors = "* * *";
+  qs::write_liggghts(s, dir, e);
+  fmt::print("wrote {}/in.lmp and data.lmp ({} steps)\n", dir, steps);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  try {
+    const std::vector<std::string> a(argv + 1, argv + argc);
+    if (a.size() >= 3 && a[0] == "prepare") return prepare(std::stoul(a[1]), a[2]);
+    if (a.size() >= 5 && a[0] == "time")
+      return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), a.size() > 5 && a[5] == "scalar");
+    if (a.size() >= 4 && a[0] == "export") return export_run(a[1], a[2], std::stoll(a[3]));
+    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS\n");
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "qs_bench: {}\n", e.what());
+    return 1;
+  }
+}
