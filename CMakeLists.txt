@@ -64,3 +64,6 @@ endif()
 # Benchmarks (perf/): not part of the tests.
 add_executable(qs_bench perf/qs_bench.cpp)
 target_link_libraries(qs_bench PRIVATE quicksand_app)
+find_package(benchmark REQUIRED)
+add_executable(qs_bench_kernels perf/bench_kernels.cpp)
+target_link_libraries(qs_bench_kernels PRIVATE quicksand_app benchmark::benchmark)

@@ -117,16 +117,8 @@ void System::setup() {
     }
   }
 
-  for (std::size_t i = 0; i < n; ++i) {
-    const int g = particles.glue[i];
-    if (g == kFree) continue;
-    const Vec3 vw = g >= 0 ? walls[static_cast<std::size_t>(g)].velocity : Vec3{};
-    for (int a = 0; a < 3; ++a) {
-      particles.v[a][i] = vw[a];
-      particles.omega[a][i] = 0.0;
-    }
-  }
   refresh_integration_factors();
+  impose_glued_motion();
   rebuild();
   check_glued_layout();
   compute_forces(true);
@@ -163,9 +155,15 @@ void System::refresh_integration_factors() {
   const std::size_t n = particles.size();
   dtfm_.resize(n);
   dtirot_.resize(n);
+  glued_.clear();
   for (std::size_t i = 0; i < n; ++i) {
-    dtfm_[i] = dtf / particles.mass[i];
-    dtirot_[i] = dtfrotate / (particles.radius[i] * particles.radius[i] * particles.mass[i]);
+    // Glued and frozen particles get zero factors: the kicks leave their imposed
+    // velocity untouched and the drift moves them with it, so the time loop needs no
+    // per-particle branch.
+    const bool free = particles.glue[i] == kFree;
+    dtfm_[i] = free ? dtf / particles.mass[i] : 0.0;
+    dtirot_[i] = free ? dtfrotate / (particles.radius[i] * particles.radius[i] * particles.mass[i]) : 0.0;
+    if (!free) glued_.push_back(static_cast<std::uint32_t>(i));
   }
   factors_dt_ = settings.dt;
 }
@@ -280,22 +278,29 @@ KernelParams System::kernel_params(bool setup_pass) const {
 }
 
 void System::build_adjacency() {
-  // Counting sort of contact ends by particle, in increasing contact index.
-  const std::size_t n = particles.size();
-  auto csr = [n](std::vector<std::uint32_t>& start, std::vector<std::uint32_t>& adj, std::size_t m, auto ends) {
-    start.assign(n + 1, 0);
-    for (std::size_t k = 0; k < m; ++k) ends(k, [&](std::uint32_t p, std::uint32_t) { ++start[p + 1]; });
-    for (std::size_t i = 0; i < n; ++i) start[i + 1] += start[i];
-    adj.resize(start[n]);
-    std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-    for (std::size_t k = 0; k < m; ++k) ends(k, [&](std::uint32_t p, std::uint32_t v) { adj[fill[p]++] = v; });
-  };
-  csr(adj_start_, adj_, pairs.size(), [&](std::size_t k, auto&& put) {
-    put(pairs.i[k], static_cast<std::uint32_t>(2 * k));
-    put(pairs.j[k], static_cast<std::uint32_t>(2 * k + 1));
-  });
-  csr(wadj_start_, wadj_, wall_contacts.size(),
-      [&](std::size_t k, auto&& put) { put(wall_contacts.i[k], static_cast<std::uint32_t>(k)); });
+  // Slots: every contact end gets one, grouped by particle (its pairs in increasing
+  // contact index, whichever role, then its wall contacts in increasing index).
+  const std::size_t n = particles.size(), np = pairs.size(), nw = wall_contacts.size();
+  slot_start_.assign(n + 1, 0);
+  for (std::size_t k = 0; k < np; ++k) {
+    ++slot_start_[pairs.i[k] + 1];
+    ++slot_start_[pairs.j[k] + 1];
+  }
+  for (std::size_t k = 0; k < nw; ++k) ++slot_start_[wall_contacts.i[k] + 1];
+  for (std::size_t i = 0; i < n; ++i) slot_start_[i + 1] += slot_start_[i];
+  std::vector<std::uint32_t> fill(slot_start_.begin(), slot_start_.end() - 1);
+  slot_i_.resize(np);
+  slot_j_.resize(np);
+  slot_w_.resize(nw);
+  for (std::size_t k = 0; k < np; ++k) {
+    slot_i_[k] = fill[pairs.i[k]]++;
+    slot_j_[k] = fill[pairs.j[k]]++;
+  }
+  for (std::size_t k = 0; k < nw; ++k) slot_w_[k] = fill[wall_contacts.i[k]]++;
+  for (int a = 0; a < 3; ++a) {
+    slot_f_[a].assign(slot_start_[n], 0.0);
+    slot_t_[a].assign(slot_start_[n], 0.0);
+  }
 }
 
 namespace {
@@ -317,44 +322,53 @@ void System::compute_forces(bool setup_pass) {
   times.wall += since(t0);
   t0 = Clock::now();
 
-  // Per-particle gather in a fixed order (pairs by index, then walls, then gravity):
-  // the same bits for any thread count.
+  // Scatter each contact's force and torques to its particles' slots (every slot has
+  // one writer), then sum each particle's slots in order (pairs by index, then walls,
+  // then gravity): the same bits for any thread count, and a streaming sum. Open
+  // contacts carry zeros, which leave a sum unchanged.
+  const std::int64_t np = static_cast<std::int64_t>(pairs.size());
+  const std::int64_t nw = static_cast<std::int64_t>(wall_contacts.size());
+#pragma omp parallel
+  {
+#pragma omp for schedule(static) nowait
+    for (std::int64_t kk = 0; kk < np; ++kk) {
+      const std::size_t k = static_cast<std::size_t>(kk);
+      const std::uint32_t si = slot_i_[k], sj = slot_j_[k];
+      for (int a = 0; a < 3; ++a) {
+        const double F = pairs.force[a][k];
+        slot_f_[a][si] = F;
+        slot_f_[a][sj] = -F;
+        slot_t_[a][si] = pairs.torque_i[a][k];
+        slot_t_[a][sj] = pairs.torque_j[a][k];
+      }
+    }
+#pragma omp for schedule(static)
+    for (std::int64_t kk = 0; kk < nw; ++kk) {
+      const std::size_t k = static_cast<std::size_t>(kk);
+      const std::uint32_t sw = slot_w_[k];
+      for (int a = 0; a < 3; ++a) {
+        slot_f_[a][sw] = wall_contacts.force[a][k];
+        slot_t_[a][sw] = wall_contacts.torque[a][k];
+      }
+    }
+  }
   auto& f = particles.force;
   auto& t = particles.torque;
   const Vec3 g = settings.gravity;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  const double *sfx = slot_f_[0].data(), *sfy = slot_f_[1].data(), *sfz = slot_f_[2].data();
+  const double *stx = slot_t_[0].data(), *sty = slot_t_[1].data(), *stz = slot_t_[2].data();
 #pragma omp parallel for schedule(static)
   for (std::int64_t ii = 0; ii < n; ++ii) {
     const std::size_t i = static_cast<std::size_t>(ii);
     double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
-    for (std::uint32_t e = adj_start_[i]; e < adj_start_[i + 1]; ++e) {
-      const std::uint32_t k = adj_[e] >> 1;
-      if (!pairs.touching[k]) continue;
-      if (adj_[e] & 1u) {
-        fx -= pairs.force[0][k];
-        fy -= pairs.force[1][k];
-        fz -= pairs.force[2][k];
-        tx += pairs.torque_j[0][k];
-        ty += pairs.torque_j[1][k];
-        tz += pairs.torque_j[2][k];
-      } else {
-        fx += pairs.force[0][k];
-        fy += pairs.force[1][k];
-        fz += pairs.force[2][k];
-        tx += pairs.torque_i[0][k];
-        ty += pairs.torque_i[1][k];
-        tz += pairs.torque_i[2][k];
-      }
-    }
-    for (std::uint32_t e = wadj_start_[i]; e < wadj_start_[i + 1]; ++e) {
-      const std::uint32_t k = wadj_[e];
-      if (!wall_contacts.touching[k]) continue;
-      fx += wall_contacts.force[0][k];
-      fy += wall_contacts.force[1][k];
-      fz += wall_contacts.force[2][k];
-      tx += wall_contacts.torque[0][k];
-      ty += wall_contacts.torque[1][k];
-      tz += wall_contacts.torque[2][k];
+    for (std::uint32_t e = slot_start_[i]; e < slot_start_[i + 1]; ++e) {
+      fx += sfx[e];
+      fy += sfy[e];
+      fz += sfz[e];
+      tx += stx[e];
+      ty += sty[e];
+      tz += stz[e];
     }
     if (particles.glue[i] == kFree) {
       const double m = particles.mass[i];
@@ -384,33 +398,56 @@ void System::compute_forces(bool setup_pass) {
   times.gather += since(t0);
 }
 
+void System::impose_glued_motion() {
+  // Glued particles carry their wall's current velocity (a protocol may change it),
+  // frozen ones stay at rest.
+  for (std::uint32_t i : glued_) {
+    const int g = particles.glue[i];
+    const Vec3 vw = g >= 0 ? walls[static_cast<std::size_t>(g)].velocity : Vec3{};
+    for (int a = 0; a < 3; ++a) {
+      particles.v[a][i] = vw[a];
+      particles.omega[a][i] = 0.0;
+    }
+  }
+}
+
+void System::kick(bool drift) {
+  // v += dt/2 f/m (and x += dt v); w += dt/2 tau / (0.4 m r^2): element-wise the same
+  // operations as nve/sphere, over contiguous arrays, in one parallel region.
+  const double dt = settings.dt;
+  const std::int64_t n = static_cast<std::int64_t>(particles.size());
+  const double* dtfm = dtfm_.data();
+  const double* dtir = dtirot_.data();
+  double *vx = particles.v[0].data(), *vy = particles.v[1].data(), *vz = particles.v[2].data();
+  double *xx = particles.x[0].data(), *xy = particles.x[1].data(), *xz = particles.x[2].data();
+  double *wx = particles.omega[0].data(), *wy = particles.omega[1].data(), *wz = particles.omega[2].data();
+  const double *fx = particles.force[0].data(), *fy = particles.force[1].data(), *fz = particles.force[2].data();
+  const double *tx = particles.torque[0].data(), *ty = particles.torque[1].data(), *tz = particles.torque[2].data();
+#pragma omp parallel for simd schedule(static)
+  for (std::int64_t i = 0; i < n; ++i) {
+    vx[i] += dtfm[i] * fx[i];
+    vy[i] += dtfm[i] * fy[i];
+    vz[i] += dtfm[i] * fz[i];
+    if (drift) {
+      xx[i] += dt * vx[i];
+      xy[i] += dt * vy[i];
+      xz[i] += dt * vz[i];
+    }
+    wx[i] += dtir[i] * tx[i];
+    wy[i] += dtir[i] * ty[i];
+    wz[i] += dtir[i] * tz[i];
+  }
+}
+
 void System::advance() {
   if (!is_setup_) setup();
   if (factors_dt_ != settings.dt) refresh_integration_factors();
   const double dt = settings.dt;
-  const std::int64_t n = static_cast<std::int64_t>(particles.size());
-  auto& p = particles;
   auto t0 = Clock::now();
-  // (1) first half kick and drift
-#pragma omp parallel for schedule(static)
-  for (std::int64_t ii = 0; ii < n; ++ii) {
-    const std::size_t i = static_cast<std::size_t>(ii);
-    if (p.glue[i] != kFree) continue;
-    const double dtfm = dtfm_[i], dtir = dtirot_[i];
-    for (int a = 0; a < 3; ++a) {
-      p.v[a][i] += dtfm * p.force[a][i];
-      p.x[a][i] += dt * p.v[a][i];
-      p.omega[a][i] += dtir * p.torque[a][i];
-    }
-  }
-  // (2) walls and what is glued to them
+  impose_glued_motion();
+  // (1) first half kick and drift; (2) walls move, glued particles with them (drift)
+  kick(true);
   for (auto& w : walls) w.position += dt * w.velocity[w.axis];
-  if (!walls.empty())
-    for (std::int64_t ii = 0; ii < n; ++ii) {
-      const std::size_t i = static_cast<std::size_t>(ii);
-      if (p.glue[i] >= 0)
-        for (int a = 0; a < 3; ++a) p.x[a][i] += dt * p.v[a][i];
-    }
   times.integrate += since(t0);
   // (3) neighbour lists
   t0 = Clock::now();
@@ -420,16 +457,7 @@ void System::advance() {
   compute_forces(false);
   // (5) second half kick
   t0 = Clock::now();
-#pragma omp parallel for schedule(static)
-  for (std::int64_t ii = 0; ii < n; ++ii) {
-    const std::size_t i = static_cast<std::size_t>(ii);
-    if (p.glue[i] != kFree) continue;
-    const double dtfm = dtfm_[i], dtir = dtirot_[i];
-    for (int a = 0; a < 3; ++a) {
-      p.v[a][i] += dtfm * p.force[a][i];
-      p.omega[a][i] += dtir * p.torque[a][i];
-    }
-  }
+  kick(false);
   ++step;
   time = static_cast<double>(step) * dt;
   times.integrate += since(t0);

@@ -105,6 +105,8 @@ class System {
   void rebuild();
   bool needs_rebuild() const;
   void refresh_integration_factors();
+  void kick(bool drift);
+  void impose_glued_motion();
   void check_glued_layout() const;
   void build_adjacency();
   KernelParams kernel_params(bool setup_pass) const;
@@ -113,11 +115,13 @@ class System {
   std::array<std::vector<double>, 3> x_at_build_;
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
-  std::vector<double> dtfm_, dtirot_;
-  // Per-particle contact adjacency (CSR), rebuilt with the lists: entry = 2 k + role
-  // (role 0: the particle is i of pair k, 1: it is j), in increasing k, so the
-  // parallel gather adds every particle's contacts in one fixed order.
-  std::vector<std::uint32_t> adj_start_, adj_, wadj_start_, wadj_;
+  std::vector<double> dtfm_, dtirot_;  // zero for glued and frozen particles
+  std::vector<std::uint32_t> glued_;  // indices of glued and frozen particles
+  // Contact slots (CSR by particle), rebuilt with the lists: slot_i_[k], slot_j_[k]
+  // and slot_w_[k] are where pair k's two ends and wall contact k write; particle i
+  // sums slots [slot_start_[i], slot_start_[i+1]) in that fixed order.
+  std::vector<std::uint32_t> slot_start_, slot_i_, slot_j_, slot_w_;
+  std::array<std::vector<double>, 3> slot_f_, slot_t_;
   KernelFeatures features_;
   double factors_dt_ = -1.0;
   bool is_setup_ = false;

@@ -106,7 +106,7 @@ int prepare(std::size_t n, const std::string& out) {
     s.advance();
     if (it % 5000 == 0) {
       fmt::print(stderr, "prepare: step {} p = {:.4g} Pa, L = {:.5g} m, z = {:.3f}\n", it, p, L, z);
-      if (std::abs(err) < 0.01 && z > 3.5) break;
+      if (std::abs(err) < 0.02 && z > 3.5) break;
     }
   }
   // Back to the real density, at rest.
@@ -144,6 +144,7 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
   omp_set_num_threads(threads);
   std::vector<double> sps;
   double p_end = 0, contacts = 0, pair_ns = 0;
+  qs::PhaseTimes phases;
   std::size_t n = 0;
   for (int r = 0; r < reps; ++r) {
     qs::System s = load(state);
@@ -158,15 +159,17 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
     contacts = static_cast<double>(s.contact_count()) / static_cast<double>(s.particles.size());
     n = s.particles.size();
     pair_ns = 1e9 * s.times.pair / (static_cast<double>(steps) * static_cast<double>(s.contact_count()));
+    phases = s.times;
   }
   std::sort(sps.begin(), sps.end());
   const double med = sps[sps.size() / 2];
   fmt::print("{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
              "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
-             "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"runs\": [{}]}}\n",
+             "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
+             "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}]}}\n",
              n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
-             1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end,
-             fmt::join(sps, ", "));
+             1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
+             phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "));
   return 0;
 }
 

@@ -7,6 +7,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/install-deps.sh
 jobs=$(nproc)
+# Tests run side by side (ctest -j) on a shared machine: OpenMP threads that sleep
+# when idle, one thread unless a test sets its own count (the determinism tests do).
+export OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=1
 
 cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build -j "$jobs"
