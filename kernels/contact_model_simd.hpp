@@ -6,9 +6,9 @@
 // (including `Ft = {}` giving +0). SI units; conventions as in contact_model.hpp.
 #pragma once
 // GCC 12 reports a false -Wmaybe-uninitialized inside the AVX-512 intrinsics headers
-// (their _mm512_undefined_pd() pass-through operand; fixed in GCC 13). The warning is
-// attributed to the header's lines, so silencing it while the headers are parsed is
-// enough; this header must therefore be the first to include xsimd.
+// (the _mm512_undefined_pd() pass-through operand of e.g. _mm512_sqrt_pd). The warning
+// is attributed to the header's lines, so silencing it while the headers are parsed
+// is enough; this header must therefore be the first to include xsimd.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
@@ -97,14 +97,18 @@ inline Vec3B<B> tangential(Vec3B<B>& s, const Vec3B<B>& vtr, const Vec3B<B>& en,
   const auto sliding = Ft_shear > Ft_friction;
   const auto rescale = sliding && not_equal(shrmag, B(0.0));
   // Sliding side: cap, then store the capped spring (scalar: Ft = {} if |s| = 0).
-  const B ratio = Ft_friction / Ft_shear;
-  const Vec3B<B> Fc{Ft.x * ratio, Ft.y * ratio, Ft.z * ratio};
-  s.x = xsimd::select(rescale, flip_sign(Fc.x) / kt, s.x);
-  s.y = xsimd::select(rescale, flip_sign(Fc.y) / kt, s.y);
-  s.z = xsimd::select(rescale, flip_sign(Fc.z) / kt, s.z);
+  // Skipped (4 divisions) when no lane slides: the selects would discard it.
   const B zero(0.0);
-  Vec3B<B> out{xsimd::select(rescale, Fc.x, zero), xsimd::select(rescale, Fc.y, zero),
-               xsimd::select(rescale, Fc.z, zero)};
+  Vec3B<B> out{zero, zero, zero};
+  if (xsimd::any(rescale)) {
+    const B ratio = Ft_friction / Ft_shear;
+    const Vec3B<B> Fc{Ft.x * ratio, Ft.y * ratio, Ft.z * ratio};
+    s.x = xsimd::select(rescale, flip_sign(Fc.x) / kt, s.x);
+    s.y = xsimd::select(rescale, flip_sign(Fc.y) / kt, s.y);
+    s.z = xsimd::select(rescale, flip_sign(Fc.z) / kt, s.z);
+    out = {xsimd::select(rescale, Fc.x, zero), xsimd::select(rescale, Fc.y, zero),
+           xsimd::select(rescale, Fc.z, zero)};
+  }
   // Sticking side: spring plus dashpot.
   if constexpr (Damping) {
     out.x = xsimd::select(sliding, out.x, Ft.x - gammat * vtr.x);
@@ -141,10 +145,13 @@ inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, do
   const B mag = xsimd::sqrt(M.x * M.x + M.y * M.y + M.z * M.z);
   const B Mmax = xsimd::abs(Fn) * reff * mu_r;
   const auto capped = mag > Mmax;
-  const B factor = Mmax / mag;
-  Mh.x = xsimd::select(capped, M.x * factor, M.x);
-  Mh.y = xsimd::select(capped, M.y * factor, M.y);
-  Mh.z = xsimd::select(capped, M.z * factor, M.z);
+  Mh = M;
+  if (xsimd::any(capped)) {  // skipped when no lane is capped (one division)
+    const B factor = Mmax / mag;
+    Mh.x = xsimd::select(capped, M.x * factor, M.x);
+    Mh.y = xsimd::select(capped, M.y * factor, M.y);
+    Mh.z = xsimd::select(capped, M.z * factor, M.z);
+  }
   if constexpr (R != RollingModel::Epsd2) {
     const B coef = eta_r * B(2.0) * xsimd::sqrt(I_r * kr);
     return {xsimd::select(capped, Mh.x, M.x + coef * wt.x), xsimd::select(capped, Mh.y, M.y + coef * wt.y),

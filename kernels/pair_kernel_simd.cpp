@@ -11,7 +11,10 @@
 #include "contact_model_simd.hpp"  // first: it includes xsimd (see there)
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
+#include <cstring>
+#include <type_traits>
 #include <vector>
 
 #include "contact_model.hpp"
@@ -40,22 +43,58 @@ struct Lanes {
   void load() { b = BI::load_aligned(idx); }
 };
 
-#ifndef QS_SIMD_GATHER
-#define QS_SIMD_GATHER 1
-#endif
-inline B gather(const std::vector<double>& a, const Lanes& l) {
-#if QS_SIMD_GATHER == 1 && XSIMD_WITH_AVX512F
-  return _mm512_i64gather_pd(l.b, a.data(), sizeof(double));
-#elif QS_SIMD_GATHER == 1 && XSIMD_WITH_AVX2
-  return _mm256_i64gather_pd(a.data(), l.b, sizeof(double));
-#elif QS_SIMD_GATHER == 2
-  return B::gather(a.data(), l.b);
+// One double per lane from base[idx]. xsimd 8.1's batch::gather never reaches the
+// AVX2 / AVX-512 gather instructions for doubles (its call passes two explicit
+// template arguments to their one-parameter overloads, so the generic element-wise
+// version wins); the intrinsics are used directly where available.
+inline B gather(const double* base, const Lanes& l) {
+// (The masked forms with a zero source avoid GCC 12's false -Wuninitialized on the
+// unmasked ones, whose pass-through operand is _mm*_undefined_pd().)
+#if XSIMD_WITH_AVX512F
+  static_assert(W == 8);
+  return _mm512_mask_i64gather_pd(_mm512_setzero_pd(), 0xFF, l.b, base, sizeof(double));
+#elif XSIMD_WITH_AVX2
+  static_assert(W == 4);
+  return _mm256_mask_i64gather_pd(_mm256_setzero_pd(), base, l.b, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)),
+                                  sizeof(double));
 #else
   alignas(kAlign) double buf[W];
-  for (std::size_t q = 0; q < W; ++q) buf[q] = a[static_cast<std::size_t>(l.idx[q])];
+  for (std::size_t q = 0; q < W; ++q) buf[q] = base[l.idx[q]];
   return B::load_aligned(buf);
 #endif
 }
+inline B gather(const std::vector<double>& a, const Lanes& l) { return gather(a.data(), l); }
+
+// W consecutive int8 (periodic image offsets) as doubles, exactly as the scalar
+// int-to-double conversion.
+inline B load_int8(const std::int8_t* src) {
+#if XSIMD_WITH_AVX512F
+  std::int64_t raw;
+  std::memcpy(&raw, src, sizeof raw);
+  return _mm512_maskz_cvtepi32_pd(0xFF, _mm256_cvtepi8_epi32(_mm_cvtsi64_si128(raw)));
+#elif XSIMD_WITH_AVX2
+  std::int32_t raw;
+  std::memcpy(&raw, src, sizeof raw);
+  return _mm256_cvtepi32_pd(_mm_cvtepi8_epi32(_mm_cvtsi32_si128(raw)));
+#else
+  alignas(kAlign) double buf[W];
+  for (std::size_t q = 0; q < W; ++q) buf[q] = src[q];
+  return B::load_aligned(buf);
+#endif
+}
+
+// Lane mask from bit l of `bits` (lane l set when the bit is).
+inline BB mask_from_bits(unsigned bits) {
+  static_assert(W <= 8 * sizeof(unsigned));
+#if XSIMD_WITH_AVX512F
+  return BB(static_cast<__mmask8>(bits));
+#else
+  alignas(kAlign) bool buf[W];
+  for (std::size_t q = 0; q < W; ++q) buf[q] = (bits >> q) & 1u;
+  return BB::load_aligned(buf);
+#endif
+}
+
 inline V3 gather3(const std::array<std::vector<double>, 3>& a, const Lanes& l) {
   return {gather(a[0], l), gather(a[1], l), gather(a[2], l)};
 }
@@ -79,26 +118,26 @@ inline void store_touching(std::uint8_t* dst, const BB& closed) {
   for (std::size_t l = 0; l < W; ++l) dst[l] = t[l] ? 1 : 0;
 }
 
-// Pair constants as structure of arrays, so each field is one gather.
-struct ConstantsSoA {
-  std::vector<double> Yeff, Geff, beta, mu, mu_r, eta_r;
-  explicit ConstantsSoA(const MaterialTable& mt) {
-    const std::size_t n = static_cast<std::size_t>(mt.ntypes()) * static_cast<std::size_t>(mt.ntypes());
-    const PairConstants* pc = mt.constants_data();
-    for (std::size_t q = 0; q < n; ++q) {
-      Yeff.push_back(pc[q].Yeff);
-      Geff.push_back(pc[q].Geff);
-      beta.push_back(pc[q].beta);
-      mu.push_back(pc[q].mu);
-      mu_r.push_back(pc[q].mu_r);
-      eta_r.push_back(pc[q].eta_r);
-    }
+// Pair constants straight from the material table (an array of PairConstants, six
+// doubles each): lane index = 6 * pair index, one gather per field.
+static_assert(std::is_standard_layout_v<PairConstants> && sizeof(PairConstants) == 6 * sizeof(double),
+              "PairConstants must stay six contiguous doubles for the constant gathers");
+constexpr std::int64_t kConstantsStride = 6;
+// When every lane has the same type pair (always, in single-material scenes) the
+// constants are broadcast instead.
+inline model::simd::PairConstantsB<B> gather_constants(const PairConstants* pc, const Lanes& l) {
+  bool uniform = true;
+  for (std::size_t q = 1; q < W; ++q) uniform = uniform && l.idx[q] == l.idx[0];
+  if (uniform) {
+    const PairConstants& c = pc[l.idx[0] / kConstantsStride];
+    return {B(c.Yeff), B(c.Geff), B(c.beta), B(c.mu), B(c.mu_r), B(c.eta_r)};
   }
-  model::simd::PairConstantsB<B> gather(const Lanes& l) const {
-    return {qs::gather(Yeff, l), qs::gather(Geff, l), qs::gather(beta, l),
-            qs::gather(mu, l),   qs::gather(mu_r, l), qs::gather(eta_r, l)};
-  }
-};
+  const double* base = reinterpret_cast<const double*>(pc);
+  constexpr std::size_t d = sizeof(double);
+  return {gather(base + offsetof(PairConstants, Yeff) / d, l), gather(base + offsetof(PairConstants, Geff) / d, l),
+          gather(base + offsetof(PairConstants, beta) / d, l), gather(base + offsetof(PairConstants, mu) / d, l),
+          gather(base + offsetof(PairConstants, mu_r) / d, l), gather(base + offsetof(PairConstants, eta_r) / d, l)};
+}
 
 // ---------------------------------------------------------------------------------
 // Particle pairs
@@ -185,9 +224,10 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
   }
 }
 
-// Contacts k .. k+W-1: pair_contact lane-wise.   ~ 190 flops + 6 sqrt + 4 div per lane
+// Contacts k .. k+W-1: pair_contact lane-wise. Per lane ~ 200 flops, 7 sqrt and 9
+// divisions (5 of them skipped in batches where no lane slides or caps its rolling).
 template <RollingModel R, bool Friction, bool Damping>
-inline void pair_batch(const Particles& p, const double (&L)[3], const ConstantsSoA& cs, std::size_t nt,
+inline void pair_batch(const Particles& p, const double (&L)[3], const PairConstants* pc, std::size_t nt,
                        const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
   const double dt = kp.dt;
   const B zero(0.0);
@@ -195,20 +235,18 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const Constants
   const bool clear_open = kp.lifetime == HistoryLifetime::Contact;
 
   Lanes li, lj;
-  alignas(kAlign) double img[3][W];
   for (std::size_t l = 0; l < W; ++l) {
     li.idx[l] = pl.i[k + l];
     lj.idx[l] = pl.j[k + l];
-    for (int a = 0; a < 3; ++a) img[a][l] = pl.image[a][k + l];
   }
   li.load();
   lj.load();
 
   // Form the partner's image first, then subtract (LIGGGHTS' rounding).
   const V3 xi = gather3(p.x, li), xjr = gather3(p.x, lj);
-  const B xj = xjr.x + B::load_aligned(img[0]) * B(L[0]);
-  const B yj = xjr.y + B::load_aligned(img[1]) * B(L[1]);
-  const B zj = xjr.z + B::load_aligned(img[2]) * B(L[2]);
+  const B xj = xjr.x + load_int8(pl.image[0].data() + k) * B(L[0]);
+  const B yj = xjr.y + load_int8(pl.image[1].data() + k) * B(L[1]);
+  const B zj = xjr.z + load_int8(pl.image[2].data() + k) * B(L[2]);
   const V3 d{xi.x - xj, xi.y - yj, xi.z - zj};
   const B rsq = d.x * d.x + d.y * d.y + d.z * d.z;
   const B radi = gather(p.radius, li), radj = gather(p.radius, lj);
@@ -228,15 +266,16 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const Constants
   }
 
   Lanes lc;
-  alignas(kAlign) bool glued_i[W], glued_j[W];
+  unsigned glued_i = 0, glued_j = 0;
   for (std::size_t l = 0; l < W; ++l) {
     const std::size_t i = static_cast<std::size_t>(li.idx[l]), j = static_cast<std::size_t>(lj.idx[l]);
-    lc.idx[l] = static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(p.type[j]));
-    glued_i[l] = p.glue[i] != kFree;
-    glued_j[l] = p.glue[j] != kFree;
+    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt +
+                                                             static_cast<std::size_t>(p.type[j]));
+    glued_i |= static_cast<unsigned>(p.glue[i] != kFree) << l;
+    glued_j |= static_cast<unsigned>(p.glue[j] != kFree) << l;
   }
   lc.load();
-  const model::simd::PairConstantsB<B> c = cs.gather(lc);
+  const model::simd::PairConstantsB<B> c = gather_constants(pc, lc);
 
   const B r = xsimd::sqrt(rsq);
   const B rinv = B(1.0) / r;
@@ -245,8 +284,10 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const Constants
   const B mi = gather(p.mass, li), mj = gather(p.mass, lj);
   // A frozen or glued partner has infinite mass: m* is the other one's mass.
   B meff = mi * mj / (mi + mj);
-  meff = xsimd::select(BB::load_aligned(glued_i), mj, meff);
-  meff = xsimd::select(BB::load_aligned(glued_j), mi, meff);
+  if (glued_i | glued_j) {
+    meff = xsimd::select(mask_from_bits(glued_i), mj, meff);
+    meff = xsimd::select(mask_from_bits(glued_j), mi, meff);
+  }
   const B reff = radi * radj / (radi + radj);
 
   const V3 vi = gather3(p.v, li), vj = gather3(p.v, lj);
@@ -308,15 +349,15 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
   const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
-  const ConstantsSoA cs(mt);
+  const PairConstants* pc = mt.constants_data();
   const std::size_t n = pl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
   // Contacts are independent: any thread count gives the same bits.
 #pragma omp parallel for schedule(static)
   for (std::int64_t b = 0; b < nb; ++b)
-    pair_batch<R, Friction, Damping>(p, L, cs, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+    pair_batch<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
-    pair_contact<R, Friction, Damping>(p, L, mt.constants_data(), nt, kp, K_r, pl, k);
+    pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);
 }
 
 template <RollingModel R>
@@ -397,7 +438,7 @@ inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, con
 // Contacts k .. k+W-1: wall_contact lane-wise. The wall's data (axis, side, position,
 // velocity, material) are per lane, read in a scalar pass; particle state is gathered.
 template <RollingModel R, bool Friction, bool Damping>
-inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const ConstantsSoA& cs,
+inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const PairConstants* pc,
                        std::size_t nt, const KernelParams& kp, double K_r, WallContactList& wl, std::size_t k) {
   const double dt = kp.dt;
   const B zero(0.0);
@@ -405,27 +446,26 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
 
   Lanes li, lc;
   alignas(kAlign) double xa[W], pos[W], sign[W], wv[3][W];
-  alignas(kAlign) bool upper[W], on_axis[3][W];
+  unsigned upper = 0, on_axis[3] = {0, 0, 0};
   for (std::size_t l = 0; l < W; ++l) {
     const Wall& w = walls[wl.wall[k + l]];
     const std::uint32_t i = wl.i[k + l];
     li.idx[l] = i;
-    lc.idx[l] = static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(w.type));
+    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt +
+                                                             static_cast<std::size_t>(w.type));
     xa[l] = p.x[static_cast<std::size_t>(w.axis)][i];
     pos[l] = w.position;
     sign[l] = w.normal_sign();
-    upper[l] = w.upper;
-    for (int a = 0; a < 3; ++a) {
-      wv[a][l] = w.velocity[a];
-      on_axis[a][l] = w.axis == a;
-    }
+    upper |= static_cast<unsigned>(w.upper) << l;
+    on_axis[w.axis] |= 1u << l;
+    for (int a = 0; a < 3; ++a) wv[a][l] = w.velocity[a];
   }
   li.load();
   lc.load();
 
   const B radi = gather(p.radius, li);
   const B bxa = B::load_aligned(xa), bpos = B::load_aligned(pos);
-  const B dist = xsimd::select(BB::load_aligned(upper), bpos - bxa, bxa - bpos);
+  const B dist = xsimd::select(mask_from_bits(upper), bpos - bxa, bxa - bpos);
   const BB closed = !(dist > radi);  // walls touch at zero overlap already
   if (!xsimd::any(closed)) {  // wall history is always reset when open
     for (std::size_t l = 0; l < W; ++l) wl.touching[k + l] = 0;
@@ -435,11 +475,10 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
     store3(wl.torque, k, zero3);
     return;
   }
-  const model::simd::PairConstantsB<B> c = cs.gather(lc);
+  const model::simd::PairConstantsB<B> c = gather_constants(pc, lc);
   const B dn = B::load_aligned(sign) * dist;  // from the contact point to the centre
-  const V3 d{xsimd::select(BB::load_aligned(on_axis[0]), dn, zero),
-             xsimd::select(BB::load_aligned(on_axis[1]), dn, zero),
-             xsimd::select(BB::load_aligned(on_axis[2]), dn, zero)};
+  const V3 d{xsimd::select(mask_from_bits(on_axis[0]), dn, zero), xsimd::select(mask_from_bits(on_axis[1]), dn, zero),
+             xsimd::select(mask_from_bits(on_axis[2]), dn, zero)};
   const B r = dist;
   const B rinv = B(1.0) / r;
   const V3 en{d.x * rinv, d.y * rinv, d.z * rinv};
@@ -494,12 +533,12 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
                const KernelParams& kp, WallContactList& wl) {
   const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
-  const ConstantsSoA cs(mt);
+  const PairConstants* pc = mt.constants_data();
   const std::size_t n = wl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
 #pragma omp parallel for schedule(static)
   for (std::int64_t b = 0; b < nb; ++b)
-    wall_batch<R, Friction, Damping>(p, walls, cs, nt, kp, K_r, wl, static_cast<std::size_t>(b) * W);
+    wall_batch<R, Friction, Damping>(p, walls, pc, nt, kp, K_r, wl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, k);
 }

@@ -9,10 +9,10 @@
 
 #include <algorithm>
 #include <bit>
-#include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <ctime>
 #include <numeric>
 #include <random>
 #include <string>
@@ -326,7 +326,7 @@ struct Coverage {
 
 // Counts the branches of one closed contact (spring s and stored torque Mh as read).
 void count_branches(Coverage& cov, const KernelParams& kp, const PairConstants& c, double reff, double meff,
-                    double deltan, double vn, Vec3 vtr, Vec3 wr, Vec3 en, Vec3 s, Vec3 Mh, double I_r) {
+                    double deltan, double vn, Vec3 vtr, Vec3 wr, Vec3 en, Vec3 s, Vec3 Mh) {
   const model::Normal nm = kp.damping ? model::hertz<true>(c, reff, meff, deltan, vn)
                                       : model::hertz<false>(c, reff, meff, deltan, vn);
   cov.attractive += nm.Fn < 0.0;
@@ -345,7 +345,6 @@ void count_branches(Coverage& cov, const KernelParams& kp, const PairConstants& 
                                                         : K_r * nm.kn * c.mu_r * c.mu_r * reff * reff;
     const Vec3 M = Mh + (kp.dt * kr) * wt;
     (norm(M) > std::fabs(nm.Fn) * reff * c.mu_r ? cov.capped : cov.rolling_free)++;
-    (void)I_r;
   }
 }
 
@@ -379,7 +378,7 @@ Coverage pair_coverage(const PairScene& sc, const KernelParams& kp) {
     const Vec3 s{pl.shear[0][k], pl.shear[1][k], pl.shear[2][k]};
     const Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
     count_branches(cov, kp, sc.mt.constants(p.type[i], p.type[j]), reff, meff, deltan, vn, vtr,
-                   p.ang(i) - p.ang(j), en, s, Mh, 0.0);
+                   p.ang(i) - p.ang(j), en, s, Mh);
   }
   return cov;
 }
@@ -408,8 +407,7 @@ Coverage wall_coverage(const WallScene& sc, const KernelParams& kp) {
     const Vec3 vtr = vr - vn * en - cross(wr, d);
     const Vec3 s{wl.shear[0][k], wl.shear[1][k], wl.shear[2][k]};
     const Vec3 Mh{wl.roll[0][k], wl.roll[1][k], wl.roll[2][k]};
-    count_branches(cov, kp, sc.mt.constants(p.type[i], w.type), radi, p.mass[i], deltan, vn, vtr, wr, en, s,
-                   Mh, 0.0);
+    count_branches(cov, kp, sc.mt.constants(p.type[i], w.type), radi, p.mass[i], deltan, vn, vtr, wr, en, s, Mh);
   }
   return cov;
 }
@@ -553,17 +551,35 @@ TEST(SimdKernel, ShortListsAndThreadCount) {
 // Timing (printed, not asserted): one thread, median of several runs
 // ---------------------------------------------------------------------------------
 
+// CPU time of the calling thread: with one OpenMP thread the kernels run on it, and
+// unlike wall-clock time it does not count the time the thread waits for a core
+// (build machines are often shared).
+double thread_seconds() {
+  timespec t;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+struct Timing {
+  double min = 0, median = 0;  // s
+};
 template <class F>
-double median_seconds(F&& f, int runs) {
+Timing time_runs(F&& f, int runs) {
   std::vector<double> t;
   f();  // warm-up
   for (int r = 0; r < runs; ++r) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const double t0 = thread_seconds();
     f();
-    t.push_back(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    t.push_back(thread_seconds() - t0);
   }
   std::sort(t.begin(), t.end());
-  return t[t.size() / 2];
+  return {t.front(), t[t.size() / 2]};
+}
+
+void print_timing(const char* what, const char* unit, double n, Timing scalar, Timing simd) {
+  std::printf("    %-38s scalar %6.2f ns/%s  simd %6.2f ns/%s  speed-up %.2fx   (min: %.2f / %.2f)\n", what,
+              1e9 * scalar.median / n, unit, 1e9 * simd.median / n, unit, scalar.median / simd.median,
+              1e9 * scalar.min / n, 1e9 * simd.min / n);
 }
 
 // A dense, cell-sorted packing: jittered FCC lattice of slightly overlapping,
@@ -578,7 +594,7 @@ struct DenseScene {
   PairList pl;
   WallContactList wl;
 };
-DenseScene make_dense_scene(int cells, std::uint64_t seed) {
+DenseScene make_dense_scene(int cells, std::uint64_t seed, int types) {
   DenseScene sc;
   std::mt19937_64 g(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
@@ -593,7 +609,7 @@ DenseScene make_dense_scene(int cells, std::uint64_t seed) {
         for (const Vec3& b : basis) {
           const Vec3 pos{(x + b.x) * a + 0.004 * r * u(g), (y + b.y) * a + 0.004 * r * u(g),
                          (z + b.z) * a + 0.004 * r * u(g)};
-          const int t = std::uniform_int_distribution<int>(0, sc.mt.ntypes() - 1)(g);
+          const int t = std::uniform_int_distribution<int>(0, types - 1)(g);
           sc.p.add(id++, t, r * (1.0 + 0.002 * u(g)), sc.mt.material(t).density, pos, normal_vector(g, 0.1),
                    (1.0 / r) * normal_vector(g, 0.1));
         }
@@ -605,40 +621,66 @@ DenseScene make_dense_scene(int cells, std::uint64_t seed) {
   return sc;
 }
 
+// The engine's own lists on a cell-sorted packing, with one material (every batch
+// takes the broadcast path for the pair constants) and with four.
+TEST(SimdKernel, DensePackingBitwiseIdenticalToScalar) {
+  for (int types : {1, 4}) {
+    const DenseScene sc = make_dense_scene(10, 21 + types, types);
+    Diff total;
+    std::size_t touch_total = 0;
+    for (const KernelParams& kp : all_flag_combinations()) {
+      PairList ref = sc.pl, got = sc.pl;
+      pair_forces(sc.p, sc.dom, sc.mt, kp, ref);
+      pair_forces_simd(sc.p, sc.dom, sc.mt, kp, got);
+      std::size_t touch = 0;
+      const Diff d = compare_pairs(ref, got, touch);
+      EXPECT_EQ(d.mismatches, 0u) << describe(kp) << ", max ulp " << d.max_ulp;
+      EXPECT_EQ(touch, 0u) << describe(kp);
+      total.add(d);
+      touch_total += touch;
+    }
+    std::printf("  dense packing, %d material(s): %zu pairs, %zu values compared, %zu mismatches, %zu differ only in "
+                "the sign of zero\n",
+                types, sc.pl.size(), total.values, total.mismatches, total.signed_zeros);
+  }
+}
+
 TEST(SimdKernel, TimingOneThread) {
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
   KernelParams kp;
   kp.dt = kDt;
-  kp.lifetime = HistoryLifetime::Liggghts;  // keeps the histories of the timing scene
-  {
-    DenseScene sc = make_dense_scene(26, 3);  // 70304 particles
-    std::size_t touching = 0;
+  kp.lifetime = HistoryLifetime::Liggghts;  // keeps the histories of the timing scenes
+  constexpr int kRuns = 9;
+  std::printf("  timing: 1 thread, %s (%zu doubles per batch), thread CPU time, median of %d runs\n",
+              simd_arch_name(), simd_width(), kRuns);
+  for (int types : {1, 4}) {
+    DenseScene sc = make_dense_scene(26, 3, types);  // 70304 particles
     pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl);
+    std::size_t touching = 0;
     for (auto t : sc.pl.touching) touching += t;
     const double n = static_cast<double>(sc.pl.size());
-    const double ts = median_seconds([&] { pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl); }, 7);
-    const double tv = median_seconds([&] { pair_forces_simd(sc.p, sc.dom, sc.mt, kp, sc.pl); }, 7);
-    std::printf("  timing (1 thread, %s x%zu): dense cell-sorted packing, %zu particles, %zu pairs (%.0f%% touching)\n"
-                "    pair  scalar %.2f ns/pair  simd %.2f ns/pair  speed-up %.2fx\n",
-                simd_arch_name(), simd_width(), sc.p.size(), sc.pl.size(), 100.0 * touching / n, 1e9 * ts / n,
-                1e9 * tv / n, ts / tv);
+    const Timing ts = time_runs([&] { pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl); }, kRuns);
+    const Timing tv = time_runs([&] { pair_forces_simd(sc.p, sc.dom, sc.mt, kp, sc.pl); }, kRuns);
+    if (types == 1)
+      std::printf("    dense cell-sorted packing: %zu particles, %zu listed pairs, %.0f%% touching\n", sc.p.size(),
+                  sc.pl.size(), 100.0 * static_cast<double>(touching) / n);
+    print_timing(types == 1 ? "pairs, dense packing, 1 material" : "pairs, dense packing, 4 materials", "pair", n, ts,
+                 tv);
   }
   {
     PairScene sc = make_pair_scene(kContacts, 11);
     const double n = static_cast<double>(sc.pl.size());
-    const double ts = median_seconds([&] { pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl); }, 7);
-    const double tv = median_seconds([&] { pair_forces_simd(sc.p, sc.dom, sc.mt, kp, sc.pl); }, 7);
-    std::printf("    pair  scalar %.2f ns/pair  simd %.2f ns/pair  speed-up %.2fx  (test scene: shuffled in blocks of 512)\n",
-                1e9 * ts / n, 1e9 * tv / n, ts / tv);
+    const Timing ts = time_runs([&] { pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl); }, kRuns);
+    const Timing tv = time_runs([&] { pair_forces_simd(sc.p, sc.dom, sc.mt, kp, sc.pl); }, kRuns);
+    print_timing("pairs, random test scene", "pair", n, ts, tv);
   }
   {
     WallScene sc = make_wall_scene(kContacts, 12);
     const double n = static_cast<double>(sc.wl.size());
-    const double ts = median_seconds([&] { wall_forces(sc.p, sc.walls, sc.mt, kp, sc.wl); }, 7);
-    const double tv = median_seconds([&] { wall_forces_simd(sc.p, sc.walls, sc.mt, kp, sc.wl); }, 7);
-    std::printf("    wall  scalar %.2f ns/contact  simd %.2f ns/contact  speed-up %.2fx  (test scene)\n",
-                1e9 * ts / n, 1e9 * tv / n, ts / tv);
+    const Timing ts = time_runs([&] { wall_forces(sc.p, sc.walls, sc.mt, kp, sc.wl); }, kRuns);
+    const Timing tv = time_runs([&] { wall_forces_simd(sc.p, sc.walls, sc.mt, kp, sc.wl); }, kRuns);
+    print_timing("walls, random test scene", "contact", n, ts, tv);
   }
   omp_set_num_threads(threads);
 }
