@@ -5,9 +5,11 @@ namespace qs {
 void PairList::clear() {
   i.clear();
   j.clear();
+  jslot.clear();
   touching.clear();
   for (int a = 0; a < 3; ++a) {
     image[a].clear();
+    force_j[a].clear();
     shear[a].clear();
     roll[a].clear();
     force[a].clear();
@@ -17,6 +19,7 @@ void PairList::clear() {
 }
 
 void PairList::push(std::uint32_t a, std::uint32_t b, std::array<std::int8_t, 3> img) {
+  jslot.push_back(static_cast<std::uint32_t>(i.size()));
   i.push_back(a);
   j.push_back(b);
   touching.push_back(0);
@@ -26,6 +29,7 @@ void PairList::push(std::uint32_t a, std::uint32_t b, std::array<std::int8_t, 3>
     roll[c].push_back(0.0);
     force[c].push_back(0.0);
     torque_i[c].push_back(0.0);
+    force_j[c].push_back(0.0);
     torque_j[c].push_back(0.0);
   }
 }

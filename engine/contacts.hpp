@@ -19,8 +19,13 @@ struct PairList {
   std::array<std::vector<std::int8_t>, 3> image;   // x_j image: x_j + image * L
   std::array<std::vector<double>, 3> shear;        // tangential spring s (relative to i)
   std::array<std::vector<double>, 3> roll;         // rolling torque history M_h
-  std::array<std::vector<double>, 3> force;        // force on i (on j: minus)
-  std::array<std::vector<double>, 3> torque_i, torque_j;
+  std::array<std::vector<double>, 3> force;        // force on i, at index k
+  std::array<std::vector<double>, 3> torque_i;     // torque on i, at index k
+  // The j-side outputs (force_j = -force, torque_j) of pair k are written at
+  // jslot[k]: the identity unless the engine groups them by particle j, so that its
+  // per-particle sums stream through memory (System::build_adjacency).
+  std::vector<std::uint32_t> jslot;
+  std::array<std::vector<double>, 3> force_j, torque_j;
   std::vector<std::uint8_t> touching;              // in contact at the last evaluation
 
   std::size_t size() const { return i.size(); }

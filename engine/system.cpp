@@ -278,29 +278,31 @@ KernelParams System::kernel_params(bool setup_pass) const {
 }
 
 void System::build_adjacency() {
-  // Slots: every contact end gets one, grouped by particle (its pairs in increasing
-  // contact index, whichever role, then its wall contacts in increasing index).
+  // Per-particle ranges for the force sums. Pairs are listed by their first member in
+  // memory order, so particle i's pairs as "i" are the contiguous range
+  // [istart_[i], istart_[i+1]). Its pairs as "j" get the slots [jstart_[i],
+  // jstart_[i+1]) of the j-side outputs, in increasing pair index (pairs.jslot).
+  // Wall contacts by particle: wadj_[wstart_[i] .. wstart_[i+1]).
   const std::size_t n = particles.size(), np = pairs.size(), nw = wall_contacts.size();
-  slot_start_.assign(n + 1, 0);
+  istart_.assign(n + 1, 0);
+  jstart_.assign(n + 1, 0);
+  wstart_.assign(n + 1, 0);
   for (std::size_t k = 0; k < np; ++k) {
-    ++slot_start_[pairs.i[k] + 1];
-    ++slot_start_[pairs.j[k] + 1];
+    if (k > 0 && pairs.i[k] < pairs.i[k - 1]) throw Error("internal: pair list not ordered by first member");
+    ++istart_[pairs.i[k] + 1];
+    ++jstart_[pairs.j[k] + 1];
   }
-  for (std::size_t k = 0; k < nw; ++k) ++slot_start_[wall_contacts.i[k] + 1];
-  for (std::size_t i = 0; i < n; ++i) slot_start_[i + 1] += slot_start_[i];
-  std::vector<std::uint32_t> fill(slot_start_.begin(), slot_start_.end() - 1);
-  slot_i_.resize(np);
-  slot_j_.resize(np);
-  slot_w_.resize(nw);
-  for (std::size_t k = 0; k < np; ++k) {
-    slot_i_[k] = fill[pairs.i[k]]++;
-    slot_j_[k] = fill[pairs.j[k]]++;
+  for (std::size_t k = 0; k < nw; ++k) ++wstart_[wall_contacts.i[k] + 1];
+  for (std::size_t i = 0; i < n; ++i) {
+    istart_[i + 1] += istart_[i];
+    jstart_[i + 1] += jstart_[i];
+    wstart_[i + 1] += wstart_[i];
   }
-  for (std::size_t k = 0; k < nw; ++k) slot_w_[k] = fill[wall_contacts.i[k]]++;
-  for (int a = 0; a < 3; ++a) {
-    slot_f_[a].assign(slot_start_[n], 0.0);
-    slot_t_[a].assign(slot_start_[n], 0.0);
-  }
+  std::vector<std::uint32_t> fill(jstart_.begin(), jstart_.end() - 1);
+  for (std::size_t k = 0; k < np; ++k) pairs.jslot[k] = fill[pairs.j[k]]++;
+  fill.assign(wstart_.begin(), wstart_.end() - 1);
+  wadj_.resize(nw);
+  for (std::size_t k = 0; k < nw; ++k) wadj_[fill[wall_contacts.i[k]]++] = static_cast<std::uint32_t>(k);
 }
 
 namespace {
@@ -322,53 +324,46 @@ void System::compute_forces(bool setup_pass) {
   times.wall += since(t0);
   t0 = Clock::now();
 
-  // Scatter each contact's force and torques to its particles' slots (every slot has
-  // one writer), then sum each particle's slots in order (pairs by index, then walls,
-  // then gravity): the same bits for any thread count, and a streaming sum. Open
-  // contacts carry zeros, which leave a sum unchanged.
-  const std::int64_t np = static_cast<std::int64_t>(pairs.size());
-  const std::int64_t nw = static_cast<std::int64_t>(wall_contacts.size());
-#pragma omp parallel
-  {
-#pragma omp for schedule(static) nowait
-    for (std::int64_t kk = 0; kk < np; ++kk) {
-      const std::size_t k = static_cast<std::size_t>(kk);
-      const std::uint32_t si = slot_i_[k], sj = slot_j_[k];
-      for (int a = 0; a < 3; ++a) {
-        const double F = pairs.force[a][k];
-        slot_f_[a][si] = F;
-        slot_f_[a][sj] = -F;
-        slot_t_[a][si] = pairs.torque_i[a][k];
-        slot_t_[a][sj] = pairs.torque_j[a][k];
-      }
-    }
-#pragma omp for schedule(static)
-    for (std::int64_t kk = 0; kk < nw; ++kk) {
-      const std::size_t k = static_cast<std::size_t>(kk);
-      const std::uint32_t sw = slot_w_[k];
-      for (int a = 0; a < 3; ++a) {
-        slot_f_[a][sw] = wall_contacts.force[a][k];
-        slot_t_[a][sw] = wall_contacts.torque[a][k];
-      }
-    }
-  }
+  // Per-particle sums in a fixed order -- pairs as i (by index), pairs as j (by
+  // index), walls, gravity -- the same bits for any thread count. The kernels wrote
+  // the j-side outputs grouped by particle, so both pair sums stream through memory.
+  // Open contacts carry zeros, which leave a sum unchanged.
   auto& f = particles.force;
   auto& t = particles.torque;
   const Vec3 g = settings.gravity;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
-  const double *sfx = slot_f_[0].data(), *sfy = slot_f_[1].data(), *sfz = slot_f_[2].data();
-  const double *stx = slot_t_[0].data(), *sty = slot_t_[1].data(), *stz = slot_t_[2].data();
+  const double *Fx = pairs.force[0].data(), *Fy = pairs.force[1].data(), *Fz = pairs.force[2].data();
+  const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
+  const double *Gx = pairs.force_j[0].data(), *Gy = pairs.force_j[1].data(), *Gz = pairs.force_j[2].data();
+  const double *Ux = pairs.torque_j[0].data(), *Uy = pairs.torque_j[1].data(), *Uz = pairs.torque_j[2].data();
 #pragma omp parallel for schedule(static)
   for (std::int64_t ii = 0; ii < n; ++ii) {
     const std::size_t i = static_cast<std::size_t>(ii);
     double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
-    for (std::uint32_t e = slot_start_[i]; e < slot_start_[i + 1]; ++e) {
-      fx += sfx[e];
-      fy += sfy[e];
-      fz += sfz[e];
-      tx += stx[e];
-      ty += sty[e];
-      tz += stz[e];
+    for (std::uint32_t k = istart_[i]; k < istart_[i + 1]; ++k) {
+      fx += Fx[k];
+      fy += Fy[k];
+      fz += Fz[k];
+      tx += Tx[k];
+      ty += Ty[k];
+      tz += Tz[k];
+    }
+    for (std::uint32_t e = jstart_[i]; e < jstart_[i + 1]; ++e) {
+      fx += Gx[e];
+      fy += Gy[e];
+      fz += Gz[e];
+      tx += Ux[e];
+      ty += Uy[e];
+      tz += Uz[e];
+    }
+    for (std::uint32_t e = wstart_[i]; e < wstart_[i + 1]; ++e) {
+      const std::uint32_t k = wadj_[e];
+      fx += wall_contacts.force[0][k];
+      fy += wall_contacts.force[1][k];
+      fz += wall_contacts.force[2][k];
+      tx += wall_contacts.torque[0][k];
+      ty += wall_contacts.torque[1][k];
+      tz += wall_contacts.torque[2][k];
     }
     if (particles.glue[i] == kFree) {
       const double m = particles.mass[i];

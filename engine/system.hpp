@@ -117,11 +117,8 @@ class System {
   double periodic_change_ = 0.0;  // sum |dL| since the last build
   std::vector<double> dtfm_, dtirot_;  // zero for glued and frozen particles
   std::vector<std::uint32_t> glued_;  // indices of glued and frozen particles
-  // Contact slots (CSR by particle), rebuilt with the lists: slot_i_[k], slot_j_[k]
-  // and slot_w_[k] are where pair k's two ends and wall contact k write; particle i
-  // sums slots [slot_start_[i], slot_start_[i+1]) in that fixed order.
-  std::vector<std::uint32_t> slot_start_, slot_i_, slot_j_, slot_w_;
-  std::array<std::vector<double>, 3> slot_f_, slot_t_;
+  // Per-particle contact ranges for the fixed-order force sums (build_adjacency).
+  std::vector<std::uint32_t> istart_, jstart_, wstart_, wadj_;
   KernelFeatures features_;
   double factors_dt_ = -1.0;
   bool is_setup_ = false;

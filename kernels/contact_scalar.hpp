@@ -27,7 +27,8 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     if (kp.lifetime == HistoryLifetime::Contact) {
       for (int a = 0; a < 3; ++a) pl.shear[a][k] = pl.roll[a][k] = 0.0;
     }
-    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.torque_j[a][k] = 0.0;
+    const std::uint32_t js = pl.jslot[k];
+    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.force_j[a][js] = pl.torque_j[a][js] = 0.0;
     return;
   }
   pl.touching[k] = 1;
@@ -87,7 +88,8 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
   for (int a = 0; a < 3; ++a) {
     pl.force[a][k] = F[a];
     pl.torque_i[a][k] = ti[a];
-    pl.torque_j[a][k] = tj[a];
+    pl.force_j[a][pl.jslot[k]] = -F[a];
+    pl.torque_j[a][pl.jslot[k]] = tj[a];
   }
 }
 

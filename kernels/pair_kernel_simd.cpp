@@ -107,6 +107,18 @@ inline void store3(std::array<std::vector<double>, 3>& a, std::size_t k, const V
   v.y.store_unaligned(a[1].data() + k);
   v.z.store_unaligned(a[2].data() + k);
 }
+// The j-side outputs go to jslot[k + l] (grouped by particle j in the engine).
+inline void scatter3(std::array<std::vector<double>, 3>& a, const std::uint32_t* slot, const V3& v) {
+  alignas(64) double buf[3][W];
+  v.x.store_aligned(buf[0]);
+  v.y.store_aligned(buf[1]);
+  v.z.store_aligned(buf[2]);
+  for (std::size_t l = 0; l < W; ++l) {
+    a[0][slot[l]] = buf[0][l];
+    a[1][slot[l]] = buf[1][l];
+    a[2][slot[l]] = buf[2][l];
+  }
+}
 // Lane-wise: closed ? v : open_value.
 inline V3 select3(const BB& closed, const V3& v, const V3& open_value) {
   return {xsimd::select(closed, v.x, open_value.x), xsimd::select(closed, v.y, open_value.y),
@@ -180,7 +192,8 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
     }
     store3(pl.force, k, zero3);
     store3(pl.torque_i, k, zero3);
-    store3(pl.torque_j, k, zero3);
+    scatter3(pl.force_j, pl.jslot.data() + k, zero3);
+    scatter3(pl.torque_j, pl.jslot.data() + k, zero3);
     return;
   }
 
@@ -258,7 +271,8 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
   }
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
-  store3(pl.torque_j, k, select3(closed, tj, zero3));
+  scatter3(pl.force_j, pl.jslot.data() + k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3));
+  scatter3(pl.torque_j, pl.jslot.data() + k, select3(closed, tj, zero3));
   store_touching(pl.touching.data() + k, closed);
 }
 
