@@ -62,7 +62,37 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
     return std::clamp(c, 0, nc[a] - 1);
   };
 
-  // Counting sort of particles by cell index (stable: ties keep their order).
+  // Cells are numbered along a Morton (Z-order) curve, so that particles near in
+  // space stay near in memory at every scale (row-major order puts the cells above
+  // a particle a whole layer away: cache misses for large N). The ranks depend only
+  // on the grid shape and are kept while it does not change.
+  if (rank_dims_ != std::array<int, 3>{nc[0], nc[1], nc[2]}) {
+    auto spread = [](std::uint64_t v) {  // 21 bits -> every third bit
+      v &= 0x1fffff;
+      v = (v | v << 32) & 0x1f00000000ffffULL;
+      v = (v | v << 16) & 0x1f0000ff0000ffULL;
+      v = (v | v << 8) & 0x100f00f00f00f00fULL;
+      v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+      v = (v | v << 2) & 0x1249249249249249ULL;
+      return v;
+    };
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> code(ncell);
+    for (int cz = 0; cz < nc[2]; ++cz)
+      for (int cy = 0; cy < nc[1]; ++cy)
+        for (int cx = 0; cx < nc[0]; ++cx) {
+          const std::size_t c = (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + static_cast<std::size_t>(cy)) *
+                                    static_cast<std::size_t>(nc[0]) + static_cast<std::size_t>(cx);
+          code[c] = {spread(static_cast<std::uint64_t>(cx)) | spread(static_cast<std::uint64_t>(cy)) << 1 |
+                         spread(static_cast<std::uint64_t>(cz)) << 2,
+                     static_cast<std::uint32_t>(c)};
+        }
+    std::sort(code.begin(), code.end());
+    rank_.resize(ncell);
+    for (std::size_t r = 0; r < ncell; ++r) rank_[code[r].second] = static_cast<std::uint32_t>(r);
+    rank_dims_ = {nc[0], nc[1], nc[2]};
+  }
+
+  // Counting sort of particles by cell rank (stable: ties keep their order).
   cell_of_.resize(n);
   cell_start_.assign(ncell + 1, 0);
   for (std::size_t i = 0; i < n; ++i) {
@@ -70,8 +100,8 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
                            static_cast<std::size_t>(cell_coord(1, p.x[1][i]))) *
                               static_cast<std::size_t>(nc[0]) +
                           static_cast<std::size_t>(cell_coord(0, p.x[0][i]));
-    cell_of_[i] = static_cast<std::uint32_t>(c);
-    ++cell_start_[c + 1];
+    cell_of_[i] = rank_[c];
+    ++cell_start_[rank_[c] + 1];
   }
   for (std::size_t c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
   order_.resize(n);
@@ -105,8 +135,8 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
     for (std::uint32_t cz : range_[2])
       for (std::uint32_t cy : range_[1])
         for (std::uint32_t cx : range_[0]) {
-          const std::size_t c = (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + cy) *
-                                    static_cast<std::size_t>(nc[0]) + cx;
+          const std::size_t c = rank_[(static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + cy) *
+                                          static_cast<std::size_t>(nc[0]) + cx];
           for (std::uint32_t jj = cell_start_[c]; jj < cell_start_[c + 1]; ++jj) {
             const std::size_t j = jj;
             if (j == i) continue;

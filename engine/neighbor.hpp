@@ -33,6 +33,8 @@ class NeighborBuilder {
 
  private:
   std::vector<std::uint32_t> cell_of_, order_, cell_start_;
+  std::vector<std::uint32_t> rank_;  // Morton rank of each row-major cell index
+  std::array<int, 3> rank_dims_{0, 0, 0};
   std::vector<std::uint32_t> range_[3];
 };
 

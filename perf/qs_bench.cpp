@@ -2,6 +2,9 @@
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
 //   qs_bench time STATE.lmp STEPS THREADS REPS [scalar]   median steps/s (JSON line)
 //   qs_bench export STATE.lmp DIR STEPS                   LIGGGHTS input for the same run
+//   qs_bench scale STATE.lmp THREADS                     cost per particle-step and memory
+//                                                        per particle, N = n k^3 (periodic copies)
+//   qs_bench features STATE.lmp STEPS THREADS             what skipping model parts buys
 // Materials and time step are the paper's (Table 1): rho 2650, E 70 GPa, nu 0.25,
 // e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
 #include <fmt/format.h>
@@ -11,6 +14,8 @@
 #include <chrono>
 #include <filesystem>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <random>
 #include <string>
 #include <vector>
@@ -173,6 +178,107 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
   return 0;
 }
 
+// Resident memory of this process in bytes (VmRSS).
+double rss_bytes() {
+  std::FILE* f = std::fopen("/proc/self/status", "r");
+  if (!f) return 0;
+  char line[256];
+  double kb = 0;
+  while (std::fgets(line, sizeof line, f))
+    if (std::strncmp(line, "VmRSS:", 6) == 0) kb = std::atof(line + 6);
+  std::fclose(f);
+  return kb * 1024.0;
+}
+
+// k x k x k periodic copies of a periodic sample: a dense packing of N = n k^3.
+qs::System replicate(const qs::System& base, int k) {
+  qs::System s = paper_system(1.0);
+  s.domain = base.domain;
+  const double L[3] = {base.domain.length(0), base.domain.length(1), base.domain.length(2)};
+  for (int a = 0; a < 3; ++a) s.domain.hi[static_cast<std::size_t>(a)] = s.domain.lo[static_cast<std::size_t>(a)] + k * L[a];
+  const auto& p = base.particles;
+  std::int64_t id = 1;
+  for (int cz = 0; cz < k; ++cz)
+    for (int cy = 0; cy < k; ++cy)
+      for (int cx = 0; cx < k; ++cx)
+        for (std::size_t i = 0; i < p.size(); ++i)
+          s.particles.add(id++, 0, p.radius[i], 2650,
+                          {p.x[0][i] + cx * L[0], p.x[1][i] + cy * L[1], p.x[2][i] + cz * L[2]});
+  return s;
+}
+
+int scale(const std::string& state, int threads) {
+  omp_set_num_threads(threads);
+  const qs::System base = load(state);
+  fmt::print("| N | steps | ns per particle-step | relative to smallest | memory per particle (bytes) | contacts per particle |\n");
+  fmt::print("|---|---|---|---|---|---|\n");
+  std::string json = "[";
+  double first = 0;
+  for (int k : {1, 2, 3, 4, 6, 8}) {
+    const double rss0 = rss_bytes();
+    qs::System s = replicate(base, k);
+    s.setup();
+    const double mem = (rss_bytes() - rss0) / static_cast<double>(s.particles.size());
+    const double n = static_cast<double>(s.particles.size());
+    const std::int64_t steps = std::max<std::int64_t>(20, static_cast<std::int64_t>(2e7 / n));
+    s.run(2);  // warm caches
+    std::vector<double> ns;
+    for (int r = 0; r < 3; ++r) {
+      const auto t0 = std::chrono::steady_clock::now();
+      s.run(steps);
+      ns.push_back(1e9 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
+                   (n * static_cast<double>(steps)));
+    }
+    std::sort(ns.begin(), ns.end());
+    const double med = ns[1];
+    if (first == 0) first = med;
+    const double z = static_cast<double>(s.contact_count()) / n;
+    fmt::print("| {} | {} | {:.2f} | {:.2f} | {:.0f} | {:.3f} |\n", s.particles.size(), steps, med, med / first, mem, z);
+    json += fmt::format("{}{{\"particles\": {}, \"steps\": {}, \"ns_per_particle_step\": {:.4g}, \"relative\": {:.4g}, "
+                        "\"bytes_per_particle\": {:.0f}, \"contacts_per_particle\": {:.4f}}}",
+                        json.size() > 1 ? ", " : "", s.particles.size(), steps, med, med / first, mem, z);
+  }
+  json += "]";
+  fmt::print("JSON {}\n", json);
+  return 0;
+}
+
+int features(const std::string& state, std::int64_t steps, int threads) {
+  omp_set_num_threads(threads);
+  struct Case {
+    const char* name;
+    qs::PairCoefficients c;
+    bool light;
+  };
+  const Case cases[] = {{"full model (mu 0.5, mu_r 0.1, e 0.8)", {0.8, 0.5, 0.1, 0.3}, true},
+                        {"mu_r = 0, light kernel (no rolling work)", {0.8, 0.5, 0.0, 0.3}, true},
+                        {"mu_r = 0, full kernel forced", {0.8, 0.5, 0.0, 0.3}, false},
+                        {"mu = 0, light kernel (no tangential history)", {0.8, 0.0, 0.1, 0.3}, true},
+                        {"e = 1, light kernel (no dashpots)", {1.0, 0.5, 0.1, 0.3}, true},
+                        {"mu = mu_r = 0, e = 1 (Hertz only)", {1.0, 0.0, 0.0, 0.3}, true}};
+  fmt::print("| scene | steps/s (median of 3) | pair kernel ns per listed pair | relative to full |\n|---|---|---|---|\n");
+  double full = 0;
+  for (const auto& c : cases) {
+    std::vector<double> sps;
+    double pair_ns = 0;
+    for (int r = 0; r < 3; ++r) {
+      qs::System s = load(state);
+      s.materials.set_pair(0, 0, c.c);
+      s.settings.light_kernels = c.light;
+      s.setup();
+      s.times = {};
+      const auto t0 = std::chrono::steady_clock::now();
+      s.run(steps);
+      sps.push_back(static_cast<double>(steps) / std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      pair_ns = 1e9 * s.times.pair / (static_cast<double>(steps) * static_cast<double>(s.pairs.size()));
+    }
+    std::sort(sps.begin(), sps.end());
+    if (full == 0) full = sps[1];
+    fmt::print("| {} | {:.1f} | {:.2f} | {:.2f} |\n", c.name, sps[1], pair_ns, sps[1] / full);
+  }
+  return 0;
+}
+
 int export_run(const std::string& state, const std::string& dir, std::int64_t steps) {
   qs::System s = load(state);
   s.setup();
@@ -195,7 +301,10 @@ int main(int argc, char** argv) {
     if (a.size() >= 5 && a[0] == "time")
       return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), a.size() > 5 && a[5] == "scalar");
     if (a.size() >= 4 && a[0] == "export") return export_run(a[1], a[2], std::stoll(a[3]));
-    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS\n");
+    if (a.size() >= 3 && a[0] == "scale") return scale(a[1], std::stoi(a[2]));
+    if (a.size() >= 4 && a[0] == "features") return features(a[1], std::stoll(a[2]), std::stoi(a[3]));
+    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS | "
+               "scale STATE THREADS | features STATE STEPS THREADS\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "qs_bench: {}\n", e.what());
