@@ -5,13 +5,15 @@
 // and the lane's side is selected; the selects reproduce the scalar values exactly
 // (including `Ft = {}` giving +0). SI units; conventions as in contact_model.hpp.
 #pragma once
-// GCC 12 reports a false -Wmaybe-uninitialized inside the AVX-512 intrinsics headers
-// (the _mm512_undefined_pd() pass-through operand of e.g. _mm512_sqrt_pd). The warning
+// GCC 12 reports false -Wmaybe-uninitialized and -Wuninitialized warnings inside the
+// AVX-512 intrinsics headers (the _mm512_undefined_pd()
+// pass-through operand of e.g. _mm512_sqrt_pd, depending on inlining). The warning
 // is attributed to the header's lines, so silencing it while the headers are parsed
 // is enough; this header must therefore be the first to include xsimd.
 #if defined(__GNUC__) && !defined(__clang__)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
 #endif
 #include <xsimd/xsimd.hpp>
 #if defined(__GNUC__) && !defined(__clang__)

@@ -2,7 +2,9 @@
 // wall_kernel.cpp), for the architecture the build targets (xsimd::default_arch).
 //
 // One lane per contact, W = batch<double>::size contacts per step: the lane's indices
-// are loaded, particle state and pair constants gathered, the model evaluated with
+// are loaded, particle state read from a packed per-particle copy (pack_particles,
+// refreshed once per pair evaluation; 128-byte records loaded whole and transposed
+// on AVX-512) and pair constants gathered, the model evaluated with
 // masks instead of branches (contact_model_simd.hpp), and force, torque, history and
 // touching flag written back contiguously at offset k. The last n % W contacts go
 // through a scalar tail that is the reference per-contact code (copied below, calling
@@ -14,6 +16,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
+#include <new>
 #include <type_traits>
 #include <vector>
 
@@ -64,6 +67,26 @@ inline B gather(const double* base, const Lanes& l) {
 #endif
 }
 inline B gather(const std::vector<double>& a, const Lanes& l) { return gather(a.data(), l); }
+
+// Packed particle state (one 128-byte record per particle, refreshed once per pair
+// evaluation): the pair kernel gathers i and j from 2 cache lines each instead of 13.
+constexpr std::int64_t kPackStride = 16;
+enum PackField : int { kPx = 0, kPy, kPz, kPr, kPvx, kPvy, kPvz, kPm, kPwx, kPwy, kPwz, kPtype, kPglued };
+// Lane l reads pk[l.idx[l] + field]: idx holds particle index * kPackStride (the
+// hardware gather's scale is at most 8 bytes).
+using PackedLanes = Lanes;
+inline B gatherp(const double* pk, const PackedLanes& l, int field) {
+#if XSIMD_WITH_AVX512F
+  return _mm512_mask_i64gather_pd(_mm512_setzero_pd(), 0xFF, l.b, pk + field, sizeof(double));
+#elif XSIMD_WITH_AVX2
+  return _mm256_mask_i64gather_pd(_mm256_setzero_pd(), pk + field, l.b,
+                                  _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), sizeof(double));
+#else
+  alignas(kAlign) double buf[W];
+  for (std::size_t q = 0; q < W; ++q) buf[q] = pk[l.idx[q] + field];
+  return B::load_aligned(buf);
+#endif
+}
 
 // W consecutive int8 (periodic image offsets) as doubles, exactly as the scalar
 // int-to-double conversion.
@@ -155,32 +178,131 @@ inline model::simd::PairConstantsB<B> gather_constants(const PairConstants* pc, 
 // Particle pairs
 // ---------------------------------------------------------------------------------
 
+// The packed fields of the W lanes' records, loaded as whole records and transposed
+// (AVX-512: two 64-byte loads per lane and 8x8 transposes instead of one hardware
+// gather per field; the bits are only moved). Elsewhere: gathers.
+struct PackedState {
+  B x, y, z, r, vx, vy, vz, m;  // record line 0
+  B wx, wy, wz;                 // record line 1 (when Omega)
+};
+#if XSIMD_WITH_AVX512F
+// (Masked forms for the same reason as in gather.)
+inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
+  __m512d t[8], u[8];
+  for (int q = 0; q < 4; ++q) {
+    t[2 * q] = _mm512_maskz_unpacklo_pd(0xFF, row[2 * q], row[2 * q + 1]);      // c0 c2 c4 c6 of rows 2q, 2q+1
+    t[2 * q + 1] = _mm512_maskz_unpackhi_pd(0xFF, row[2 * q], row[2 * q + 1]);  // c1 c3 c5 c7
+  }
+  const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+  const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+  for (int h = 0; h < 2; ++h) {  // rows 0-3, rows 4-7
+    u[4 * h + 0] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 0], lo, t[4 * h + 2]);  // c0 | c4
+    u[4 * h + 1] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 0], hi, t[4 * h + 2]);  // c2 | c6
+    u[4 * h + 2] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 1], lo, t[4 * h + 3]);  // c1 | c5
+    u[4 * h + 3] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 1], hi, t[4 * h + 3]);  // c3 | c7
+  }
+  col[0] = _mm512_maskz_shuffle_f64x2(0xFF, u[0], u[4], 0x44);
+  col[4] = _mm512_maskz_shuffle_f64x2(0xFF, u[0], u[4], 0xEE);
+  col[2] = _mm512_maskz_shuffle_f64x2(0xFF, u[1], u[5], 0x44);
+  col[6] = _mm512_maskz_shuffle_f64x2(0xFF, u[1], u[5], 0xEE);
+  col[1] = _mm512_maskz_shuffle_f64x2(0xFF, u[2], u[6], 0x44);
+  col[5] = _mm512_maskz_shuffle_f64x2(0xFF, u[2], u[6], 0xEE);
+  col[3] = _mm512_maskz_shuffle_f64x2(0xFF, u[3], u[7], 0x44);
+  col[7] = _mm512_maskz_shuffle_f64x2(0xFF, u[3], u[7], 0xEE);
+}
+#endif
+template <bool Omega>
+inline PackedState load_state(const double* pk, const Lanes& l) {
+  PackedState s;
+#if XSIMD_WITH_AVX512F
+  static_assert(W == 8 && kPackStride == 16);
+  __m512d row[8], col[8];
+  for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_load_pd(pk + l.idx[q]);
+  transpose8(row, col);
+  s.x = col[0], s.y = col[1], s.z = col[2], s.r = col[3];
+  s.vx = col[4], s.vy = col[5], s.vz = col[6], s.m = col[7];
+  if constexpr (Omega) {
+    for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_load_pd(pk + l.idx[q] + 8);
+    transpose8(row, col);
+    s.wx = col[0], s.wy = col[1], s.wz = col[2];
+  }
+#else
+  s.x = gatherp(pk, l, kPx), s.y = gatherp(pk, l, kPy), s.z = gatherp(pk, l, kPz), s.r = gatherp(pk, l, kPr);
+  s.vx = gatherp(pk, l, kPvx), s.vy = gatherp(pk, l, kPvy), s.vz = gatherp(pk, l, kPvz);
+  s.m = gatherp(pk, l, kPm);
+  if constexpr (Omega) s.wx = gatherp(pk, l, kPwx), s.wy = gatherp(pk, l, kPwy), s.wz = gatherp(pk, l, kPwz);
+#endif
+  return s;
+}
+
+// Copies the particle state into the packed records (per calling thread, so separate
+// Systems may evaluate concurrently; grown only when N does, never shrunk).
+struct PackBuffer {
+  double* data = nullptr;
+  std::size_t capacity = 0;  // particles
+  ~PackBuffer() { ::operator delete[](data, std::align_val_t{64}); }
+};
+const double* pack_particles(const Particles& p) {
+  thread_local PackBuffer buf;
+  const std::size_t n = p.size();
+  if (n > buf.capacity) {
+    ::operator delete[](buf.data, std::align_val_t{64});
+    buf.data = static_cast<double*>(::operator new[](n * kPackStride * sizeof(double), std::align_val_t{64}));
+    buf.capacity = n;
+  }
+  double* pk = buf.data;
+  const std::int64_t nn = static_cast<std::int64_t>(n);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t q = 0; q < nn; ++q) {
+    const std::size_t i = static_cast<std::size_t>(q);
+    double* r = pk + i * kPackStride;
+    r[kPx] = p.x[0][i];
+    r[kPy] = p.x[1][i];
+    r[kPz] = p.x[2][i];
+    r[kPr] = p.radius[i];
+    r[kPvx] = p.v[0][i];
+    r[kPvy] = p.v[1][i];
+    r[kPvz] = p.v[2][i];
+    r[kPm] = p.mass[i];
+    r[kPwx] = p.omega[0][i];
+    r[kPwy] = p.omega[1][i];
+    r[kPwz] = p.omega[2][i];
+    const std::int64_t t = p.type[i];
+    std::memcpy(r + kPtype, &t, sizeof t);
+    r[kPglued] = p.glue[i] != kFree ? 1.0 : 0.0;
+    r[13] = r[14] = r[15] = 0.0;
+  }
+  return pk;
+}
+
 // Contacts k .. k+W-1: pair_contact lane-wise. Per lane ~ 200 flops, 7 sqrt and 9
 // divisions (5 of them skipped in batches where no lane slides or caps its rolling).
 template <RollingModel R, bool Friction, bool Damping>
-inline void pair_batch(const Particles& p, const double (&L)[3], const PairConstants* pc, std::size_t nt,
+inline void pair_batch(const double* pk, const double (&L)[3], const PairConstants* pc, std::size_t nt,
                        const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
   const double dt = kp.dt;
   const B zero(0.0);
   const V3 zero3{zero, zero, zero};
   const bool clear_open = kp.lifetime == HistoryLifetime::Contact;
 
-  Lanes li, lj;
+  PackedLanes li, lj;
   for (std::size_t l = 0; l < W; ++l) {
-    li.idx[l] = pl.i[k + l];
-    lj.idx[l] = pl.j[k + l];
+    li.idx[l] = kPackStride * static_cast<std::int64_t>(pl.i[k + l]);
+    lj.idx[l] = kPackStride * static_cast<std::int64_t>(pl.j[k + l]);
   }
   li.load();
   lj.load();
 
   // Form the partner's image first, then subtract (LIGGGHTS' rounding).
-  const V3 xi = gather3(p.x, li), xjr = gather3(p.x, lj);
+  constexpr bool kOmega = Friction || R != RollingModel::None;
+  const PackedState si = load_state<kOmega>(pk, li), sj = load_state<kOmega>(pk, lj);
+  const V3 xi{si.x, si.y, si.z}, xjr{sj.x, sj.y, sj.z};
   const B xj = xjr.x + load_int8(pl.image[0].data() + k) * B(L[0]);
   const B yj = xjr.y + load_int8(pl.image[1].data() + k) * B(L[1]);
   const B zj = xjr.z + load_int8(pl.image[2].data() + k) * B(L[2]);
   const V3 d{xi.x - xj, xi.y - yj, xi.z - zj};
   const B rsq = d.x * d.x + d.y * d.y + d.z * d.z;
-  const B radi = gather(p.radius, li), radj = gather(p.radius, lj);
+  const B radi = si.r, radj = sj.r;
   const B radsum = radi + radj;
   const BB closed = !(rsq >= radsum * radsum);
 
@@ -200,11 +322,15 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
   Lanes lc;
   unsigned glued_i = 0, glued_j = 0;
   for (std::size_t l = 0; l < W; ++l) {
-    const std::size_t i = static_cast<std::size_t>(li.idx[l]), j = static_cast<std::size_t>(lj.idx[l]);
-    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt +
-                                                             static_cast<std::size_t>(p.type[j]));
-    glued_i |= static_cast<unsigned>(p.glue[i] != kFree) << l;
-    glued_j |= static_cast<unsigned>(p.glue[j] != kFree) << l;
+    const double* ri = pk + li.idx[l];
+    const double* rj = pk + lj.idx[l];
+    std::int64_t ti, tj;
+    std::memcpy(&ti, ri + kPtype, sizeof ti);
+    std::memcpy(&tj, rj + kPtype, sizeof tj);
+    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(ti) * nt +
+                                                             static_cast<std::size_t>(tj));
+    glued_i |= static_cast<unsigned>(ri[kPglued] != 0.0) << l;
+    glued_j |= static_cast<unsigned>(rj[kPglued] != 0.0) << l;
   }
   lc.load();
   const model::simd::PairConstantsB<B> c = gather_constants(pc, lc);
@@ -213,7 +339,7 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
   const B rinv = B(1.0) / r;
   const V3 en{d.x * rinv, d.y * rinv, d.z * rinv};
   const B deltan = radsum - r;
-  const B mi = gather(p.mass, li), mj = gather(p.mass, lj);
+  const B mi = si.m, mj = sj.m;
   // A frozen or glued partner has infinite mass: m* is the other one's mass.
   B meff = mi * mj / (mi + mj);
   if (glued_i | glued_j) {
@@ -222,7 +348,7 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
   }
   const B reff = radi * radj / (radi + radj);
 
-  const V3 vi = gather3(p.v, li), vj = gather3(p.v, lj);
+  const V3 vi{si.vx, si.vy, si.vz}, vj{sj.vx, sj.vy, sj.vz};
   const V3 vr{vi.x - vj.x, vi.y - vj.y, vi.z - vj.z};
   const B vn = vr.x * en.x + vr.y * en.y + vr.z * en.z;
   const model::simd::NormalB<B> nm = model::simd::hertz<Damping>(c, reff, meff, deltan, vn);
@@ -230,8 +356,8 @@ inline void pair_batch(const Particles& p, const double (&L)[3], const PairConst
   V3 ti = zero3, tj = zero3;
   V3 wi = zero3, wj = zero3;
   if constexpr (Friction || R != RollingModel::None) {
-    wi = gather3(p.omega, li);
-    wj = gather3(p.omega, lj);
+    wi = {si.wx, si.wy, si.wz};
+    wj = {sj.wx, sj.wy, sj.wz};
   }
   const V3 s_old = load3(pl.shear, k);
   const V3 shear_open = clear_open ? zero3 : s_old;
@@ -285,10 +411,11 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = pl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
+  const double* pk = pack_particles(p);
   // Contacts are independent: any thread count gives the same bits.
 #pragma omp parallel for schedule(static)
   for (std::int64_t b = 0; b < nb; ++b)
-    pair_batch<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+    pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);
 }
