@@ -46,7 +46,8 @@ qs::System& sample() {
 enum Mix { Sticking = 0, Sliding = 1, Capped = 2 };
 
 void run_kernel(benchmark::State& state, bool simd) {
-  omp_set_num_threads(1);
+  const char* th = std::getenv("QS_BENCH_THREADS");  // default: one thread
+  omp_set_num_threads(th ? std::atoi(th) : 1);
   qs::System& s = sample();
   qs::PairList pl = s.pairs;
   const Mix mix = static_cast<Mix>(state.range(0));
