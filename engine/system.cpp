@@ -241,7 +241,7 @@ void System::rebuild() {
 bool System::needs_rebuild() const {
   double maxd2 = 0.0;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
-#pragma omp parallel for schedule(static) reduction(max : maxd2)
+#pragma omp parallel for schedule(static) reduction(max : maxd2) if (n > settings.parallel_min)
   for (std::int64_t i = 0; i < n; ++i) {
     const double dx = particles.x[0][i] - x_at_build_[0][i];
     const double dy = particles.x[1][i] - x_at_build_[1][i];
@@ -274,6 +274,7 @@ KernelParams System::kernel_params(bool setup_pass) const {
   kp.rolling_stiffness = settings.rolling_stiffness;
   kp.friction = features_.friction || !light;
   kp.damping = features_.damping || !light;
+  kp.parallel_min = settings.parallel_min;
   return kp;
 }
 
@@ -336,7 +337,7 @@ void System::compute_forces(bool setup_pass) {
   const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
   const double *Gx = pairs.force_j[0].data(), *Gy = pairs.force_j[1].data(), *Gz = pairs.force_j[2].data();
   const double *Ux = pairs.torque_j[0].data(), *Uy = pairs.torque_j[1].data(), *Uz = pairs.torque_j[2].data();
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n > settings.parallel_min)
   for (std::int64_t ii = 0; ii < n; ++ii) {
     const std::size_t i = static_cast<std::size_t>(ii);
     double fx = 0, fy = 0, fz = 0, tx = 0, ty = 0, tz = 0;
@@ -418,7 +419,7 @@ void System::kick(bool drift) {
   double *wx = particles.omega[0].data(), *wy = particles.omega[1].data(), *wz = particles.omega[2].data();
   const double *fx = particles.force[0].data(), *fy = particles.force[1].data(), *fz = particles.force[2].data();
   const double *tx = particles.torque[0].data(), *ty = particles.torque[1].data(), *tz = particles.torque[2].data();
-#pragma omp parallel for simd schedule(static)
+#pragma omp parallel for simd schedule(static) if (n > settings.parallel_min)
   for (std::int64_t i = 0; i < n; ++i) {
     vx[i] += dtfm[i] * fx[i];
     vy[i] += dtfm[i] * fy[i];

@@ -49,6 +49,8 @@ struct Settings {
   // when every mu = 0, dashpots when every e = 1). false forces the full kernels:
   // for tests and benchmarks, the bits are the same.
   bool light_kernels = true;
+  // Loops shorter than this stay on one thread (see KernelParams::parallel_min).
+  std::int64_t parallel_min = 4096;
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;

@@ -25,6 +25,10 @@ struct KernelParams {
   // the same bits as the full kernel on such scenes (up to the sign of zero terms).
   bool friction = true;
   bool damping = true;
+  // Loops shorter than this run on one thread: forking a team for a few thousand
+  // cheap iterations costs more than it saves (far more on a loaded machine). The
+  // results do not depend on it (every loop is deterministic for any thread count).
+  std::int64_t parallel_min = 4096;
 };
 
 // What the material table needs (see KernelParams), decided once per run.

@@ -14,7 +14,7 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const PairConstants* pc = mt.constants_data();
   const std::int64_t n = static_cast<std::int64_t>(pl.size());
   // Contacts are independent: any thread count gives the same bits.
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n > kp.parallel_min)
   for (std::int64_t k = 0; k < n; ++k)
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(k));
 }

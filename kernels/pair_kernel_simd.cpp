@@ -242,7 +242,7 @@ struct PackBuffer {
   std::size_t capacity = 0;  // particles
   ~PackBuffer() { ::operator delete[](data, std::align_val_t{64}); }
 };
-const double* pack_particles(const Particles& p) {
+const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
   thread_local PackBuffer buf;
   const std::size_t n = p.size();
   if (n > buf.capacity) {
@@ -252,7 +252,7 @@ const double* pack_particles(const Particles& p) {
   }
   double* pk = buf.data;
   const std::int64_t nn = static_cast<std::int64_t>(n);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (nn > parallel_min)
   for (std::int64_t q = 0; q < nn; ++q) {
     const std::size_t i = static_cast<std::size_t>(q);
     double* r = pk + i * kPackStride;
@@ -411,9 +411,9 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = pl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
-  const double* pk = pack_particles(p);
+  const double* pk = pack_particles(p, kp.parallel_min);
   // Contacts are independent: any thread count gives the same bits.
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
   for (std::int64_t b = 0; b < nb; ++b)
     pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
@@ -537,7 +537,7 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = wl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
   for (std::int64_t b = 0; b < nb; ++b)
     wall_batch<R, Friction, Damping>(p, walls, pc, nt, kp, K_r, wl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)

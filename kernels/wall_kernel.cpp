@@ -10,7 +10,7 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
                const KernelParams& kp, WallContactList& wl) {
   const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
   const std::int64_t n = static_cast<std::int64_t>(wl.size());
-#pragma omp parallel for schedule(static)
+#pragma omp parallel for schedule(static) if (n > kp.parallel_min)
   for (std::int64_t k = 0; k < n; ++k)
     detail::wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, static_cast<std::size_t>(k));
 }

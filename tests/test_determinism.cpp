@@ -49,6 +49,7 @@ qs::System dense_sample(const qs::PairCoefficients& coeff) {
 // steps, then a sheared phase, for `steps` steps in all, and returns the state.
 qs::System run(qs::System s, int threads, std::int64_t steps) {
   omp_set_num_threads(threads);
+  s.settings.parallel_min = 0;  // fork a team for every loop, however short
   s.setup();
   const double L0 = s.domain.length(0);
   const std::int64_t squeeze = 4000;
