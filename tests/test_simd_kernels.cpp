@@ -645,7 +645,9 @@ TEST(SimdKernel, DensePackingBitwiseIdenticalToScalar) {
   }
 }
 
-TEST(SimdKernel, TimingOneThread) {
+// A timing printout, not a check: disabled in ctest (benchmarks live in perf/); run it with
+// qs_tests --gtest_also_run_disabled_tests --gtest_filter=SimdKernel.DISABLED_TimingOneThread
+TEST(SimdKernel, DISABLED_TimingOneThread) {
   const int threads = omp_get_max_threads();
   omp_set_num_threads(1);
   KernelParams kp;
