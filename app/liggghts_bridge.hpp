@@ -45,8 +45,8 @@ std::vector<DumpFrame> read_liggghts_dump(const std::string& path);
 // Thermo rows from a LIGGGHTS log: column name -> values, one per printed step.
 std::map<std::string, std::vector<double>> read_liggghts_thermo(const std::string& log_path);
 
-// Runs `liggghts -in input -log log` in dir; returns the exit status. Empty
-// binary = look up "liggghts" on PATH.
+// Runs `liggghts -in input -log log` in dir (screen output to dir/screen.txt);
+// returns the exit status. liggghts is looked up on PATH.
 int run_liggghts(const std::string& dir, const std::string& input, const std::string& log);
 bool liggghts_available();
 
