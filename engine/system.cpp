@@ -264,6 +264,37 @@ void System::set_periodic_length(int axis, double length) {
   periodic_change_ += std::abs(length - old);
 }
 
+System::RestartState System::restart_state() const {
+  return RestartState{x_at_build_, wall_at_build_, periodic_change_};
+}
+
+void System::restore_from_checkpoint(RestartState state) {
+  const std::size_t n = particles.size();
+  auto bad = [](const std::string& what) { throw Error("checkpoint restore: " + what); };
+  for (int a = 0; a < 3; ++a)
+    if (state.x_at_build[a].size() != n) bad("x_at_build has " + std::to_string(state.x_at_build[a].size()) +
+                                             " rows for " + std::to_string(n) + " particles");
+  if (state.wall_at_build.size() != walls.size()) bad("wall_at_build does not match the walls");
+  if (walls.size() > kMaxWalls) bad("at most 6 walls");
+  for (std::size_t k = 0; k < pairs.size(); ++k)
+    if (pairs.i[k] >= n || pairs.j[k] >= n) bad("pair " + std::to_string(k) + " refers to a missing particle");
+  for (std::size_t k = 0; k < wall_contacts.size(); ++k)
+    if (wall_contacts.i[k] >= n || wall_contacts.wall[k] >= walls.size())
+      bad("wall contact " + std::to_string(k) + " refers to a missing particle or wall");
+  for (std::size_t i = 0; i < n; ++i)
+    if (particles.type[i] < 0 || particles.type[i] >= materials.ntypes())
+      bad("particle id " + std::to_string(particles.id[i]) + ": unknown material");
+  materials.validate();
+  features_ = kernel_features(materials);
+  x_at_build_ = std::move(state.x_at_build);
+  wall_at_build_ = std::move(state.wall_at_build);
+  periodic_change_ = state.periodic_change;
+  refresh_integration_factors();
+  build_adjacency();
+  dt_warning_.clear();
+  is_setup_ = true;
+}
+
 KernelParams System::kernel_params(bool setup_pass) const {
   KernelParams kp;
   kp.dt = settings.dt;

@@ -102,6 +102,22 @@ class System {
   // Changes a periodic length, remapping positions affinely (for stress control).
   void set_periodic_length(int axis, double length);
 
+  // The private state an exact restart needs beyond the public members: the
+  // positions and wall positions at the last neighbour build and the periodic length
+  // change since then (they decide when the next rebuild happens).
+  struct RestartState {
+    std::array<std::vector<double>, 3> x_at_build;
+    std::vector<double> wall_at_build;
+    double periodic_change = 0.0;
+  };
+  RestartState restart_state() const;
+  // Restores a checkpointed state: the public members (particles, lists in memory
+  // order, walls, settings, ...) must already hold the saved values. Sets the
+  // private state, recomputes only what is derived from it (integration factors,
+  // adjacency, kernel features) and marks the system set up, with no set-up force
+  // evaluation, so advance() continues exactly. Throws qs::Error on inconsistent sizes.
+  void restore_from_checkpoint(RestartState state);
+
  private:
   void compute_forces(bool setup_pass);
   void rebuild();
