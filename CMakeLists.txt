@@ -47,11 +47,20 @@ target_include_directories(quicksand_core PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(quicksand_core SYSTEM PUBLIC ${XSIMD_INCLUDE})
 target_link_libraries(quicksand_core PUBLIC OpenMP::OpenMP_CXX)
 
+# HDF5 checkpoints (docs/checkpoint-format.md).
+enable_language(C)  # FindHDF5 probes the compiler wrapper with a C file
+find_package(HDF5 REQUIRED COMPONENTS C)
+add_library(quicksand_checkpoint STATIC checkpoint/checkpoint.cpp)
+target_include_directories(quicksand_checkpoint PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(quicksand_checkpoint PRIVATE ${HDF5_DEFINITIONS})
+target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_LIBRARIES})
+
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)
 target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
-target_link_libraries(quicksand_app PUBLIC quicksand_core fmt::fmt)
+target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)

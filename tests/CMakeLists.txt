@@ -7,8 +7,10 @@ add_executable(qs_tests
   test_invariants.cpp
   test_scene.cpp
   test_simd_kernels.cpp
+  test_checkpoint.cpp
 )
-target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
+target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_main ${HDF5_LIBRARIES})
+target_include_directories(qs_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})  # the checkpoint tests forge files
 gtest_discover_tests(qs_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit")
 
 # Bitwise determinism across thread counts and kernel flavours.

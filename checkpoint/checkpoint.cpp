@@ -1,0 +1,804 @@
+#include "checkpoint.hpp"
+
+#include <fcntl.h>
+#include <hdf5.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <type_traits>
+#include <utility>
+
+#include "engine/error.hpp"
+
+namespace qs {
+
+std::function<void(const std::string&)> checkpoint_write_hook;
+
+namespace {
+
+// ---- HDF5 plumbing -----------------------------------------------------------------
+
+// Owns one HDF5 identifier.
+class Handle {
+ public:
+  Handle() = default;
+  Handle(hid_t id, herr_t (*close)(hid_t)) : id_(id), close_(close) {}
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      reset();
+      id_ = std::exchange(o.id_, -1);
+      close_ = o.close_;
+    }
+    return *this;
+  }
+  ~Handle() { reset(); }
+  hid_t get() const { return id_; }
+  bool valid() const { return id_ >= 0; }
+  // Closes now and reports whether HDF5 accepted it.
+  bool close() {
+    if (id_ < 0) return true;
+    const herr_t r = close_(id_);
+    id_ = -1;
+    return r >= 0;
+  }
+
+ private:
+  void reset() {
+    if (id_ >= 0) close_(id_);
+    id_ = -1;
+  }
+  hid_t id_ = -1;
+  herr_t (*close_)(hid_t) = nullptr;
+};
+
+// HDF5 prints its error stack by default; the messages go into qs::Error instead.
+class QuietErrors {
+ public:
+  QuietErrors() {
+    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+  }
+  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
+  QuietErrors(const QuietErrors&) = delete;
+  QuietErrors& operator=(const QuietErrors&) = delete;
+
+ private:
+  H5E_auto2_t func_ = nullptr;
+  void* data_ = nullptr;
+};
+
+// The most specific message on the current HDF5 error stack ("" if none).
+std::string hdf5_message() {
+  std::string msg;
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned n, const H5E_error2_t* e, void* out) -> herr_t {
+        auto* s = static_cast<std::string*>(out);
+        if (n == 0 && e->desc) *s = e->desc;
+        return 0;
+      },
+      &msg);
+  H5Eclear2(H5E_DEFAULT);
+  return msg;
+}
+
+template <class T>
+struct H5Types;
+template <>
+struct H5Types<double> {
+  static hid_t mem() { return H5T_NATIVE_DOUBLE; }
+  static hid_t file() { return H5T_IEEE_F64LE; }
+};
+template <>
+struct H5Types<std::int64_t> {
+  static hid_t mem() { return H5T_NATIVE_INT64; }
+  static hid_t file() { return H5T_STD_I64LE; }
+};
+template <>
+struct H5Types<std::int32_t> {
+  static hid_t mem() { return H5T_NATIVE_INT32; }
+  static hid_t file() { return H5T_STD_I32LE; }
+};
+template <>
+struct H5Types<std::uint32_t> {
+  static hid_t mem() { return H5T_NATIVE_UINT32; }
+  static hid_t file() { return H5T_STD_U32LE; }
+};
+template <>
+struct H5Types<std::int8_t> {
+  static hid_t mem() { return H5T_NATIVE_INT8; }
+  static hid_t file() { return H5T_STD_I8LE; }
+};
+template <>
+struct H5Types<std::uint8_t> {
+  static hid_t mem() { return H5T_NATIVE_UINT8; }
+  static hid_t file() { return H5T_STD_U8LE; }
+};
+
+// A group (or the file root) and its path, for messages.
+struct Loc {
+  hid_t id;
+  std::string path;  // "/" or "/particles"
+  std::string file;
+  std::string child(const std::string& name) const { return (path == "/" ? "/" : path + "/") + name; }
+  [[noreturn]] void fail(const std::string& what) const {
+    const std::string h5 = hdf5_message();
+    throw Error("checkpoint '" + file + "': " + what + (h5.empty() ? "" : " (HDF5: " + h5 + ")"));
+  }
+};
+
+Handle string_type(std::size_t size) {
+  Handle t(H5Tcopy(H5T_C_S1), H5Tclose);
+  H5Tset_size(t.get(), size);
+  H5Tset_strpad(t.get(), H5T_STR_NULLTERM);
+  return t;
+}
+
+// ---- whole-file checksum -------------------------------------------------------------
+// The datasets carry Fletcher32 and the metadata HDF5's own checksums, but a flipped
+// byte in free space or an unchecked structure could slip through. The file therefore
+// starts with a 512-byte HDF5 user block (ignored by HDF5 readers) holding
+//   "quicksand-checkpoint-hash fnv1a64=<16 hex> bytes=<file size>\n"
+// over every byte after the user block.
+constexpr std::size_t kUserBlock = 512;
+constexpr const char* kHashTag = "quicksand-checkpoint-hash fnv1a64=";
+
+std::uint64_t fnv1a(std::FILE* f, std::uint64_t& bytes) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  std::vector<unsigned char> buf(1 << 20);
+  bytes = 0;
+  for (;;) {
+    const std::size_t got = std::fread(buf.data(), 1, buf.size(), f);
+    for (std::size_t k = 0; k < got; ++k) h = (h ^ buf[k]) * 0x100000001b3ull;
+    bytes += got;
+    if (got < buf.size()) break;
+  }
+  return h;
+}
+
+// Stamps the hash into the user block of a closed file.
+void stamp_hash(const std::string& file) {
+  std::FILE* f = std::fopen(file.c_str(), "r+b");
+  if (!f) throw Error("checkpoint '" + file + "': cannot reopen to stamp the file checksum");
+  std::uint64_t bytes = 0;
+  std::fseek(f, static_cast<long>(kUserBlock), SEEK_SET);
+  const std::uint64_t h = fnv1a(f, bytes);
+  char line[kUserBlock] = {};
+  std::snprintf(line, sizeof line, "%s%016llx bytes=%llu\n", kHashTag, static_cast<unsigned long long>(h),
+                static_cast<unsigned long long>(bytes + kUserBlock));
+  std::fseek(f, 0, SEEK_SET);
+  const bool ok = std::fwrite(line, 1, kUserBlock, f) == kUserBlock;
+  if (std::fclose(f) != 0 || !ok) throw Error("checkpoint '" + file + "': cannot stamp the file checksum");
+}
+
+// "" if the file matches its stamped hash, else what is wrong.
+std::string verify_hash(const std::string& file) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return "cannot open";
+  char line[kUserBlock + 1] = {};
+  const std::size_t got = std::fread(line, 1, kUserBlock, f);
+  unsigned long long h = 0, size = 0;
+  const std::size_t tag = std::strlen(kHashTag);
+  if (got != kUserBlock || std::strncmp(line, kHashTag, tag) != 0 ||
+      std::sscanf(line + tag, "%16llx bytes=%llu", &h, &size) != 2) {
+    std::fclose(f);
+    return "no file checksum in the user block";
+  }
+  std::uint64_t bytes = 0;
+  const std::uint64_t actual = fnv1a(f, bytes);
+  std::fclose(f);
+  if (bytes + kUserBlock != size)
+    return "file is " + std::to_string(bytes + kUserBlock) + " bytes, expected " + std::to_string(size) + " (truncated?)";
+  if (actual != h) return "file checksum mismatch (flipped or modified bytes)";
+  return "";
+}
+
+// ---- writing -------------------------------------------------------------------------
+
+Loc make_group(const Loc& parent, const std::string& name) {
+  const hid_t g = H5Gcreate2(parent.id, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  if (g < 0) parent.fail("cannot create group " + parent.child(name));
+  return Loc{g, parent.child(name), parent.file};
+}
+
+struct Group {
+  Loc loc;
+  Handle h;
+  Group(const Loc& parent, const std::string& name) : loc(make_group(parent, name)), h(loc.id, H5Gclose) {}
+};
+
+// A 1-D (cols == 0) or rows x cols dataset, chunked, with the Fletcher32 checksum.
+void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t file_type, const void* data,
+               hsize_t rows, hsize_t cols) {
+  const int rank = cols ? 2 : 1;
+  const hsize_t dims[2] = {rows, cols}, maxdims[2] = {H5S_UNLIMITED, cols};
+  Handle space(H5Screate_simple(rank, dims, maxdims), H5Sclose);
+  Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
+  const hsize_t chunk[2] = {std::max<hsize_t>(1, std::min<hsize_t>(rows, 1 << 15)), cols};
+  if (!space.valid() || !dcpl.valid() || H5Pset_chunk(dcpl.get(), rank, chunk) < 0 ||
+      H5Pset_fletcher32(dcpl.get()) < 0)
+    loc.fail("cannot set up dataset " + loc.child(name));
+  Handle ds(H5Dcreate2(loc.id, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+            H5Dclose);
+  if (!ds.valid()) loc.fail("cannot create dataset " + loc.child(name));
+  if (rows > 0 && H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0)
+    loc.fail("cannot write dataset " + loc.child(name));
+  if (!ds.close()) loc.fail("cannot close dataset " + loc.child(name));
+}
+
+template <class T>
+void write1(const Loc& loc, const std::string& name, const std::vector<T>& v) {
+  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), v.data(), v.size(), 0);
+}
+
+template <class T, std::size_t N>
+void write_fixed(const Loc& loc, const std::string& name, const std::array<T, N>& v) {
+  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), v.data(), N, 0);
+}
+
+// Structure-of-arrays x/y/z as one N x 3 dataset.
+template <class T>
+void write3(const Loc& loc, const std::string& name, const std::array<std::vector<T>, 3>& v) {
+  const std::size_t n = v[0].size();
+  std::vector<T> buf(3 * n);
+  for (std::size_t k = 0; k < n; ++k)
+    for (int a = 0; a < 3; ++a) buf[3 * k + static_cast<std::size_t>(a)] = v[a][k];
+  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), buf.data(), n, 3);
+}
+
+void write_strings(const Loc& loc, const std::string& name, const std::vector<std::string>& s) {
+  std::size_t width = 1;
+  for (const auto& x : s) width = std::max(width, x.size() + 1);
+  std::vector<char> buf(width * s.size(), '\0');
+  for (std::size_t k = 0; k < s.size(); ++k) std::memcpy(&buf[k * width], s[k].data(), s[k].size());
+  Handle t = string_type(width);
+  write_raw(loc, name, t.get(), t.get(), buf.data(), s.size(), 0);
+}
+
+void write_attr_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t file_type, const void* data,
+                    hsize_t n) {
+  Handle space(n == 0 ? H5Screate(H5S_SCALAR) : H5Screate_simple(1, &n, nullptr), H5Sclose);
+  Handle a(H5Acreate2(loc.id, name.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT), H5Aclose);
+  if (!a.valid() || H5Awrite(a.get(), mem_type, data) < 0)
+    loc.fail("cannot write attribute " + name + " of " + loc.path);
+}
+
+template <class T>
+void write_attr(const Loc& loc, const std::string& name, T v) {
+  write_attr_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), &v, 0);
+}
+
+void write_attr(const Loc& loc, const std::string& name, const Vec3& v) {
+  const double d[3] = {v.x, v.y, v.z};
+  write_attr_raw(loc, name, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, d, 3);
+}
+
+void write_attr(const Loc& loc, const std::string& name, const std::string& s) {
+  Handle t = string_type(s.size() + 1);
+  write_attr_raw(loc, name, t.get(), t.get(), s.c_str(), 0);
+}
+
+const char* lifetime_name(HistoryLifetime l) { return l == HistoryLifetime::Contact ? "contact" : "liggghts"; }
+const char* kernel_name(KernelFlavour k) { return k == KernelFlavour::Scalar ? "scalar" : "simd"; }
+
+void hook(const std::string& stage) {
+  if (checkpoint_write_hook) checkpoint_write_hook(stage);
+}
+
+void write_file(const System& sys, const std::string& file, const CheckpointInfo& info) {
+  Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
+  // Superblock v2 and v2 object headers: the metadata carries checksums too.
+  H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_LATEST);
+  Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+  H5Pset_userblock(fcpl.get(), kUserBlock);
+  Handle f(H5Fcreate(file.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose);
+  const Loc root{f.get(), "/", file};
+  if (!f.valid()) root.fail("cannot create the file");
+
+  write_attr(root, "kind", std::string(kCheckpointKind));
+  write_attr(root, "format_version", std::int32_t{kCheckpointFormatVersion});
+  write_attr(root, "stage", info.stage);
+  write_attr(root, "engine_version", info.engine_version);
+  write_attr(root, "parent_hash", info.parent_hash);
+  write_attr(root, "step", std::int64_t{sys.step});
+  write_attr(root, "time", sys.time);
+  write_strings(root, "scene", {info.scene_text});
+  hook("/");
+
+  {
+    Group g(root, "domain");
+    write_fixed(g.loc, "lo", sys.domain.lo);
+    write_fixed(g.loc, "hi", sys.domain.hi);
+    std::array<std::uint8_t, 3> per{};
+    for (int a = 0; a < 3; ++a) per[a] = sys.domain.periodic[a] ? 1 : 0;
+    write_fixed(g.loc, "periodic", per);
+  }
+  hook("/domain");
+  {
+    Group g(root, "settings");
+    const Settings& s = sys.settings;
+    write_attr(g.loc, "dt", s.dt);
+    write_attr(g.loc, "skin", s.skin);
+    write_attr(g.loc, "gravity", s.gravity);
+    write_attr(g.loc, "lifetime", std::string(lifetime_name(s.lifetime)));
+    write_attr(g.loc, "rolling", std::string(to_string(s.rolling)));
+    write_attr(g.loc, "rolling_stiffness", s.rolling_stiffness);
+    write_attr(g.loc, "dt_fraction", s.dt_fraction);
+    write_attr(g.loc, "impact_velocity", s.impact_velocity);
+    write_attr(g.loc, "allow_large_dt", std::uint8_t{s.allow_large_dt});
+    write_attr(g.loc, "kernel", std::string(kernel_name(s.kernel)));
+    write_attr(g.loc, "light_kernels", std::uint8_t{s.light_kernels});
+    write_attr(g.loc, "parallel_min", std::int64_t{s.parallel_min});
+  }
+  hook("/settings");
+  {
+    Group g(root, "materials");
+    const MaterialTable& mt = sys.materials;
+    const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
+    std::vector<std::string> names;
+    std::vector<double> rho, E, nu, e(nt * nt), mu(nt * nt), mur(nt * nt), etar(nt * nt);
+    for (const auto& m : mt.materials()) {
+      names.push_back(m.name);
+      rho.push_back(m.density);
+      E.push_back(m.youngs_modulus);
+      nu.push_back(m.poisson_ratio);
+    }
+    for (std::size_t a = 0; a < nt; ++a)
+      for (std::size_t b = 0; b < nt; ++b) {
+        const PairCoefficients& c = mt.pair(static_cast<int>(a), static_cast<int>(b));
+        e[a * nt + b] = c.restitution;
+        mu[a * nt + b] = c.friction;
+        mur[a * nt + b] = c.rolling_friction;
+        etar[a * nt + b] = c.rolling_damping;
+      }
+    write_strings(g.loc, "name", names);
+    write1(g.loc, "density", rho);
+    write1(g.loc, "youngs_modulus", E);
+    write1(g.loc, "poisson_ratio", nu);
+    auto mat = [&](const char* n, const std::vector<double>& v) {
+      write_raw(g.loc, n, H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE, v.data(), nt, nt);
+    };
+    mat("restitution", e);
+    mat("friction", mu);
+    mat("rolling_friction", mur);
+    mat("rolling_damping", etar);
+  }
+  hook("/materials");
+  {
+    Group g(root, "walls");
+    std::vector<std::int32_t> axis, type;
+    std::vector<std::uint8_t> upper;
+    std::vector<double> pos;
+    std::array<std::vector<double>, 3> vel, force;
+    std::vector<std::string> names;
+    for (const Wall& w : sys.walls) {
+      axis.push_back(w.axis);
+      upper.push_back(w.upper ? 1 : 0);
+      pos.push_back(w.position);
+      type.push_back(w.type);
+      names.push_back(w.name);
+      for (int a = 0; a < 3; ++a) {
+        vel[a].push_back(w.velocity[a]);
+        force[a].push_back(w.force[a]);
+      }
+    }
+    write1(g.loc, "axis", axis);
+    write1(g.loc, "upper", upper);
+    write1(g.loc, "position", pos);
+    write3(g.loc, "velocity", vel);
+    write1(g.loc, "type", type);
+    write_strings(g.loc, "name", names);
+    write3(g.loc, "force", force);
+  }
+  hook("/walls");
+  {
+    Group g(root, "particles");
+    const Particles& p = sys.particles;
+    write1(g.loc, "id", p.id);
+    write1(g.loc, "type", p.type);
+    write1(g.loc, "radius", p.radius);
+    write1(g.loc, "mass", p.mass);
+    write1(g.loc, "glue", p.glue);
+    write3(g.loc, "x", p.x);
+    write3(g.loc, "v", p.v);
+    write3(g.loc, "omega", p.omega);
+    write3(g.loc, "force", p.force);
+    write3(g.loc, "torque", p.torque);
+  }
+  hook("/particles");
+  {
+    Group c(root, "contacts");
+    {
+      Group g(c.loc, "pairs");
+      const PairList& pl = sys.pairs;
+      write1(g.loc, "i", pl.i);
+      write1(g.loc, "j", pl.j);
+      write3(g.loc, "image", pl.image);
+      write3(g.loc, "shear", pl.shear);
+      write3(g.loc, "roll", pl.roll);
+      write3(g.loc, "force", pl.force);
+      write3(g.loc, "torque_i", pl.torque_i);
+      write1(g.loc, "jslot", pl.jslot);
+      write3(g.loc, "force_j", pl.force_j);
+      write3(g.loc, "torque_j", pl.torque_j);
+      write1(g.loc, "touching", pl.touching);
+    }
+    {
+      Group g(c.loc, "walls");
+      const WallContactList& wl = sys.wall_contacts;
+      write1(g.loc, "wall", wl.wall);
+      write1(g.loc, "i", wl.i);
+      write3(g.loc, "shear", wl.shear);
+      write3(g.loc, "roll", wl.roll);
+      write3(g.loc, "force", wl.force);
+      write3(g.loc, "torque", wl.torque);
+      write1(g.loc, "touching", wl.touching);
+    }
+  }
+  hook("/contacts");
+  {
+    Group g(root, "neighbor");
+    const System::RestartState st = sys.restart_state();
+    write3(g.loc, "x_at_build", st.x_at_build);
+    write1(g.loc, "wall_at_build", st.wall_at_build);
+    write_attr(g.loc, "periodic_change", st.periodic_change);
+    write_attr(g.loc, "builds", std::int64_t{sys.neighbor_stats.builds});
+  }
+  hook("/neighbor");
+
+  if (H5Fflush(f.get(), H5F_SCOPE_GLOBAL) < 0) root.fail("cannot flush the file");
+  if (!f.close()) root.fail("cannot close the file");
+  stamp_hash(file);
+}
+
+// ---- reading -------------------------------------------------------------------------
+
+struct Dataset {
+  Handle h;
+  std::vector<hsize_t> dims;
+};
+
+Dataset open_dataset(const Loc& loc, const std::string& name, int rank, hsize_t rows, hsize_t cols) {
+  const std::string full = loc.child(name);
+  if (H5Lexists(loc.id, name.c_str(), H5P_DEFAULT) <= 0) loc.fail("missing dataset " + full);
+  Dataset d{Handle(H5Dopen2(loc.id, name.c_str(), H5P_DEFAULT), H5Dclose), {}};
+  if (!d.h.valid()) loc.fail("cannot open dataset " + full);
+  Handle space(H5Dget_space(d.h.get()), H5Sclose);
+  const int r = space.valid() ? H5Sget_simple_extent_ndims(space.get()) : -1;
+  if (r != rank) loc.fail("dataset " + full + " has rank " + std::to_string(r) + ", expected " + std::to_string(rank));
+  d.dims.resize(static_cast<std::size_t>(rank));
+  H5Sget_simple_extent_dims(space.get(), d.dims.data(), nullptr);
+  if (rows != hsize_t(-1) && d.dims[0] != rows)
+    loc.fail("dataset " + full + " has " + std::to_string(d.dims[0]) + " rows, expected " + std::to_string(rows));
+  if (rank == 2 && d.dims[1] != cols)
+    loc.fail("dataset " + full + " has " + std::to_string(d.dims[1]) + " columns, expected " + std::to_string(cols));
+  return d;
+}
+
+void read_into(const Loc& loc, const std::string& name, Dataset& d, hid_t mem_type, void* buf) {
+  if (d.dims[0] == 0) return;
+  if (H5Dread(d.h.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf) < 0)
+    loc.fail("cannot read dataset " + loc.child(name) + " (checksum mismatch or corrupt data)");
+}
+
+constexpr hsize_t kAny = hsize_t(-1);
+
+template <class T>
+std::vector<T> read1(const Loc& loc, const std::string& name, hsize_t rows = kAny) {
+  Dataset d = open_dataset(loc, name, 1, rows, 0);
+  std::vector<T> v(d.dims[0]);
+  read_into(loc, name, d, H5Types<T>::mem(), v.data());
+  return v;
+}
+
+template <class T, std::size_t N>
+std::array<T, N> read_fixed(const Loc& loc, const std::string& name) {
+  const std::vector<T> v = read1<T>(loc, name, N);
+  std::array<T, N> a{};
+  std::copy(v.begin(), v.end(), a.begin());
+  return a;
+}
+
+template <class T>
+std::array<std::vector<T>, 3> read3(const Loc& loc, const std::string& name, hsize_t rows) {
+  Dataset d = open_dataset(loc, name, 2, rows, 3);
+  std::vector<T> buf(3 * d.dims[0]);
+  read_into(loc, name, d, H5Types<T>::mem(), buf.data());
+  std::array<std::vector<T>, 3> v;
+  for (int a = 0; a < 3; ++a) {
+    v[a].resize(d.dims[0]);
+    for (std::size_t k = 0; k < d.dims[0]; ++k) v[a][k] = buf[3 * k + static_cast<std::size_t>(a)];
+  }
+  return v;
+}
+
+std::vector<double> read_matrix(const Loc& loc, const std::string& name, hsize_t n) {
+  Dataset d = open_dataset(loc, name, 2, n, n);
+  std::vector<double> v(n * n);
+  read_into(loc, name, d, H5T_NATIVE_DOUBLE, v.data());
+  return v;
+}
+
+std::vector<std::string> read_strings(const Loc& loc, const std::string& name, hsize_t rows = kAny) {
+  Dataset d = open_dataset(loc, name, 1, rows, 0);
+  Handle t(H5Dget_type(d.h.get()), H5Tclose);
+  if (!t.valid() || H5Tget_class(t.get()) != H5T_STRING || H5Tis_variable_str(t.get()) > 0)
+    loc.fail("dataset " + loc.child(name) + " is not a fixed-length string dataset");
+  const std::size_t width = H5Tget_size(t.get());
+  std::vector<char> buf(width * d.dims[0] + 1, '\0');
+  read_into(loc, name, d, t.get(), buf.data());
+  std::vector<std::string> out(d.dims[0]);
+  for (std::size_t k = 0; k < out.size(); ++k) out[k] = std::string(&buf[k * width], strnlen(&buf[k * width], width));
+  return out;
+}
+
+Handle open_attr(const Loc& loc, const std::string& name) {
+  if (H5Aexists(loc.id, name.c_str()) <= 0) loc.fail("missing attribute '" + name + "' of " + loc.path);
+  Handle a(H5Aopen(loc.id, name.c_str(), H5P_DEFAULT), H5Aclose);
+  if (!a.valid()) loc.fail("cannot open attribute '" + name + "' of " + loc.path);
+  return a;
+}
+
+hssize_t attr_points(const Loc& loc, const std::string& name, const Handle& a) {
+  Handle space(H5Aget_space(a.get()), H5Sclose);
+  const hssize_t n = space.valid() ? H5Sget_simple_extent_npoints(space.get()) : -1;
+  if (n < 0) loc.fail("bad attribute '" + name + "' of " + loc.path);
+  return n;
+}
+
+template <class T>
+T read_attr(const Loc& loc, const std::string& name) {
+  Handle a = open_attr(loc, name);
+  if (attr_points(loc, name, a) != 1) loc.fail("attribute '" + name + "' of " + loc.path + " is not a scalar");
+  T v{};
+  if (H5Aread(a.get(), H5Types<T>::mem(), &v) < 0) loc.fail("cannot read attribute '" + name + "' of " + loc.path);
+  return v;
+}
+
+Vec3 read_attr_vec3(const Loc& loc, const std::string& name) {
+  Handle a = open_attr(loc, name);
+  if (attr_points(loc, name, a) != 3) loc.fail("attribute '" + name + "' of " + loc.path + " must have 3 values");
+  double d[3];
+  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, d) < 0) loc.fail("cannot read attribute '" + name + "' of " + loc.path);
+  return {d[0], d[1], d[2]};
+}
+
+std::string read_attr_string(const Loc& loc, const std::string& name) {
+  Handle a = open_attr(loc, name);
+  Handle t(H5Aget_type(a.get()), H5Tclose);
+  if (!t.valid() || H5Tget_class(t.get()) != H5T_STRING || H5Tis_variable_str(t.get()) > 0 ||
+      attr_points(loc, name, a) != 1)
+    loc.fail("attribute '" + name + "' of " + loc.path + " is not a fixed-length string");
+  const std::size_t width = H5Tget_size(t.get());
+  std::vector<char> buf(width + 1, '\0');
+  if (H5Aread(a.get(), t.get(), buf.data()) < 0) loc.fail("cannot read attribute '" + name + "' of " + loc.path);
+  return std::string(buf.data(), strnlen(buf.data(), width));
+}
+
+struct OpenGroup {
+  Loc loc;
+  Handle h;
+};
+
+OpenGroup open_group(const Loc& parent, const std::string& name) {
+  const std::string full = parent.child(name);
+  if (H5Lexists(parent.id, name.c_str(), H5P_DEFAULT) <= 0) parent.fail("missing group " + full);
+  const hid_t g = H5Gopen2(parent.id, name.c_str(), H5P_DEFAULT);
+  if (g < 0) parent.fail("cannot open group " + full);
+  return OpenGroup{Loc{g, full, parent.file}, Handle(g, H5Gclose)};
+}
+
+void read_file(const std::string& file, System& s, CheckpointInfo& info) {
+  const Loc none{-1, "/", file};
+  std::error_code ec;
+  if (!std::filesystem::exists(file, ec)) none.fail("no such file");
+  const htri_t is = H5Fis_hdf5(file.c_str());
+  if (is == 0) none.fail("not an HDF5 file");
+  Handle f(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+  if (is < 0 || !f.valid()) none.fail("cannot open: not an HDF5 file, truncated or corrupt");
+  const Loc root{f.get(), "/", file};
+
+  if (H5Aexists(root.id, "kind") <= 0) root.fail("not a quicksand checkpoint (no 'kind' attribute)");
+  const std::string kind = read_attr_string(root, "kind");
+  if (kind != kCheckpointKind)
+    root.fail("kind is '" + kind + "', expected '" + std::string(kCheckpointKind) + "'");
+  info.format_version = read_attr<std::int32_t>(root, "format_version");
+  if (info.format_version > kCheckpointFormatVersion)
+    root.fail("format version " + std::to_string(info.format_version) + " is newer than this build supports (" +
+              std::to_string(kCheckpointFormatVersion) + ")");
+  if (info.format_version < 1) root.fail("unknown format version " + std::to_string(info.format_version));
+  info.stage = read_attr_string(root, "stage");
+  info.engine_version = read_attr_string(root, "engine_version");
+  info.parent_hash = read_attr_string(root, "parent_hash");
+  info.scene_text = read_strings(root, "scene", 1)[0];
+  s.step = read_attr<std::int64_t>(root, "step");
+  s.time = read_attr<double>(root, "time");
+
+  {
+    OpenGroup g = open_group(root, "domain");
+    s.domain.lo = read_fixed<double, 3>(g.loc, "lo");
+    s.domain.hi = read_fixed<double, 3>(g.loc, "hi");
+    const auto per = read_fixed<std::uint8_t, 3>(g.loc, "periodic");
+    for (int a = 0; a < 3; ++a) s.domain.periodic[a] = per[a] != 0;
+  }
+  {
+    OpenGroup g = open_group(root, "settings");
+    Settings& st = s.settings;
+    st.dt = read_attr<double>(g.loc, "dt");
+    st.skin = read_attr<double>(g.loc, "skin");
+    st.gravity = read_attr_vec3(g.loc, "gravity");
+    const std::string lt = read_attr_string(g.loc, "lifetime");
+    if (lt == "contact") st.lifetime = HistoryLifetime::Contact;
+    else if (lt == "liggghts") st.lifetime = HistoryLifetime::Liggghts;
+    else g.loc.fail("unknown history lifetime '" + lt + "'");
+    const std::string rm = read_attr_string(g.loc, "rolling");
+    bool found = false;
+    for (RollingModel m : {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2, RollingModel::Epsd3})
+      if (rm == to_string(m)) {
+        st.rolling = m;
+        found = true;
+      }
+    if (!found) g.loc.fail("unknown rolling model '" + rm + "'");
+    st.rolling_stiffness = read_attr<double>(g.loc, "rolling_stiffness");
+    st.dt_fraction = read_attr<double>(g.loc, "dt_fraction");
+    st.impact_velocity = read_attr<double>(g.loc, "impact_velocity");
+    st.allow_large_dt = read_attr<std::uint8_t>(g.loc, "allow_large_dt") != 0;
+    const std::string kn = read_attr_string(g.loc, "kernel");
+    if (kn == "scalar") st.kernel = KernelFlavour::Scalar;
+    else if (kn == "simd") st.kernel = KernelFlavour::Simd;
+    else g.loc.fail("unknown kernel flavour '" + kn + "'");
+    st.light_kernels = read_attr<std::uint8_t>(g.loc, "light_kernels") != 0;
+    st.parallel_min = read_attr<std::int64_t>(g.loc, "parallel_min");
+  }
+  {
+    OpenGroup g = open_group(root, "materials");
+    const std::vector<std::string> names = read_strings(g.loc, "name");
+    const hsize_t nt = names.size();
+    const auto rho = read1<double>(g.loc, "density", nt);
+    const auto E = read1<double>(g.loc, "youngs_modulus", nt);
+    const auto nu = read1<double>(g.loc, "poisson_ratio", nt);
+    const auto e = read_matrix(g.loc, "restitution", nt);
+    const auto mu = read_matrix(g.loc, "friction", nt);
+    const auto mur = read_matrix(g.loc, "rolling_friction", nt);
+    const auto etar = read_matrix(g.loc, "rolling_damping", nt);
+    std::vector<Material> mats(nt);
+    for (std::size_t t = 0; t < nt; ++t) mats[t] = Material{names[t], rho[t], E[t], nu[t]};
+    s.materials = MaterialTable(std::move(mats), PairCoefficients{});
+    for (std::size_t a = 0; a < nt; ++a)
+      for (std::size_t b = a; b < nt; ++b) {
+        const std::size_t k = a * nt + b;
+        s.materials.set_pair(static_cast<int>(a), static_cast<int>(b), PairCoefficients{e[k], mu[k], mur[k], etar[k]});
+      }
+  }
+  {
+    OpenGroup g = open_group(root, "walls");
+    const auto axis = read1<std::int32_t>(g.loc, "axis");
+    const hsize_t nw = axis.size();
+    const auto upper = read1<std::uint8_t>(g.loc, "upper", nw);
+    const auto pos = read1<double>(g.loc, "position", nw);
+    const auto vel = read3<double>(g.loc, "velocity", nw);
+    const auto type = read1<std::int32_t>(g.loc, "type", nw);
+    const auto names = read_strings(g.loc, "name", nw);
+    const auto force = read3<double>(g.loc, "force", nw);
+    s.walls.assign(nw, Wall{});
+    for (std::size_t w = 0; w < nw; ++w) {
+      Wall& wl = s.walls[w];
+      wl.axis = axis[w];
+      wl.upper = upper[w] != 0;
+      wl.position = pos[w];
+      wl.velocity = {vel[0][w], vel[1][w], vel[2][w]};
+      wl.type = type[w];
+      wl.name = names[w];
+      wl.force = {force[0][w], force[1][w], force[2][w]};
+    }
+  }
+  hsize_t n = 0;
+  {
+    OpenGroup g = open_group(root, "particles");
+    Particles& p = s.particles;
+    p.id = read1<std::int64_t>(g.loc, "id");
+    n = p.id.size();
+    p.type = read1<std::int32_t>(g.loc, "type", n);
+    p.radius = read1<double>(g.loc, "radius", n);
+    p.mass = read1<double>(g.loc, "mass", n);
+    p.glue = read1<std::int8_t>(g.loc, "glue", n);
+    p.x = read3<double>(g.loc, "x", n);
+    p.v = read3<double>(g.loc, "v", n);
+    p.omega = read3<double>(g.loc, "omega", n);
+    p.force = read3<double>(g.loc, "force", n);
+    p.torque = read3<double>(g.loc, "torque", n);
+  }
+  {
+    OpenGroup c = open_group(root, "contacts");
+    {
+      OpenGroup g = open_group(c.loc, "pairs");
+      PairList& pl = s.pairs;
+      pl.i = read1<std::uint32_t>(g.loc, "i");
+      const hsize_t np = pl.i.size();
+      pl.j = read1<std::uint32_t>(g.loc, "j", np);
+      pl.image = read3<std::int8_t>(g.loc, "image", np);
+      pl.shear = read3<double>(g.loc, "shear", np);
+      pl.roll = read3<double>(g.loc, "roll", np);
+      pl.force = read3<double>(g.loc, "force", np);
+      pl.torque_i = read3<double>(g.loc, "torque_i", np);
+      pl.jslot = read1<std::uint32_t>(g.loc, "jslot", np);
+      pl.force_j = read3<double>(g.loc, "force_j", np);
+      pl.torque_j = read3<double>(g.loc, "torque_j", np);
+      pl.touching = read1<std::uint8_t>(g.loc, "touching", np);
+    }
+    {
+      OpenGroup g = open_group(c.loc, "walls");
+      WallContactList& wl = s.wall_contacts;
+      wl.wall = read1<std::uint8_t>(g.loc, "wall");
+      const hsize_t nc = wl.wall.size();
+      wl.i = read1<std::uint32_t>(g.loc, "i", nc);
+      wl.shear = read3<double>(g.loc, "shear", nc);
+      wl.roll = read3<double>(g.loc, "roll", nc);
+      wl.force = read3<double>(g.loc, "force", nc);
+      wl.torque = read3<double>(g.loc, "torque", nc);
+      wl.touching = read1<std::uint8_t>(g.loc, "touching", nc);
+    }
+  }
+  System::RestartState st;
+  {
+    OpenGroup g = open_group(root, "neighbor");
+    st.x_at_build = read3<double>(g.loc, "x_at_build", n);
+    st.wall_at_build = read1<double>(g.loc, "wall_at_build", s.walls.size());
+    st.periodic_change = read_attr<double>(g.loc, "periodic_change");
+    s.neighbor_stats.builds = read_attr<std::int64_t>(g.loc, "builds");
+  }
+  // Last, so that a damaged dataset is named when HDF5's own checks catch it.
+  const std::string bad = verify_hash(file);
+  if (!bad.empty()) none.fail(bad);
+  try {
+    s.restore_from_checkpoint(std::move(st));
+  } catch (const Error& e) {
+    throw Error("checkpoint '" + file + "': " + e.what());
+  }
+}
+
+}  // namespace
+
+void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info) {
+  const QuietErrors quiet;
+  const std::string tmp = path + ".tmp";
+  try {
+    write_file(sys, tmp, info);
+    // The data must be on disk before the rename makes it the checkpoint.
+    const int fd = ::open(tmp.c_str(), O_RDONLY);
+    if (fd < 0 || ::fsync(fd) != 0) {
+      if (fd >= 0) ::close(fd);
+      throw Error("checkpoint '" + path + "': cannot sync " + tmp);
+    }
+    ::close(fd);
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw Error("checkpoint '" + path + "': cannot rename " + tmp + ": " + ec.message());
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  // Persist the rename itself.
+  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
+void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info) {
+  const QuietErrors quiet;
+  System s;
+  CheckpointInfo local;
+  read_file(path, s, local);
+  out = std::move(s);
+  if (info) *info = std::move(local);
+}
+
+}  // namespace qs

@@ -1,0 +1,39 @@
+// HDF5 checkpoints of a System (layout: docs/checkpoint-format.md). A checkpoint
+// holds everything advance() needs to continue bit for bit: particles and contact
+// lists in memory order, wall state, settings, materials and the neighbour-list
+// bookkeeping. Every dataset carries HDF5's Fletcher32 checksum, verified on read.
+#pragma once
+#include <functional>
+#include <string>
+
+#include "engine/system.hpp"
+
+namespace qs {
+
+inline constexpr int kCheckpointFormatVersion = 1;
+inline constexpr const char* kCheckpointKind = "quicksand-checkpoint";
+
+struct CheckpointInfo {
+  int format_version = kCheckpointFormatVersion;  // on write: always the current one
+  std::string stage;           // e.g. "prepared", "shear"
+  std::string engine_version;  // version and git revision of the writer
+  std::string scene_text;      // the full scene/case configuration (may be empty)
+  std::string parent_hash;     // lineage: hash of the checkpoint this run started from
+};
+
+// Writes atomically: to path + ".tmp", flushed and closed, then renamed over path.
+// On any error the tmp file is removed and an existing file at path is untouched.
+// Throws qs::Error naming the file.
+void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info);
+
+// Reads a checkpoint into out (replaced only on success), restored so that
+// out.advance() continues exactly. Refuses, with qs::Error naming the file and the
+// problem: a missing, truncated or non-HDF5 file, another kind, a newer format
+// version, a missing dataset, a checksum mismatch.
+void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info = nullptr);
+
+// Test hook: called after each group is written (with the group name); a throwing
+// hook simulates an interrupted write. Empty by default.
+extern std::function<void(const std::string&)> checkpoint_write_hook;
+
+}  // namespace qs
