@@ -1,4 +1,5 @@
 #include "contact_scalar.hpp"
+#include "dispatch.hpp"
 #include "kernels.hpp"
 
 namespace qs {
@@ -19,18 +20,6 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(k));
 }
 
-template <RollingModel R>
-void dispatch_flags(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-                    PairList& pl) {
-  if (kp.friction) {
-    if (kp.damping) pair_loop<R, true, true>(p, dom, mt, kp, pl);
-    else pair_loop<R, true, false>(p, dom, mt, kp, pl);
-  } else {
-    if (kp.damping) pair_loop<R, false, true>(p, dom, mt, kp, pl);
-    else pair_loop<R, false, false>(p, dom, mt, kp, pl);
-  }
-}
-
 }  // namespace
 
 KernelFeatures kernel_features(const MaterialTable& mt) {
@@ -47,12 +36,7 @@ KernelFeatures kernel_features(const MaterialTable& mt) {
 
 void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                  PairList& pl) {
-  switch (kp.rolling) {
-    case RollingModel::None: return dispatch_flags<RollingModel::None>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd: return dispatch_flags<RollingModel::Epsd>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd2: return dispatch_flags<RollingModel::Epsd2>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd3: return dispatch_flags<RollingModel::Epsd3>(p, dom, mt, kp, pl);
-  }
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { pair_loop<R, Fr, Da>(p, dom, mt, kp, pl); });
 }
 
 }  // namespace qs

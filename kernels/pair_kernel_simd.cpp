@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "contact_scalar.hpp"
+#include "dispatch.hpp"
 #include "kernels.hpp"
 
 namespace qs {
@@ -420,18 +421,6 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);
 }
 
-template <RollingModel R>
-void pair_dispatch_flags(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-                         PairList& pl) {
-  if (kp.friction) {
-    if (kp.damping) pair_loop<R, true, true>(p, dom, mt, kp, pl);
-    else pair_loop<R, true, false>(p, dom, mt, kp, pl);
-  } else {
-    if (kp.damping) pair_loop<R, false, true>(p, dom, mt, kp, pl);
-    else pair_loop<R, false, false>(p, dom, mt, kp, pl);
-  }
-}
-
 // ---------------------------------------------------------------------------------
 // Particle-wall contacts
 // ---------------------------------------------------------------------------------
@@ -544,38 +533,16 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
     detail::wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, k);
 }
 
-template <RollingModel R>
-void wall_dispatch_flags(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                         const KernelParams& kp, WallContactList& wl) {
-  if (kp.friction) {
-    if (kp.damping) wall_loop<R, true, true>(p, walls, mt, kp, wl);
-    else wall_loop<R, true, false>(p, walls, mt, kp, wl);
-  } else {
-    if (kp.damping) wall_loop<R, false, true>(p, walls, mt, kp, wl);
-    else wall_loop<R, false, false>(p, walls, mt, kp, wl);
-  }
-}
-
 }  // namespace
 
 void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                       PairList& pl) {
-  switch (kp.rolling) {
-    case RollingModel::None: return pair_dispatch_flags<RollingModel::None>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd: return pair_dispatch_flags<RollingModel::Epsd>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd2: return pair_dispatch_flags<RollingModel::Epsd2>(p, dom, mt, kp, pl);
-    case RollingModel::Epsd3: return pair_dispatch_flags<RollingModel::Epsd3>(p, dom, mt, kp, pl);
-  }
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { pair_loop<R, Fr, Da>(p, dom, mt, kp, pl); });
 }
 
 void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                       const KernelParams& kp, WallContactList& wl) {
-  switch (kp.rolling) {
-    case RollingModel::None: return wall_dispatch_flags<RollingModel::None>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd: return wall_dispatch_flags<RollingModel::Epsd>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd2: return wall_dispatch_flags<RollingModel::Epsd2>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd3: return wall_dispatch_flags<RollingModel::Epsd3>(p, walls, mt, kp, wl);
-  }
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { wall_loop<R, Fr, Da>(p, walls, mt, kp, wl); });
 }
 
 }  // namespace qs

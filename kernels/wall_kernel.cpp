@@ -1,4 +1,5 @@
 #include "contact_scalar.hpp"
+#include "dispatch.hpp"
 #include "kernels.hpp"
 
 namespace qs {
@@ -15,28 +16,11 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
     detail::wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, static_cast<std::size_t>(k));
 }
 
-template <RollingModel R>
-void dispatch_flags(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                    const KernelParams& kp, WallContactList& wl) {
-  if (kp.friction) {
-    if (kp.damping) wall_loop<R, true, true>(p, walls, mt, kp, wl);
-    else wall_loop<R, true, false>(p, walls, mt, kp, wl);
-  } else {
-    if (kp.damping) wall_loop<R, false, true>(p, walls, mt, kp, wl);
-    else wall_loop<R, false, false>(p, walls, mt, kp, wl);
-  }
-}
-
 }  // namespace
 
 void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                  const KernelParams& kp, WallContactList& wl) {
-  switch (kp.rolling) {
-    case RollingModel::None: return dispatch_flags<RollingModel::None>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd: return dispatch_flags<RollingModel::Epsd>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd2: return dispatch_flags<RollingModel::Epsd2>(p, walls, mt, kp, wl);
-    case RollingModel::Epsd3: return dispatch_flags<RollingModel::Epsd3>(p, walls, mt, kp, wl);
-  }
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { wall_loop<R, Fr, Da>(p, walls, mt, kp, wl); });
 }
 
 }  // namespace qs
