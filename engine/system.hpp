@@ -50,7 +50,7 @@ struct Settings {
   // for tests and benchmarks, the bits are the same.
   bool light_kernels = true;
   // Loops shorter than this stay on one thread (see KernelParams::parallel_min).
-  std::int64_t parallel_min = 4096;
+  std::int64_t parallel_min = 8192;
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;

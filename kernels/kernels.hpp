@@ -27,8 +27,10 @@ struct KernelParams {
   bool damping = true;
   // Loops shorter than this run on one thread: forking a team for a few thousand
   // cheap iterations costs more than it saves (far more on a loaded machine). The
-  // results do not depend on it (every loop is deterministic for any thread count).
-  std::int64_t parallel_min = 4096;
+  // default scene (1500 particles, ~7000 listed pairs) took 35.9 s on 2 threads with
+  // 4096 and 28.3 s with 8192, the same as on 1 thread. The results do not depend on
+  // it (every loop is deterministic for any thread count).
+  std::int64_t parallel_min = 8192;
 };
 
 // What the material table needs (see KernelParams), decided once per run.
