@@ -2,9 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <fstream>
-#include <map>
 #include <optional>
 #include <random>
 #include <set>
@@ -411,9 +409,7 @@ Scene load_scene(const std::string& path) {
   if (!in) throw Error("cannot open scene file '" + path + "'");
   std::ostringstream ss;
   ss << in.rdbuf();
-  Scene sc = parse_scene(ss.str(), path);
-  // A relative output directory is taken relative to the working directory.
-  return sc;
+  return parse_scene(ss.str(), path);
 }
 
 }  // namespace qs

@@ -205,16 +205,12 @@ void System::rebuild() {
     auto it = std::lower_bound(s.begin(), s.end(), SavedHistory{key, {}, {}});
     return (it == s.end() || it->key != key) ? nullptr : &*it;
   };
-  const double L[3] = {domain.length(0), domain.length(1), domain.length(2)};
   for (std::size_t k = 0; k < pairs.size() && !saved.empty(); ++k) {
     const auto i = pairs.i[k], j = pairs.j[k];
     const SavedHistory* h = find(saved, pair_key(particles.id[i], particles.id[j]));
     if (!h) continue;
-    double rsq = 0.0;
-    for (int a = 0; a < 3; ++a) {
-      const double d = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * L[a]);
-      rsq += d * d;
-    }
+    const Vec3 d = pair_branch(k);
+    const double rsq = d.x * d.x + d.y * d.y + d.z * d.z;
     const double radsum = particles.radius[i] + particles.radius[j];
     if (!(rsq < radsum * radsum)) continue;
     for (int a = 0; a < 3; ++a) {
@@ -495,6 +491,14 @@ void System::run(std::int64_t nsteps) {
   for (std::int64_t s = 0; s < nsteps; ++s) advance();
 }
 
+Vec3 System::pair_branch(std::size_t k) const {
+  const auto i = pairs.i[k], j = pairs.j[k];
+  Vec3 d;
+  for (int a = 0; a < 3; ++a)
+    d[a] = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * domain.length(a));
+  return d;
+}
+
 Mat3 System::contact_stress(double volume, bool include_walls) const {
   if (volume <= 0.0) {
     // Default: the box, with bounded axes measured between their walls.
@@ -507,12 +511,9 @@ Mat3 System::contact_stress(double volume, bool include_walls) const {
     }
   }
   Mat3 s{};
-  const double L[3] = {domain.length(0), domain.length(1), domain.length(2)};
   for (std::size_t k = 0; k < pairs.size(); ++k) {
     if (!pairs.touching[k]) continue;
-    const auto i = pairs.i[k], j = pairs.j[k];
-    double l[3];
-    for (int a = 0; a < 3; ++a) l[a] = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * L[a]);
+    const Vec3 l = pair_branch(k);
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) s[a][b] += l[a] * pairs.force[b][k];
   }

@@ -93,6 +93,8 @@ class System {
   // minimum image; centre to contact point for walls), f the force on the particle at
   // the head of l. Compression positive. V = box volume unless given.
   Mat3 contact_stress(double volume = 0.0, bool include_walls = true) const;
+  // Branch vector x_i - image(x_j) of listed pair k, formed as the kernels form it.
+  Vec3 pair_branch(std::size_t k) const;
   double kinetic_energy() const;     // translational, free particles
   double rotational_energy() const;  // free particles
   std::size_t contact_count() const;      // particle-particle contacts touching now

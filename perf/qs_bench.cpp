@@ -122,13 +122,9 @@ int prepare(std::size_t n, const std::string& out) {
   std::sort(order.begin(), order.end(), [&](auto a, auto b) { return s.particles.id[a] < s.particles.id[b]; });
   for (auto i : order) r.particles.add(s.particles.id[i], 0, s.particles.radius[i], 2650, s.particles.pos(i));
   qs::LiggghtsExport e;
-  e.steps = 0;
-  qs::write_liggghts(r, std::filesystem::path(out).parent_path().string(), [&] {
-    qs::LiggghtsExport x;
-    x.data_file = std::filesystem::path(out).filename().string();
-    x.input_file = x.data_file + ".in";
-    return x;
-  }());
+  e.data_file = std::filesystem::path(out).filename().string();
+  e.input_file = e.data_file + ".in";
+  qs::write_liggghts(r, std::filesystem::path(out).parent_path().string(), e);
   fmt::print("prepared {} particles, p = {:.4g} Pa, box {:.6g} m, solid fraction {:.4f}\n", n, pressure(s),
              s.domain.length(0), [&] {
                double v = 0;

@@ -57,7 +57,6 @@ for r in (1, 2):
                 try: rows.append([float(x) for x in w])
                 except ValueError: pass
             if line.startswith("Loop time"): names = None
-        last = dict(zip(names or [], rows[-1])) if rows else {}
         hdr = [l for l in log.splitlines() if l.split()[:1] == ["Step"]][0].split()
         last = dict(zip(hdr, rows[-1]))
         lig_p[r] = (last["pv[1]"] + last["pv[2]"] + last["pv[3]"]) / 3
