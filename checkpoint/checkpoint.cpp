@@ -450,6 +450,17 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "builds", std::int64_t{sys.neighbor_stats.builds});
   }
   hook("/neighbor");
+  {
+    Group g(root, "protocol");
+    std::vector<std::string> keys, values;
+    for (const auto& [k, v] : info.protocol) {
+      keys.push_back(k);
+      values.push_back(v);
+    }
+    write_strings(g.loc, "keys", keys);
+    write_strings(g.loc, "values", values);
+  }
+  hook("/protocol");
 
   if (H5Fflush(f.get(), H5F_SCOPE_GLOBAL) < 0) root.fail("cannot flush the file");
   if (!f.close()) root.fail("cannot close the file");
@@ -752,6 +763,12 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     st.periodic_change = read_attr<double>(g.loc, "periodic_change");
     s.neighbor_stats.builds = read_attr<std::int64_t>(g.loc, "builds");
   }
+  {
+    OpenGroup g = open_group(root, "protocol");
+    const auto keys = read_strings(g.loc, "keys");
+    const auto values = read_strings(g.loc, "values", keys.size());
+    for (std::size_t k = 0; k < keys.size(); ++k) info.protocol[keys[k]] = values[k];
+  }
   // Last, so that a damaged dataset is named when HDF5's own checks catch it.
   const std::string bad = verify_hash(file);
   if (!bad.empty()) none.fail(bad);
@@ -790,6 +807,18 @@ void write_checkpoint(const System& sys, const std::string& path, const Checkpoi
     ::fsync(dfd);
     ::close(dfd);
   }
+}
+
+std::string checkpoint_hash(const std::string& path) {
+  const std::string bad = verify_hash(path);
+  if (!bad.empty()) throw Error("checkpoint '" + path + "': " + bad);
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  char line[kUserBlock + 1] = {};
+  const std::size_t got = f ? std::fread(line, 1, kUserBlock, f) : 0;
+  if (f) std::fclose(f);
+  const std::size_t tag = std::strlen(kHashTag);
+  if (got != kUserBlock) throw Error("checkpoint '" + path + "': cannot read the file checksum");
+  return "fnv1a64:" + std::string(line + tag, 16);
 }
 
 void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info) {

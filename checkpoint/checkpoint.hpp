@@ -4,6 +4,7 @@
 // bookkeeping. Every dataset carries HDF5's Fletcher32 checksum, verified on read.
 #pragma once
 #include <functional>
+#include <map>
 #include <string>
 
 #include "engine/system.hpp"
@@ -19,6 +20,10 @@ struct CheckpointInfo {
   std::string engine_version;  // version and git revision of the writer
   std::string scene_text;      // the full scene/case configuration (may be empty)
   std::string parent_hash;     // lineage: hash of the checkpoint this run started from
+  // The protocol's own state (stage, counters, servo integrators, RNG state, ...) as
+  // text key/value pairs, stored as the string datasets /protocol/keys and
+  // /protocol/values. Numbers are written so that they read back exactly.
+  std::map<std::string, std::string> protocol;
 };
 
 // Writes atomically: to path + ".tmp", flushed and closed, then renamed over path.
@@ -31,6 +36,10 @@ void write_checkpoint(const System& sys, const std::string& path, const Checkpoi
 // problem: a missing, truncated or non-HDF5 file, another kind, a newer format
 // version, a missing dataset, a checksum mismatch.
 void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info = nullptr);
+
+// The whole-file hash stamped in a checkpoint's user block ("fnv1a64:<16 hex>"), for
+// lineage records; throws qs::Error if the file has none or does not match it.
+std::string checkpoint_hash(const std::string& path);
 
 // Test hook: called after each group is written (with the group name); a throwing
 // hook simulates an interrupted write. Empty by default.

@@ -150,6 +150,7 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
   info.engine_version = "test";
   info.scene_text = "[scene]\nname = \"restart\"\n";
   info.parent_hash = "abc123";
+  info.protocol = {{"stage", "pa2"}, {"servo.integral", "0x1.8p-3"}, {"rng", "123 456 789"}};
   qs::write_checkpoint(first, path, info);
   EXPECT_FALSE(fs::exists(path + ".tmp"));
 
@@ -161,6 +162,9 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
   EXPECT_EQ(back.engine_version, "test");
   EXPECT_EQ(back.scene_text, info.scene_text);
   EXPECT_EQ(back.parent_hash, "abc123");
+  EXPECT_EQ(back.protocol, info.protocol);
+  EXPECT_EQ(qs::checkpoint_hash(path).rfind("fnv1a64:", 0), 0u);
+  EXPECT_EQ(qs::checkpoint_hash(path).size(), 8u + 16u);
   expect_identical(first, second);  // the round trip itself
   run_to(second, 2 * N);
 
@@ -192,7 +196,7 @@ std::string good_checkpoint(const std::string& name) {
   s.setup();
   run_to(s, 200);
   const std::string path = tmp_path(name);
-  qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", ""});
+  qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", "", {}});
   return path;
 }
 
@@ -319,7 +323,7 @@ TEST(Checkpoint, InterruptedWriteKeepsThePreviousCheckpoint) {
   qs::checkpoint_write_hook = [](const std::string& stage) {
     if (stage == "/particles") throw qs::Error("simulated crash while writing");
   };
-  EXPECT_THROW(qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "later", "test", "", ""}), qs::Error);
+  EXPECT_THROW(qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "later", "test", "", "", {}}), qs::Error);
   qs::checkpoint_write_hook = nullptr;
   EXPECT_FALSE(fs::exists(path + ".tmp")) << "the temporary file was left behind";
   qs::System back;
