@@ -56,11 +56,18 @@ target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${HDF5_INCLUDE_DI
 target_compile_definitions(quicksand_checkpoint PRIVATE ${HDF5_DEFINITIONS})
 target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_LIBRARIES})
 
+# The study's protocols: sample generation, servo-controlled preparation (PA/PB/PC),
+# cyclic simple shear. No file parsing here (app/case.cpp reads case files).
+add_library(quicksand_protocols STATIC protocols/psd.cpp protocols/sample.cpp protocols/state.cpp
+  protocols/measure.cpp protocols/runner.cpp protocols/preparation.cpp protocols/shear.cpp)
+target_include_directories(quicksand_protocols PUBLIC ${CMAKE_SOURCE_DIR})
+target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
+
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)
 target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
-target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
+target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint quicksand_protocols fmt::fmt)
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)

@@ -88,7 +88,9 @@ void System::setup() {
     for (std::size_t w = 0; w < walls.size(); ++w) {
       const double dist = walls[w].distance(particles.x[static_cast<std::size_t>(walls[w].axis)][i]);
       if (dist < 0.0) throw Error(who + "centre lies outside wall '" + walls[w].name + "'");
-      if (g != kFree && dist < particles.radius[i])
+      // Glued particles have no wall contacts: touching their own wall is harmless (a
+      // glued layer pressed onto its wall), cutting into another one is not.
+      if (g != kFree && g != static_cast<int>(w) && dist < particles.radius[i])
         throw Error(who + "glued particle overlaps wall '" + walls[w].name + "'");
     }
   }

@@ -133,8 +133,8 @@ position = [0.002, 0.002, 0.005]
 radius = 0.0005
 )";
   expect_refused(with(g), {"overlapping glued layout", "particles 1 and 2"});
-  // A glued particle cutting into its wall.
-  expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.0003]\nradius = 0.0005\nglued = \"bottom\"\n"
+  // A glued particle cutting into another wall (touching its own is allowed).
+  expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.0003]\nradius = 0.0005\nglued = \"top\"\n"
                       "[[particle]]\nposition = [0.005, 0.005, 0.005]\nradius = 0.0005\n"),
                  {"glued particle overlaps wall 'bottom'"});
   expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.005]\nradius = 0.0005\nglued = \"middle\"\n"),

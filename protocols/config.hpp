@@ -1,0 +1,106 @@
+// Plain configuration of the study's protocols (no file parsing here: app/case.cpp
+// reads case files into these). Defaults are the documented open choices
+// (docs/user-guide.md lists every one with its unit and range).
+#pragma once
+#include <cstdint>
+#include <string>
+#include <vector>
+
+namespace qs::protocols {
+
+struct MaterialConfig {
+  double density = 2650;           // kg/m^3
+  double youngs_modulus = 70e9;    // Pa
+  double poisson_ratio = 0.25;
+  double restitution = 0.8;
+  double friction = 0.5;           // mu of the final stages and of shearing
+  double rolling_friction = 0.1;   // mu_r
+  double rolling_damping = 0.3;    // eta_r (EPSD3 dashpot; not given by the paper)
+  double rolling_stiffness = 2.25; // K_r (not given by the paper)
+  double wall_friction = 0.0;      // particle-wall mu (not given; frictionless walls)
+  double wall_rolling_friction = 0.0;
+};
+
+struct SampleConfig {
+  std::int64_t count = 15625;
+  std::string gradation = "F65";  // "F65" or "classes"
+  double d_min = 0.11e-3, d_max = 0.44e-3;  // m (F65)
+  int classes = 10;
+  std::vector<double> class_diameters;  // m ("classes")
+  std::vector<double> class_values;     // volume fractions or counts ("classes")
+  bool class_counts = false;
+  double lattice_spacing = 1.05;  // x d_max between lattice sites
+  std::uint64_t seed = 1;
+};
+
+struct EngineConfig {
+  double dt = 2e-9;            // s
+  double skin = 0.0;           // m; 0 = 0.5 r_min
+  double dt_fraction = 0.2;
+  int threads = 0;             // 0 = OpenMP default
+};
+
+// Servo law (the same for walls and periodic lengths): every `interval` steps the
+// stress sigma_a on each controlled axis is measured and the axis is strained at the
+// compressive rate  rate_a = max_strain_rate * clamp(gain * (target_a - sigma_a) / p_ref, -1, 1),
+// p_ref = max(target_a, stress_floor); a wall pair moves each wall at rate_a L_a / 2
+// towards the other, a periodic length changes by -rate_a L_a per unit time.
+struct ServoConfig {
+  double max_strain_rate = 10.0;  // 1/s
+  double gain = 1.0;
+  std::int64_t interval = 10;     // steps between stress evaluations
+  double tolerance = 0.01;        // |sigma - target| / target for every axis
+  double quiet_ratio = 1e-4;      // kinetic / elastic energy below this ...
+  std::int64_t hold_steps = 10000;  // ... with the stresses in tolerance, for this many steps in a row
+  std::int64_t max_steps = 50'000'000;  // per stage; beyond: checkpoint and a clear error
+};
+
+struct PreparationConfig {
+  std::string protocol = "PA";  // PA, PB, PC
+  double p0 = 100e3;            // Pa
+  double mu_1 = 0.1;            // friction of stages 1-3
+  double stage1_void_ratio = 1.2;
+  double stage1_wall_velocity = 0.25;  // m/s, each wall, towards the centre
+  double stage2_ratio = 0.1, stage3_ratio = 0.2;  // p / p0
+  double vertical_ratio = 1.5, horizontal_ratio = 0.75;  // stage 4 (K_c = 0.5)
+  double density_scale = 1.0;   // mass scaling during preparation (restored at the end)
+  // PB stage 5
+  double lambda = 1.0005;
+  double pb_v1 = 0.02;          // m/s
+  // PC stage 2
+  double pc_v1 = 0.13;          // m/s
+  std::int64_t pc_n_stage = 100000;
+  std::int64_t pc_kicks = 10;   // velocity injections before stage 2 may end
+  ServoConfig servo;
+};
+
+struct ShearConfig {
+  double csr = 0.2;             // tau_amp / p0
+  double gamma_dot = 1.0;       // 1/s
+  double glue_thickness = 1.0;  // x d_max: particles whose centre is this close to a wall are glued
+  std::string p0_source = "measured";  // "measured" (p at the start of shear) or "nominal" (preparation p0)
+  double density_scale = 1.0;
+  std::int64_t control_interval = 10;  // steps between stress evaluations (reversal check)
+  std::int64_t record_interval = 1000; // steps between recorded rows
+  double ru_threshold = 0.99, p_threshold = 1e3;  // initial liquefaction: r_u >= or p < (Pa)
+  double cycles_after_liquefaction = 1.0;  // stop this many cycles after initial liquefaction
+  double max_cycles = 100;
+  double strain_limit = 0.05;  // |gamma| at which the wall reverses even without tau_amp
+  std::int64_t max_steps = 2'000'000'000;
+  std::int64_t checkpoint_interval = 0;  // steps; 0 = only at the end
+  double checkpoint_minutes = 30;        // wall-clock; 0 = off
+};
+
+struct CaseConfig {
+  std::string name = "case";
+  MaterialConfig material;
+  SampleConfig sample;
+  EngineConfig engine;
+  PreparationConfig preparation;
+  ShearConfig shear;
+  std::string output = "out";
+  std::string text;   // the case file text, stored in checkpoints
+  std::string source; // file name, for messages
+};
+
+}  // namespace qs::protocols

@@ -1,0 +1,52 @@
+// What every long protocol run shares: where checkpoints go, how often they are
+// written, and the progress report.
+#pragma once
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <string>
+
+#include "engine/system.hpp"
+#include "state.hpp"
+
+namespace qs::protocols {
+
+struct Progress {
+  std::string stage;           // e.g. "PA stage 2 (isotropic servo, 0.1 p0)"
+  std::int64_t step = 0;
+  double time = 0;             // simulated s
+  std::array<double, 3> stress{};  // Pa, the measured axis stresses (or p, tau, gamma for shear)
+  std::array<double, 3> target{};
+  double extra = 0;            // protocol-specific (energy ratio, r_u)
+  std::string note;            // free text, e.g. "e = 1.84"
+  double steps_per_second = 0;
+};
+
+struct RunControl {
+  std::string directory;              // output folder (created)
+  std::int64_t checkpoint_interval = 0;  // steps between resume checkpoints, 0 = off
+  double checkpoint_minutes = 30;        // wall-clock minutes between them, 0 = off
+  std::function<void(const Progress&)> progress;  // called about once a second (may be empty)
+  std::string engine_version;
+  std::string parent_hash;
+  // Test hook: called after every control point with the step; returning true stops the
+  // run there as if killed (nothing more is written).
+  std::function<bool(std::int64_t)> stop_after;
+};
+
+// Decides when the next resume checkpoint is due, and rate-limits progress reports.
+class Cadence {
+ public:
+  explicit Cadence(const RunControl& rc, std::int64_t step);
+  bool checkpoint_due(std::int64_t step);  // resets itself when it says yes
+  bool progress_due();
+  double steps_per_second(std::int64_t step);
+
+ private:
+  const RunControl& rc_;
+  std::int64_t last_ck_step_;
+  std::chrono::steady_clock::time_point last_ck_, last_progress_, t0_;
+  std::int64_t step0_;
+};
+
+}  // namespace qs::protocols

@@ -1,0 +1,256 @@
+#include "shear.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fmt/format.h>
+#include <fstream>
+#include <sstream>
+
+#include "checkpoint/checkpoint.hpp"
+#include "engine/error.hpp"
+#include "measure.hpp"
+#include "sample.hpp"
+
+namespace qs::protocols {
+
+namespace fs = std::filesystem;
+
+Mat3 specimen_stress(const System& s) { return s.contact_stress(specimen_volume(s), true); }
+
+double shear_stress_of(const Mat3& sig) { return -0.5 * (sig[0][2] + sig[2][0]); }
+
+Shear::Shear(const CaseConfig& c) : c_(c) {
+  const auto& sh = c_.shear;
+  if (sh.record_interval % sh.control_interval != 0)
+    throw Error(fmt::format("shear.record_interval ({}) must be a multiple of shear.control_interval ({})",
+                            sh.record_interval, sh.control_interval));
+}
+
+void Shear::begin(System& s, double nominal_p0) {
+  const auto& sh = c_.shear;
+  const int lo = find_wall(s, 2, false), hi = find_wall(s, 2, true);
+  if (lo != 0 || hi != 1 || s.walls.size() != 2 || !s.domain.periodic[0] || !s.domain.periodic[1])
+    throw Error("cyclic shear needs a prepared sample: periodic x and y, a lower and an upper z wall "
+                "(the state of preparation stage 3 or later)");
+  for (auto& w : s.walls) w.velocity = Vec3{};
+  double dmax = 0;
+  for (double r : s.particles.radius) dmax = std::max(dmax, 2 * r);
+  const double th = sh.glue_thickness * dmax;
+  std::size_t glued[2] = {0, 0};
+  for (std::size_t i = 0; i < s.particles.size(); ++i) {
+    for (int w = 0; w < 2; ++w)
+      if (s.particles.glue[i] == kFree && s.walls[static_cast<std::size_t>(w)].distance(s.particles.x[2][i]) < th) {
+        s.particles.glue[i] = static_cast<std::int8_t>(w);
+        ++glued[w];
+      }
+  }
+  if (glued[0] == 0 || glued[1] == 0)
+    throw Error(fmt::format("shear.glue_thickness = {} x d_max glues no particle to the {} wall", sh.glue_thickness,
+                            glued[0] == 0 ? "lower" : "upper"));
+  if (glued[0] + glued[1] >= s.particles.size())
+    throw Error(fmt::format("shear.glue_thickness = {} x d_max glues every particle", sh.glue_thickness));
+  if (sh.density_scale != 1.0) set_density_scale(s, c_.material, sh.density_scale);
+  s.setup();
+  h_ = specimen_length(s, 2);
+  const Mat3 sig = specimen_stress(s);
+  const double p_meas = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
+  p0_ = sh.p0_source == "nominal" ? nominal_p0 : p_meas;
+  if (!(p0_ > 0)) throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
+  tau_amp_ = sh.csr * p0_;
+  dir_ = 1;
+  s.walls[1].velocity[0] = sh.gamma_dot * h_;
+  start_ = s.step;
+  x_wall_ = prev_gamma_ = 0;
+  quarters_ = limit_reversals_ = 0;
+  liq_step_ = -1;
+  rows_.clear();
+  stop_reason_.clear();
+}
+
+ShearRow Shear::measure(const System& s) const {
+  ShearRow r;
+  r.step = s.step;
+  r.time = s.time;
+  r.gamma = x_wall_ / h_;
+  const Mat3 sig = specimen_stress(s);
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) r.sigma[static_cast<std::size_t>(3 * a + b)] = sig[a][b];
+  r.p = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
+  double s2 = 0;
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 3; ++b) {
+      const double d = 0.5 * (sig[a][b] + sig[b][a]) - (a == b ? r.p : 0.0);
+      s2 += d * d;
+    }
+  r.q = std::sqrt(1.5 * s2);
+  r.tau = shear_stress_of(sig);
+  r.r_u = 1.0 - r.p / p0_;
+  r.direction = dir_;
+  r.quarters = quarters_;
+  return r;
+}
+
+void Shear::write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file,
+                                   const std::string& stage) const {
+  write_rows(rc.directory);
+  CheckpointInfo info;
+  info.stage = stage;
+  info.engine_version = rc.engine_version;
+  info.scene_text = c_.text;
+  info.parent_hash = rc.parent_hash;
+  info.protocol = save_state();
+  write_checkpoint(s, (fs::path(rc.directory) / file).string(), info);
+}
+
+bool Shear::run(System& s, const RunControl& rc, const std::function<double(const System&)>& coordination) {
+  const auto& sh = c_.shear;
+  fs::create_directories(rc.directory);
+  Cadence cad(rc, s.step);
+  while (stop_reason_.empty()) {
+    if (cad.checkpoint_due(s.step)) write_checkpoint_files(s, rc, "resume.h5", "shear_running");
+    const std::int64_t rel = s.step - start_;
+    ShearRow r = measure(s);
+    bool event = false;
+    if ((prev_gamma_ > 0 && r.gamma <= 0) || (prev_gamma_ < 0 && r.gamma >= 0)) {
+      ++quarters_;
+      event = true;
+    }
+    prev_gamma_ = r.gamma;
+    const bool at_amp = dir_ > 0 ? r.tau >= tau_amp_ : r.tau <= -tau_amp_;
+    const bool at_limit = dir_ > 0 ? r.gamma >= sh.strain_limit : r.gamma <= -sh.strain_limit;
+    if (at_amp || at_limit) {
+      dir_ = -dir_;
+      ++quarters_;
+      if (!at_amp) ++limit_reversals_;
+      event = true;
+    }
+    if (liq_step_ < 0 && (r.r_u >= sh.ru_threshold || r.p < sh.p_threshold)) {
+      liq_step_ = s.step;
+      liq_quarters_ = quarters_;
+      event = true;
+    }
+    r.direction = dir_;
+    r.quarters = quarters_;
+    if (rel % sh.record_interval == 0 || event) {
+      if (coordination) r.coordination = coordination(s);
+      rows_.push_back(r);
+    }
+    if (static_cast<double>(quarters_) >= 4.0 * sh.max_cycles) stop_reason_ = fmt::format("max_cycles = {} reached", sh.max_cycles);
+    else if (liq_step_ >= 0 && static_cast<double>(quarters_ - liq_quarters_) >= 4.0 * sh.cycles_after_liquefaction)
+      stop_reason_ = fmt::format("{} cycles after initial liquefaction", sh.cycles_after_liquefaction);
+    else if (rel >= sh.max_steps) stop_reason_ = fmt::format("max_steps = {} reached", sh.max_steps);
+    if (cad.progress_due()) {
+      Progress pr;
+      pr.stage = fmt::format("shear CSR {}", sh.csr);
+      pr.step = s.step;
+      pr.time = s.time;
+      pr.stress = {r.p, r.tau, r.gamma};
+      pr.extra = r.r_u;
+      pr.note = fmt::format("quarter cycles {}{}", quarters_, liq_step_ >= 0 ? ", liquefied" : "");
+      pr.steps_per_second = cad.steps_per_second(s.step);
+      rc.progress(pr);
+    }
+    if (rc.stop_after && rc.stop_after(s.step)) return false;
+    if (!stop_reason_.empty()) break;
+    const double v = dir_ * sh.gamma_dot * h_;
+    s.walls[1].velocity[0] = v;
+    s.run(sh.control_interval);
+    x_wall_ += v * (s.settings.dt * static_cast<double>(sh.control_interval));
+  }
+  s.walls[1].velocity[0] = 0.0;
+  write_checkpoint_files(s, rc, "shear_end.h5", "shear_end");
+  write_checkpoint_files(s, rc, "resume.h5", "shear_end");
+  return true;
+}
+
+StateMap Shear::save_state() const {
+  StateMap m;
+  put(m, "command", std::string("shear"));
+  put(m, "status", std::string(stop_reason_.empty() ? "running" : "done"));
+  put(m, "shear.p0", p0_);
+  put(m, "shear.tau_amp", tau_amp_);
+  put(m, "shear.h", h_);
+  put(m, "shear.x_wall", x_wall_);
+  put(m, "shear.prev_gamma", prev_gamma_);
+  put(m, "shear.dir", std::int64_t{dir_});
+  put(m, "shear.start", start_);
+  put(m, "shear.quarters", quarters_);
+  put(m, "shear.liq_step", liq_step_);
+  put(m, "shear.liq_quarters", liq_quarters_);
+  put(m, "shear.limit_reversals", limit_reversals_);
+  put(m, "shear.stop_reason", stop_reason_);
+  put(m, "shear.rows", static_cast<std::int64_t>(rows_.size()));
+  return m;
+}
+
+void Shear::load_state(const StateMap& m) {
+  if (get_string(m, "command") != "shear")
+    throw Error("not a shear checkpoint (command '" + get_string(m, "command") + "')");
+  p0_ = get_double(m, "shear.p0");
+  tau_amp_ = get_double(m, "shear.tau_amp");
+  h_ = get_double(m, "shear.h");
+  x_wall_ = get_double(m, "shear.x_wall");
+  prev_gamma_ = get_double(m, "shear.prev_gamma");
+  dir_ = static_cast<int>(get_int(m, "shear.dir"));
+  start_ = get_int(m, "shear.start");
+  quarters_ = get_int(m, "shear.quarters");
+  liq_step_ = get_int(m, "shear.liq_step");
+  liq_quarters_ = get_int(m, "shear.liq_quarters");
+  limit_reversals_ = get_int(m, "shear.limit_reversals");
+  stop_reason_ = get_string(m, "shear.stop_reason");
+}
+
+namespace {
+constexpr const char* kHeader =
+    "step,time,gamma,tau,p,q,r_u,s_xx,s_xy,s_xz,s_yx,s_yy,s_yz,s_zx,s_zy,s_zz,direction,quarters,z_m";
+}
+
+void Shear::write_rows(const std::string& dir) const {
+  const fs::path path = fs::path(dir) / "series.csv", tmp = fs::path(dir) / "series.csv.tmp";
+  {
+    std::ofstream o(tmp);
+    o << kHeader << "\n";
+    char buf[64];
+    auto num = [&](double v) {
+      std::snprintf(buf, sizeof buf, ",%.17g", v);
+      o << buf;
+    };
+    for (const auto& r : rows_) {
+      o << r.step;
+      for (double v : {r.time, r.gamma, r.tau, r.p, r.q, r.r_u}) num(v);
+      for (double v : r.sigma) num(v);
+      o << "," << r.direction << "," << r.quarters;
+      num(r.coordination);
+      o << "\n";
+    }
+    o.flush();
+    if (!o) throw Error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+void Shear::load_rows(const std::string& dir, std::int64_t step) {
+  const fs::path path = fs::path(dir) / "series.csv";
+  std::ifstream in(path);
+  if (!in) throw Error("cannot open " + path.string() + " (the shear series beside the checkpoint)");
+  std::string line;
+  std::getline(in, line);
+  if (line != kHeader) throw Error(path.string() + ": not a quicksand shear series (header differs)");
+  rows_.clear();
+  std::size_t lineno = 1;
+  while (std::getline(in, line)) {
+    ++lineno;
+    std::replace(line.begin(), line.end(), ',', ' ');
+    std::istringstream ls(line);
+    ShearRow r;
+    ls >> r.step >> r.time >> r.gamma >> r.tau >> r.p >> r.q >> r.r_u;
+    for (double& v : r.sigma) ls >> v;
+    ls >> r.direction >> r.quarters >> r.coordination;
+    if (ls.fail()) throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
+    if (r.step < step) rows_.push_back(r);  // the row at `step` is measured again
+  }
+}
+
+}  // namespace qs::protocols

@@ -1,0 +1,75 @@
+// Constant-volume cyclic simple shear from a prepared sample (docs/user-guide.md):
+// the periodic lengths and the wall gap h are frozen, particles whose centre lies
+// within glue_thickness * d_max of the z walls are glued to them, the top wall moves
+// in x at dir * gamma_dot * h and dir reverses when tau reaches +-tau_amp
+// (tau_amp = CSR p0), or when |gamma| reaches the strain limit (flagged).
+// Every control_interval steps: sigma, p, tau, r_u, gamma; quarter-cycle events
+// (a reversal or a zero crossing of gamma) are counted for the stop criteria; the
+// reported fractional cycle counts come from the analysis of the recorded series.
+#pragma once
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "config.hpp"
+#include "engine/system.hpp"
+#include "runner.hpp"
+#include "state.hpp"
+
+namespace qs::protocols {
+
+struct ShearRow {
+  std::int64_t step = 0;
+  double time = 0, gamma = 0, tau = 0, p = 0, q = 0, r_u = 0;
+  std::array<double, 9> sigma{};  // row-major, compression positive
+  int direction = 1;
+  std::int64_t quarters = 0;      // quarter-cycle events so far
+  double coordination = 0;        // z_m when RunControl gives a measure, else 0
+};
+
+// Stress of the specimen, compression positive: sum l (x) f over touching contacts of
+// free particles (glued-glued pairs and glued-wall contacts are not contacts here:
+// the engine does not list them) over V = Lx Ly h.
+Mat3 specimen_stress(const System& s);
+// tau from the stress tensor: minus the symmetric xz part, so that tau > 0 while the
+// top wall drags the specimen in +x (compression-positive sign convention).
+double shear_stress_of(const Mat3& sig);
+
+class Shear {
+ public:
+  explicit Shear(const CaseConfig& c);
+  // Turns a prepared state into the shear test's initial state.
+  void begin(System& s, double nominal_p0);
+  // Runs to a stop criterion; writes <dir>/series.csv and resume.h5 at checkpoints and
+  // <dir>/shear_end.h5 at the end. Returns false if rc.stop_after stopped it.
+  bool run(System& s, const RunControl& rc, const std::function<double(const System&)>& coordination = {});
+
+  StateMap save_state() const;
+  void load_state(const StateMap& m);
+  // Reads <dir>/series.csv, keeping the rows up to `step` (for a resume).
+  void load_rows(const std::string& dir, std::int64_t step);
+  void write_rows(const std::string& dir) const;
+
+  const std::vector<ShearRow>& rows() const { return rows_; }
+  double p0() const { return p0_; }
+  double tau_amp() const { return tau_amp_; }
+  double height() const { return h_; }
+  bool liquefied() const { return liq_step_ >= 0; }
+  std::int64_t liquefaction_step() const { return liq_step_; }
+  const std::string& stop_reason() const { return stop_reason_; }
+  std::int64_t limit_reversals() const { return limit_reversals_; }
+
+ private:
+  ShearRow measure(const System& s) const;
+  void write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file, const std::string& stage) const;
+
+  CaseConfig c_;
+  double p0_ = 0, tau_amp_ = 0, h_ = 0, x_wall_ = 0, prev_gamma_ = 0;
+  int dir_ = 1;
+  std::int64_t start_ = 0, quarters_ = 0, liq_step_ = -1, liq_quarters_ = 0, limit_reversals_ = 0;
+  std::string stop_reason_;
+  std::vector<ShearRow> rows_;
+};
+
+}  // namespace qs::protocols
