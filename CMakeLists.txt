@@ -64,7 +64,7 @@ target_include_directories(quicksand_protocols PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
 
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
-add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)
+add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp app/case.cpp app/protocol_cmd.cpp)
 target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
 target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint quicksand_protocols fmt::fmt)

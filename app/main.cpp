@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "engine/error.hpp"
@@ -32,8 +33,40 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
   check->add_option("scene", check_path, "Scene file")->required()->check(CLI::ExistingFile);
 
-  CLI11_PARSE(app, argc, argv);
+  int exit_code = 0;
+  std::string resume_dir;
+  bool resume_quiet = false;
+  auto* resume = app.add_subcommand("resume", "Continue an interrupted prepare or shear run from DIR/resume.h5; ends in "
+                                              "the same bits as a run that was never interrupted");
+  resume->add_option("dir", resume_dir, "Output directory of the interrupted run")->required()->check(CLI::ExistingDirectory);
+  resume->add_option("--threads,-t", threads, "OpenMP threads")->check(CLI::PositiveNumber);
+  resume->add_flag("--quiet,-q", resume_quiet, "Print nothing but errors");
+
   try {
+    qs::add_protocol_commands(app, exit_code);
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const qs::Error& e) {
+    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    return 3;
+  }
+  if (exit_code != 0) return exit_code;
+  try {
+    if (*resume) {
+      qs::System probe;
+      qs::CheckpointInfo info;
+      const std::string file = resume_dir + "/resume.h5";
+      qs::read_checkpoint(file, probe, &info);
+      const auto it = info.protocol.find("command");
+      const std::string cmd = it == info.protocol.end() ? "" : it->second;
+      if (cmd == "prepare") return qs::resume_prepare(resume_dir, info, threads, resume_quiet);
+      if (cmd == "shear") return qs::resume_shear(resume_dir, info, threads, resume_quiet);
+      throw qs::Error(file + ": resume of '" + cmd + "' checkpoints is not supported by this build");
+    }
     if (*run) {
       qs::Scene sc = qs::load_scene(scene_path);
       if (!out_dir.empty()) sc.output.directory = out_dir;

@@ -169,6 +169,7 @@ StateMap Shear::save_state() const {
   StateMap m;
   put(m, "command", std::string("shear"));
   put(m, "status", std::string(stop_reason_.empty() ? "running" : "done"));
+  put(m, "shear.csr", c_.shear.csr);
   put(m, "shear.p0", p0_);
   put(m, "shear.tau_amp", tau_amp_);
   put(m, "shear.h", h_);

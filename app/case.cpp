@@ -1,0 +1,198 @@
+#include "case.hpp"
+
+#include <fstream>
+#include <sstream>
+
+#include "app/toml_reader.hpp"
+
+namespace qs {
+
+namespace {
+
+using cfg::Reader;
+using cfg::where;
+using protocols::CaseConfig;
+
+std::vector<double> numbers(Reader& r, const std::string& k) {
+  const auto& x = r.raw(k);
+  if (!x.is_array()) throw Error(where(x) + ": key '" + r.key(k) + "' must be an array of numbers");
+  std::vector<double> out;
+  for (const auto& e : x.as_array()) {
+    if (e.is_floating()) out.push_back(e.as_floating());
+    else if (e.is_integer()) out.push_back(static_cast<double>(e.as_integer()));
+    else throw Error(where(e) + ": key '" + r.key(k) + "' must be an array of numbers");
+  }
+  return out;
+}
+
+double in_range(Reader& r, const std::string& k, double def, double lo, double hi, bool lo_open = false) {
+  const double x = r.number(k, def);
+  if (!std::isfinite(x) || (lo_open ? !(x > lo) : !(x >= lo)) || !(x <= hi))
+    r.fail(k, "must be in " + std::string(lo_open ? "(" : "[") + std::to_string(lo) + ", " + std::to_string(hi) +
+                  "], got " + std::to_string(x));
+  return x;
+}
+
+std::int64_t positive_int(Reader& r, const std::string& k, std::int64_t def) {
+  const std::int64_t v = r.integer(k, def);
+  if (v <= 0) r.fail(k, "must be > 0, got " + std::to_string(v));
+  return v;
+}
+
+void read_servo(Reader& s, protocols::ServoConfig& c) {
+  c.max_strain_rate = s.positive("max_strain_rate", c.max_strain_rate);
+  c.gain = s.positive("gain", c.gain);
+  c.interval = positive_int(s, "interval", c.interval);
+  c.tolerance = in_range(s, "tolerance", c.tolerance, 0.0, 0.5, true);
+  c.quiet_ratio = s.positive("quiet_ratio", c.quiet_ratio);
+  c.hold_steps = s.integer("hold_steps", c.hold_steps);
+  if (c.hold_steps < 0) s.fail("hold_steps", "must be >= 0");
+  c.max_steps = positive_int(s, "max_steps", c.max_steps);
+  s.finish();
+}
+
+}  // namespace
+
+CaseConfig parse_case(const std::string& text, const std::string& name) {
+  toml::value root;
+  try {
+    std::istringstream in(text);
+    root = toml::parse(in, name);
+  } catch (const std::exception& e) {
+    throw Error("cannot parse " + name + ": " + e.what());
+  }
+  CaseConfig c;
+  c.text = text;
+  c.source = name;
+  Reader top(root, "");
+  if (auto r = top.table("case")) {
+    c.name = r->string("name", c.name);
+    if (c.name.empty() || c.name.find('/') != std::string::npos) r->fail("name", "must be a non-empty name without '/'");
+    r->finish();
+  }
+  c.output = "out/" + c.name;
+  if (auto r = top.table("material")) {
+    auto& m = c.material;
+    m.density = r->positive("density", m.density);
+    m.youngs_modulus = r->positive("youngs_modulus", m.youngs_modulus);
+    m.poisson_ratio = in_range(*r, "poisson_ratio", m.poisson_ratio, -1.0, 0.4999, true);
+    m.restitution = in_range(*r, "restitution", m.restitution, 0.05, 1.0, true);
+    m.friction = r->nonnegative("friction", m.friction);
+    m.rolling_friction = r->nonnegative("rolling_friction", m.rolling_friction);
+    m.rolling_damping = r->nonnegative("rolling_damping", m.rolling_damping);
+    m.rolling_stiffness = r->number("rolling_stiffness", m.rolling_stiffness);
+    if (!(m.rolling_stiffness >= 1.0)) r->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS epsd3)");
+    m.wall_friction = r->nonnegative("wall_friction", m.wall_friction);
+    m.wall_rolling_friction = r->nonnegative("wall_rolling_friction", m.wall_rolling_friction);
+    r->finish();
+  }
+  if (auto r = top.table("sample")) {
+    auto& s = c.sample;
+    s.count = positive_int(*r, "count", s.count);
+    if (s.count > 100'000'000) r->fail("count", "must be <= 1e8");
+    s.gradation = r->choice("gradation", {"F65", "classes"}, s.gradation);
+    if (s.gradation == "F65") {
+      s.d_min = r->positive("d_min", s.d_min);
+      s.d_max = r->positive("d_max", s.d_max);
+      if (!(s.d_max > s.d_min)) r->fail("d_max", "must exceed d_min");
+      s.classes = static_cast<int>(r->integer("classes", s.classes));
+      if (s.classes < 1 || s.classes > 1000) r->fail("classes", "must be in [1, 1000]");
+      for (const char* k : {"diameters", "fractions", "counts"})
+        if (r->has(k)) r->fail(k, "is for gradation = \"classes\"");
+    } else {
+      if (!r->has("diameters")) r->fail("gradation", "\"classes\" needs 'diameters' and 'fractions' or 'counts'");
+      s.class_diameters = numbers(*r, "diameters");
+      if (r->has("fractions") == r->has("counts")) r->fail("diameters", "needs exactly one of 'fractions' or 'counts'");
+      s.class_counts = r->has("counts");
+      s.class_values = numbers(*r, s.class_counts ? "counts" : "fractions");
+      if (s.class_values.size() != s.class_diameters.size())
+        r->fail(s.class_counts ? "counts" : "fractions", "must have as many entries as 'diameters'");
+      for (const char* k : {"d_min", "d_max", "classes"})
+        if (r->has(k)) r->fail(k, "is for gradation = \"F65\"");
+    }
+    s.lattice_spacing = in_range(*r, "lattice_spacing", s.lattice_spacing, 1.0, 10.0, true);
+    const std::int64_t seed = r->integer("seed", static_cast<std::int64_t>(s.seed));
+    if (seed < 0) r->fail("seed", "must be >= 0");
+    s.seed = static_cast<std::uint64_t>(seed);
+    r->finish();
+  }
+  if (auto r = top.table("engine")) {
+    auto& e = c.engine;
+    e.dt = r->positive("dt", e.dt);
+    e.skin = r->nonnegative("skin", e.skin);
+    e.dt_fraction = in_range(*r, "dt_fraction", e.dt_fraction, 0.0, 1.0, true);
+    e.threads = static_cast<int>(r->integer("threads", e.threads));
+    if (e.threads < 0) r->fail("threads", "must be >= 0 (0 = OpenMP default)");
+    r->finish();
+  }
+  if (auto r = top.table("preparation")) {
+    auto& p = c.preparation;
+    p.protocol = r->choice("protocol", {"PA", "PB", "PC"}, p.protocol);
+    p.p0 = r->positive("p0", p.p0);
+    p.mu_1 = r->nonnegative("mu_1", p.mu_1);
+    p.stage1_void_ratio = r->positive("stage1_void_ratio", p.stage1_void_ratio);
+    p.stage1_wall_velocity = r->positive("stage1_wall_velocity", p.stage1_wall_velocity);
+    p.stage2_ratio = r->positive("stage2_ratio", p.stage2_ratio);
+    p.stage3_ratio = r->positive("stage3_ratio", p.stage3_ratio);
+    p.vertical_ratio = r->positive("vertical_ratio", p.vertical_ratio);
+    p.horizontal_ratio = r->positive("horizontal_ratio", p.horizontal_ratio);
+    p.density_scale = in_range(*r, "density_scale", p.density_scale, 1.0, 1e8);
+    if (auto b = r->table("pb")) {
+      if (p.protocol != "PB") b->fail("lambda", "[preparation.pb] is only for protocol = \"PB\"");
+      p.lambda = in_range(*b, "lambda", p.lambda, 1.0, 1.1, true);
+      p.pb_v1 = b->nonnegative("v1", p.pb_v1);
+      b->finish();
+    }
+    if (auto q = r->table("pc")) {
+      if (p.protocol != "PC") q->fail("v1", "[preparation.pc] is only for protocol = \"PC\"");
+      p.pc_v1 = q->nonnegative("v1", p.pc_v1);
+      p.pc_n_stage = positive_int(*q, "n_stage", p.pc_n_stage);
+      p.pc_kicks = q->integer("kicks", p.pc_kicks);
+      if (p.pc_kicks < 0) q->fail("kicks", "must be >= 0");
+      q->finish();
+    }
+    if (auto s = r->table("servo")) read_servo(*s, p.servo);
+    if (p.protocol == "PC" && p.pc_n_stage % p.servo.interval != 0)
+      r->fail("protocol", "PC needs pc.n_stage to be a multiple of servo.interval");
+    r->finish();
+  }
+  if (auto r = top.table("shear")) {
+    auto& s = c.shear;
+    s.csr = in_range(*r, "csr", s.csr, 0.0, 2.0, true);
+    s.gamma_dot = r->positive("gamma_dot", s.gamma_dot);
+    s.glue_thickness = in_range(*r, "glue_thickness", s.glue_thickness, 0.0, 20.0, true);
+    s.p0_source = r->choice("p0_source", {"measured", "nominal"}, s.p0_source);
+    s.density_scale = in_range(*r, "density_scale", s.density_scale, 1.0, 1e8);
+    s.control_interval = positive_int(*r, "control_interval", s.control_interval);
+    s.record_interval = positive_int(*r, "record_interval", s.record_interval);
+    if (s.record_interval % s.control_interval != 0)
+      r->fail("record_interval", "must be a multiple of control_interval (" + std::to_string(s.control_interval) + ")");
+    s.ru_threshold = in_range(*r, "ru_threshold", s.ru_threshold, 0.0, 1.0, true);
+    s.p_threshold = r->nonnegative("p_threshold", s.p_threshold);
+    s.cycles_after_liquefaction = r->nonnegative("cycles_after_liquefaction", s.cycles_after_liquefaction);
+    s.max_cycles = r->positive("max_cycles", s.max_cycles);
+    s.strain_limit = in_range(*r, "strain_limit", s.strain_limit, 0.0, 1.0, true);
+    s.max_steps = positive_int(*r, "max_steps", s.max_steps);
+    r->finish();
+  }
+  if (auto r = top.table("output")) {
+    c.output = r->string("directory", c.output);
+    if (c.output.empty()) r->fail("directory", "must not be empty");
+    c.shear.checkpoint_interval = r->integer("checkpoint_interval", c.shear.checkpoint_interval);
+    if (c.shear.checkpoint_interval < 0) r->fail("checkpoint_interval", "must be >= 0 (0 = off)");
+    c.shear.checkpoint_minutes = r->nonnegative("checkpoint_minutes", c.shear.checkpoint_minutes);
+    r->finish();
+  }
+  top.finish();
+  return c;
+}
+
+CaseConfig load_case(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot open case file '" + path + "'");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return parse_case(ss.str(), path);
+}
+
+}  // namespace qs

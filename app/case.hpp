@@ -1,0 +1,15 @@
+// Case files (TOML, read by toml11): one sample's material, gradation, preparation
+// protocol and shear test. Every key is validated before anything runs; unknown keys,
+// wrong types and out-of-range values are refused with the file, line and key path.
+// docs/user-guide.md lists every key with its unit, default and range.
+#pragma once
+#include <string>
+
+#include "protocols/config.hpp"
+
+namespace qs {
+
+protocols::CaseConfig parse_case(const std::string& text, const std::string& name);
+protocols::CaseConfig load_case(const std::string& path);
+
+}  // namespace qs

@@ -1,0 +1,306 @@
+#include "protocol_cmd.hpp"
+
+#include <cstring>
+#include <fcntl.h>
+#include <filesystem>
+#include <sstream>
+#include <thread>
+#include <fmt/format.h>
+#include <omp.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "app/case.hpp"
+#include "engine/error.hpp"
+#include "protocols/measure.hpp"
+#include "protocols/preparation.hpp"
+#include "protocols/sample.hpp"
+#include "protocols/shear.hpp"
+
+extern char** environ;
+
+namespace qs {
+
+namespace fs = std::filesystem;
+using namespace protocols;
+
+namespace {
+
+std::string engine_version() { return std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")"; }
+
+void set_threads(int threads, const CaseConfig& c) {
+  const int n = threads > 0 ? threads : c.engine.threads;
+  if (n > 0) omp_set_num_threads(n);
+}
+
+// A progress line on a terminal (rewritten in place), nothing otherwise.
+bool g_progress_lines = false;  // --progress: lines even when not on a terminal
+
+std::function<void(const Progress&)> progress_printer(bool quiet, bool shear) {
+  const bool tty = ::isatty(STDERR_FILENO);
+  if (quiet || (!tty && !g_progress_lines)) return {};
+  return [shear, tty](const Progress& p) {
+    std::string s;
+    if (shear)
+      s = fmt::format("{} | step {} | t {:.4g} s | p {:.2f} kPa | tau {:.2f} kPa | gamma {:.3e} | r_u {:.3f} | {} | {:.0f} steps/s",
+                      p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2], p.extra, p.note,
+                      p.steps_per_second);
+    else
+      s = fmt::format("{} | step {} | t {:.4g} s | stress {:.2f} {:.2f} {:.2f} kPa (target {:.4g} {:.4g} {:.4g}) | {} | {:.0f} steps/s",
+                      p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2] / 1e3, p.target[0] / 1e3,
+                      p.target[1] / 1e3, p.target[2] / 1e3, p.note, p.steps_per_second);
+    if (tty) fmt::print(stderr, "\r\033[K{}", s);
+    else fmt::print(stderr, "{}\n", s);
+  };
+}
+
+void end_progress(bool quiet) {
+  if (!quiet && ::isatty(STDERR_FILENO)) fmt::print(stderr, "\n");
+}
+
+RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, bool shear) {
+  RunControl rc;
+  rc.directory = dir;
+  rc.checkpoint_interval = c.shear.checkpoint_interval;
+  rc.checkpoint_minutes = c.shear.checkpoint_minutes;
+  rc.progress = progress_printer(quiet, shear);
+  rc.engine_version = engine_version();
+  return rc;
+}
+
+void report_prepared(const System& s, const std::string& path, bool quiet) {
+  if (quiet) return;
+  const auto st = axis_stresses(s);
+  double vs = 0;
+  for (double r : s.particles.radius) vs += 4.0 / 3.0 * 3.14159265358979323846 * r * r * r;
+  fmt::print("prepared: {} (step {}, t = {:.6g} s): sigma_xx {:.2f}, sigma_yy {:.2f}, sigma_zz {:.2f} kPa, e = {:.4f}, "
+             "{} contacts\n",
+             path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, specimen_volume(s) / vs - 1.0, s.contact_count());
+}
+
+int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool quiet) {
+  if (!quiet) {
+    fmt::print("shear: {} after {} steps (t = {:.6g} s); p0 = {:.2f} kPa, tau_amp = {:.2f} kPa; {} quarter cycles; "
+               "initial liquefaction {}{}\n",
+               sh.stop_reason(), s.step, s.time, sh.p0() / 1e3, sh.tau_amp() / 1e3,
+               sh.rows().empty() ? 0 : sh.rows().back().quarters,
+               sh.liquefied() ? fmt::format("at step {}", sh.liquefaction_step()) : std::string("not reached"),
+               sh.limit_reversals() ? fmt::format("; {} reversals at the strain limit (cyclic instability)", sh.limit_reversals()) : "");
+    fmt::print("outputs: {}/series.csv, {}/shear_end.h5\n", dir, dir);
+  }
+  return 0;
+}
+
+int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet) {
+  set_threads(threads, c);
+  if (!out.empty()) c.output = out;
+  Preparation prep(c);
+  const Gradation g = case_gradation(c.sample);
+  fs::create_directories(c.output);
+  {
+    std::FILE* f = std::fopen((fs::path(c.output) / "gradation.txt").c_str(), "w");
+    if (f) {
+      fmt::print(f, "{}", g.describe());
+      std::fclose(f);
+    }
+  }
+  if (!quiet) fmt::print("{}: {} {} particles, protocol {}, output {}\n{}", c.source, c.name, c.sample.count,
+                         c.preparation.protocol, c.output, g.describe());
+  System s = prep.initial_state();
+  const auto rc = run_control(c, c.output, quiet, false);
+  const std::string path = prep.run(s, rc);
+  end_progress(quiet);
+  report_prepared(s, path, quiet);
+  return 0;
+}
+
+// Reads a prepared sample and refuses anything else.
+System read_prepared(const std::string& path, CheckpointInfo& info) {
+  System s;
+  read_checkpoint(path, s, &info);
+  auto it = info.protocol.find("command");
+  const std::string cmd = it == info.protocol.end() ? "" : it->second;
+  auto st = info.protocol.find("status");
+  if (cmd != "prepare" || st == info.protocol.end() || st->second != "done")
+    throw Error("checkpoint '" + path + "' is not a prepared sample (stage '" + info.stage + "'" +
+                (cmd.empty() ? "" : ", command '" + cmd + "'") + "); use the prepared.h5 that `quicksand prepare` writes");
+  return s;
+}
+
+int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool quiet) {
+  set_threads(threads, c);
+  CheckpointInfo info;
+  System s = read_prepared(from, info);
+  const std::string dir = out.empty() ? (fs::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
+  Shear sh(c);
+  sh.begin(s, c.preparation.p0);
+  auto rc = run_control(c, dir, quiet, true);
+  rc.parent_hash = checkpoint_hash(from);
+  if (!quiet) fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa\n", c.shear.csr, from, dir,
+                         sh.height(), sh.p0() / 1e3);
+  sh.run(s, rc);
+  end_progress(quiet);
+  return finish_shear(sh, s, dir, quiet);
+}
+
+std::vector<double> parse_csr_list(const std::string& s) {
+  std::vector<double> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (item.empty() || *end != '\0' || !(v > 0 && v <= 2))
+      throw Error("--csr: '" + item + "' is not a cyclic stress ratio in (0, 2]");
+    out.push_back(v);
+  }
+  if (out.empty()) throw Error("--csr: no values");
+  return out;
+}
+
+int run_sweep(const std::string& case_path, const std::string& from, const std::vector<double>& csrs, const std::string& out,
+              int jobs, int threads, bool quiet) {
+  const CaseConfig c = load_case(case_path);
+  CheckpointInfo info;
+  (void)read_prepared(from, info);  // refuse a bad checkpoint before starting anything
+  const std::string root = out.empty() ? c.output : out;
+  fs::create_directories(root);
+  const std::string self = fs::read_symlink("/proc/self/exe").string();
+  if (jobs <= 0) jobs = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int per = threads > 0 ? threads : 1;
+  struct Job {
+    double csr;
+    std::string dir;
+    pid_t pid = -1;
+    int status = -1;
+  };
+  std::vector<Job> all;
+  for (double x : csrs) all.push_back({x, (fs::path(root) / fmt::format("csr-{:g}", x)).string()});
+  std::size_t next = 0, running = 0;
+  auto start = [&](Job& j) {
+    fs::create_directories(j.dir);
+    const std::string log = (fs::path(j.dir) / "log.txt").string();
+    std::vector<std::string> args = {self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr),
+                                     "--out", j.dir, "--threads", std::to_string(per)};
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    posix_spawn_file_actions_t fa;
+    posix_spawn_file_actions_init(&fa);
+    posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
+    const int rc = posix_spawn(&j.pid, self.c_str(), &fa, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&fa);
+    if (rc != 0) throw Error("sweep: cannot start " + self + ": " + std::strerror(rc));
+    if (!quiet) fmt::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
+    ++running;
+  };
+  while (next < all.size() || running > 0) {
+    while (running < static_cast<std::size_t>(jobs) && next < all.size()) start(all[next++]);
+    int status = 0;
+    const pid_t pid = ::wait(&status);
+    if (pid < 0) break;
+    for (auto& j : all)
+      if (j.pid == pid) {
+        j.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+        --running;
+        if (!quiet) fmt::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr, j.status == 0 ? "finished" : fmt::format("FAILED with status {}", j.status), j.dir);
+      }
+  }
+  int failed = 0;
+  for (const auto& j : all) failed += j.status != 0;
+  if (!quiet) fmt::print("sweep: {} of {} cases finished, {} failed; outputs under {}\n", all.size() - failed, all.size(), failed, root);
+  return failed ? 1 : 0;
+}
+
+}  // namespace
+
+int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
+  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/resume.h5");
+  set_threads(threads, c);
+  c.output = dir;
+  Preparation prep(c);
+  prep.load_state(info.protocol);
+  System s;
+  read_checkpoint((fs::path(dir) / "resume.h5").string(), s);
+  if (prep.finished()) {
+    if (!quiet) fmt::print("{}: the preparation has already finished\n", dir);
+    return 0;
+  }
+  auto rc = run_control(c, dir, quiet, false);
+  rc.parent_hash = info.parent_hash;
+  const std::string path = prep.run(s, rc);
+  end_progress(quiet);
+  report_prepared(s, path, quiet);
+  return 0;
+}
+
+int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
+  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/resume.h5");
+  set_threads(threads, c);
+  c.shear.csr = protocols::get_double(info.protocol, "shear.csr");
+  Shear sh(c);
+  sh.load_state(info.protocol);
+  System s;
+  read_checkpoint((fs::path(dir) / "resume.h5").string(), s);
+  sh.load_rows(dir, s.step);
+  auto rc = run_control(c, dir, quiet, true);
+  rc.parent_hash = info.parent_hash;
+  if (!sh.stop_reason().empty()) {
+    if (!quiet) fmt::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
+    return 0;
+  }
+  sh.run(s, rc);
+  end_progress(quiet);
+  return finish_shear(sh, s, dir, quiet);
+}
+
+void add_protocol_commands(CLI::App& app, int& exit_code) {
+  struct Opts {
+    std::string case_path, from, out, csr_list, dir;
+    double csr = 0;
+    int threads = 0, jobs = 0;
+    bool quiet = false;
+  };
+  auto o = std::make_shared<Opts>();
+  auto* prep = app.add_subcommand("prepare", "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
+                                             "after every stage, prepared.h5 at the end and resume.h5 for `resume`");
+  prep->add_option("case", o->case_path, "Case file (TOML; see docs/user-guide.md)")->required()->check(CLI::ExistingFile);
+  prep->add_option("--out", o->out, "Output directory (default: [output] directory, or out/<case name>)");
+  prep->add_option("--threads,-t", o->threads, "OpenMP threads (default: [engine] threads, else OMP_NUM_THREADS or all cores); "
+                   "bitwise the same results for any count")->check(CLI::PositiveNumber);
+  prep->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
+  prep->add_flag("--progress", g_progress_lines, "Progress lines also when stderr is not a terminal");
+  prep->callback([o, &exit_code] { exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet); });
+
+  auto* sh = app.add_subcommand("shear", "Constant-volume cyclic simple shear at one CSR from a prepared sample");
+  sh->add_option("case", o->case_path, "Case file (its [shear] table; the sample must come from the same case)")
+      ->required()->check(CLI::ExistingFile);
+  sh->add_option("--from", o->from, "Prepared checkpoint (prepared.h5 of `quicksand prepare`)")->required()->check(CLI::ExistingFile);
+  sh->add_option("--csr", o->csr, "Cyclic stress ratio tau_amp / p0 (overrides [shear] csr)")->check(CLI::Range(1e-9, 2.0));
+  sh->add_option("--out", o->out, "Output directory (default: <[output] directory>/csr-<CSR>)");
+  sh->add_option("--threads,-t", o->threads, "OpenMP threads")->check(CLI::PositiveNumber);
+  sh->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
+  sh->add_flag("--progress", g_progress_lines, "Progress lines also when stderr is not a terminal");
+  sh->callback([o, &exit_code] {
+    CaseConfig c = load_case(o->case_path);
+    if (o->csr > 0) c.shear.csr = o->csr;
+    exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet);
+  });
+
+  auto* sw = app.add_subcommand("sweep", "Cyclic shear tests at several CSRs from one prepared sample, run concurrently "
+                                         "as separate processes (a failed case does not stop the others)");
+  sw->add_option("case", o->case_path, "Case file")->required()->check(CLI::ExistingFile);
+  sw->add_option("--from", o->from, "Prepared checkpoint")->required()->check(CLI::ExistingFile);
+  sw->add_option("--csr", o->csr_list, "Comma-separated CSRs, e.g. 0.1,0.15,0.2")->required();
+  sw->add_option("--out", o->out, "Root directory; case i goes to <root>/csr-<CSR_i> (default: [output] directory)");
+  sw->add_option("--jobs,-j", o->jobs, "Cases run at once (default: the number of cores)")->check(CLI::PositiveNumber);
+  sw->add_option("--threads,-t", o->threads, "OpenMP threads per case (default 1)")->check(CLI::PositiveNumber);
+  sw->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
+  sw->callback([o, &exit_code] {
+    exit_code = run_sweep(o->case_path, o->from, parse_csr_list(o->csr_list), o->out, o->jobs, o->threads, o->quiet);
+  });
+}
+
+}  // namespace qs
