@@ -62,6 +62,16 @@ target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INC
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
 target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
 
+# Analysis: measures, shear series, campaign summaries and figures (docs/analysis.md).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+add_library(quicksand_analysis STATIC
+  analysis/h5io.cpp analysis/series.cpp analysis/measures.cpp analysis/cycles.cpp analysis/fits.cpp
+  analysis/campaign.cpp)
+target_include_directories(quicksand_analysis PUBLIC ${CMAKE_SOURCE_DIR})
+target_include_directories(quicksand_analysis SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
+target_compile_definitions(quicksand_analysis PRIVATE ${HDF5_DEFINITIONS} QS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+target_link_libraries(quicksand_analysis PUBLIC quicksand_core PRIVATE Eigen3::Eigen fmt::fmt ${HDF5_LIBRARIES})
+
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)
 

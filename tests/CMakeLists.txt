@@ -25,3 +25,8 @@ gtest_discover_tests(qs_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "parity" T
 
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES LABELS "unit" TIMEOUT 300)
+
+# Analysis measures, series files, fits and the figure script (issue 6).
+add_executable(qs_analysis_tests test_analysis.cpp)
+target_link_libraries(qs_analysis_tests PRIVATE quicksand_analysis quicksand_checkpoint GTest::gtest GTest::gtest_main)
+gtest_discover_tests(qs_analysis_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit" TIMEOUT 300)
