@@ -287,7 +287,13 @@ Instability cyclic_instability(const std::vector<double>& tau, const std::vector
       start = r;
     }
   }
-  if (dir != 0 && n > 0) check(start, n - 1, dir, true);
+  // The run ended inside the last half-cycle: only a loading quarter that had begun
+  // counts (from the start it begins at once; after a reversal, a quarter later, at
+  // the return to gamma = 0). A run stopped at a whole or half cycle is not unstable.
+  if (dir != 0 && n > 0) {
+    const double loading_from = start == 0 ? cycles[0] : cycles[start] + 0.25;
+    if (cycles[n - 1] > loading_from + 1e-9) check(start, n - 1, dir, true);
+  }
   return out;
 }
 

@@ -186,7 +186,9 @@ InitialLiquefaction initial_liquefaction(const std::vector<double>& r_u, const s
 
 // A loading half-cycle (from one reversal, or the start, to the next reversal) whose
 // shear stress, in the direction of loading, peaks below (1 - tolerance) tau_amp: the
-// wall was reversed by something else (a strain limit) or the run ended first.
+// wall was reversed by something else (a strain limit: StrainReversal), or the run
+// ended inside its loading quarter, i.e. after the return to gamma = 0 (RunEnded; a run
+// that stops before that, e.g. at a whole cycle, is not flagged).
 struct Instability {
   bool found = false;
   enum class Kind { None, StrainReversal, RunEnded } kind = Kind::None;

@@ -499,6 +499,9 @@ TEST(Liquefaction, CyclicInstabilityFlagged) {
   ASSERT_TRUE(a.instability.found);
   EXPECT_EQ(a.instability.kind, an::Instability::Kind::RunEnded);
   EXPECT_NEAR(a.instability.cycle, 1.75, 1e-12);
+  // Stopped at a whole cycle (gamma = 0, tau = 0, the loading quarter not begun): stable.
+  EXPECT_FALSE(an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 2.0)).instability.found);
+  EXPECT_FALSE(an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 1.9)).instability.found);
 }
 
 // ---- 3. fits ---------------------------------------------------------------------------
