@@ -71,6 +71,8 @@ target_include_directories(quicksand_analysis PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(quicksand_analysis SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(quicksand_analysis PRIVATE ${HDF5_DEFINITIONS} QS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 target_link_libraries(quicksand_analysis PUBLIC quicksand_core PRIVATE Eigen3::Eigen fmt::fmt ${HDF5_LIBRARIES})
+target_sources(quicksand_app PRIVATE app/analysis_cmd.cpp)
+target_link_libraries(quicksand_app PUBLIC quicksand_analysis)
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)
