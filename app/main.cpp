@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "app/analysis_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "engine/error.hpp"
@@ -31,6 +32,9 @@ int main(int argc, char** argv) {
   std::string check_path;
   auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
   check->add_option("scene", check_path, "Scene file")->required()->check(CLI::ExistingFile);
+
+  int analysis_exit = 0;
+  qs::add_analysis_commands(app, analysis_exit);
 
   CLI11_PARSE(app, argc, argv);
   try {
@@ -66,5 +70,5 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "quicksand: error: {}\n", e.what());
     return 3;
   }
-  return 0;
+  return analysis_exit;
 }

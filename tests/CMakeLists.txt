@@ -30,3 +30,10 @@ set_tests_properties(cli PROPERTIES LABELS "unit" TIMEOUT 300)
 add_executable(qs_analysis_tests test_analysis.cpp)
 target_link_libraries(qs_analysis_tests PRIVATE quicksand_analysis quicksand_checkpoint GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_analysis_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit" TIMEOUT 300)
+
+# The analyze/figures commands through the quicksand binary.
+add_executable(make_analysis_fixtures make_analysis_fixtures.cpp)
+target_link_libraries(make_analysis_fixtures PRIVATE quicksand_analysis quicksand_checkpoint)
+add_test(NAME analysis_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_analysis_cli.sh $<TARGET_FILE:quicksand>
+         $<TARGET_FILE:make_analysis_fixtures>)
+set_tests_properties(analysis_cli PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77)
