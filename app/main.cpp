@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "app/analysis_cmd.hpp"
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
@@ -44,6 +45,7 @@ int main(int argc, char** argv) {
 
   try {
     qs::add_protocol_commands(app, exit_code);
+    qs::add_analysis_commands(app, exit_code);
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e);
@@ -99,5 +101,5 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "quicksand: error: {}\n", e.what());
     return 3;
   }
-  return 0;
+  return exit_code;
 }
