@@ -61,7 +61,7 @@ target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_
 add_library(quicksand_protocols STATIC protocols/psd.cpp protocols/sample.cpp protocols/state.cpp
   protocols/measure.cpp protocols/runner.cpp protocols/preparation.cpp protocols/shear.cpp)
 target_include_directories(quicksand_protocols PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
+target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkpoint quicksand_analysis fmt::fmt)
 
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp app/case.cpp app/protocol_cmd.cpp)

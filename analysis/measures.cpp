@@ -30,7 +30,7 @@ StressSummary stress_summary(const Mat3& s) {
       ss += d * d;
     }
   out.q = std::sqrt(1.5 * ss);
-  out.tau = s[0][2];
+  out.tau = -s[0][2];
   return out;
 }
 

@@ -24,7 +24,11 @@ inline constexpr double kEMax = 0.669, kEMin = 0.510;
 struct StressSummary {
   double p = 0;    // tr(sigma) / 3
   double q = 0;    // sqrt(3/2 s:s), s the deviator of the symmetric part of sigma
-  double tau = 0;  // sigma_xz (row x, column z; the tensor is not symmetrised)
+  // Shear stress in the sense of the top wall's motion: -sigma_xz (row x, column z; not
+  // symmetrised). With compression positive, sigma_xz < 0 while the top wall drags the
+  // specimen in +x (contact normals align with the compressive (1, 0, -1) direction),
+  // so tau > 0 then, and the shear test reverses at tau = +tau_amp while moving in +x.
+  double tau = 0;
 };
 StressSummary stress_summary(const Mat3& sigma);
 // Pore-pressure ratio of a constant-volume test: r_u = 1 - p / p0 (p0 > 0).

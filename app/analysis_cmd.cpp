@@ -64,7 +64,7 @@ void print_sample(const an::SampleSummary& s, bool json, const std::string& sour
              s.z_m, s.z, s.n_particles, s.n_contacts, s.n_rattlers, s.n_excluded);
   fmt::print("  fabric a_c = {:.4f}; principal values of a: {:.4f} {:.4f} {:.4f}\n", s.a_c, s.fabric_principal[0],
              s.fabric_principal[1], s.fabric_principal[2]);
-  fmt::print("  p = {:.6g} Pa, q = {:.6g} Pa, tau = sigma_xz = {:.6g} Pa\n", s.p, s.q, s.tau);
+  fmt::print("  p = {:.6g} Pa, q = {:.6g} Pa, tau = -sigma_xz = {:.6g} Pa\n", s.p, s.q, s.tau);
   fmt::print("  sigma (Pa, compression positive, row i = branch component i):\n");
   for (const auto& r : s.sigma) fmt::print("    {:14.6g} {:14.6g} {:14.6g}\n", r[0], r[1], r[2]);
 }

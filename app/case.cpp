@@ -42,6 +42,7 @@ std::int64_t positive_int(Reader& r, const std::string& k, std::int64_t def) {
 void read_servo(Reader& s, protocols::ServoConfig& c) {
   c.max_strain_rate = s.positive("max_strain_rate", c.max_strain_rate);
   c.gain = s.positive("gain", c.gain);
+  c.fast_below = in_range(s, "fast_below", c.fast_below, 0.0, 1.0);
   c.interval = positive_int(s, "interval", c.interval);
   c.tolerance = in_range(s, "tolerance", c.tolerance, 0.0, 0.5, true);
   c.quiet_ratio = s.positive("quiet_ratio", c.quiet_ratio);
@@ -163,6 +164,7 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     s.glue_thickness = in_range(*r, "glue_thickness", s.glue_thickness, 0.0, 20.0, true);
     s.p0_source = r->choice("p0_source", {"measured", "nominal"}, s.p0_source);
     s.density_scale = in_range(*r, "density_scale", s.density_scale, 1.0, 1e8);
+    s.dt = r->nonnegative("dt", s.dt);
     s.control_interval = positive_int(*r, "control_interval", s.control_interval);
     s.record_interval = positive_int(*r, "record_interval", s.record_interval);
     if (s.record_interval % s.control_interval != 0)

@@ -11,6 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "analysis/measures.hpp"
 #include "app/case.hpp"
 #include "engine/error.hpp"
 #include "protocols/measure.hpp"
@@ -72,11 +73,9 @@ RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, 
 void report_prepared(const System& s, const std::string& path, bool quiet) {
   if (quiet) return;
   const auto st = axis_stresses(s);
-  double vs = 0;
-  for (double r : s.particles.radius) vs += 4.0 / 3.0 * 3.14159265358979323846 * r * r * r;
   fmt::print("prepared: {} (step {}, t = {:.6g} s): sigma_xx {:.2f}, sigma_yy {:.2f}, sigma_zz {:.2f} kPa, e = {:.4f}, "
              "{} contacts\n",
-             path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, specimen_volume(s) / vs - 1.0, s.contact_count());
+             path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, analysis::void_ratio(s), s.contact_count());
 }
 
 int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool quiet) {

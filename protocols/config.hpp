@@ -42,12 +42,18 @@ struct EngineConfig {
 
 // Servo law (the same for walls and periodic lengths): every `interval` steps the
 // stress sigma_a on each controlled axis is measured and the axis is strained at the
-// compressive rate  rate_a = max_strain_rate * clamp(gain * (target_a - sigma_a) / p_ref, -1, 1),
-// p_ref = max(target_a, stress_floor); a wall pair moves each wall at rate_a L_a / 2
-// towards the other, a periodic length changes by -rate_a L_a per unit time.
+// compressive rate
+//   rate_a = max_strain_rate                                   if sigma_a < fast_below * target_a
+//   rate_a = clamp(gain * (target_a - sigma_a) / target_a, -max_strain_rate, max_strain_rate) otherwise;
+// a wall pair moves each wall at rate_a L_a / 2 towards the other, a periodic length
+// changes by -rate_a L_a per unit time. Near the target the stress relaxes with the
+// time constant target / (M gain) (M the packing's constrained modulus); it must stay
+// several times longer than the time a wave needs to cross the sample, L / sqrt(M/rho),
+// or the servo rings: gain ~ 1 /s suits samples of a few mm at 10-100 kPa.
 struct ServoConfig {
   double max_strain_rate = 10.0;  // 1/s
-  double gain = 1.0;
+  double gain = 1.0;              // 1/s
+  double fast_below = 0.5;        // fraction of the target below which the rate is max_strain_rate
   std::int64_t interval = 10;     // steps between stress evaluations
   double tolerance = 0.01;        // |sigma - target| / target for every axis
   double quiet_ratio = 1e-4;      // kinetic / elastic energy below this ...
@@ -80,6 +86,7 @@ struct ShearConfig {
   double glue_thickness = 1.0;  // x d_max: particles whose centre is this close to a wall are glued
   std::string p0_source = "measured";  // "measured" (p at the start of shear) or "nominal" (preparation p0)
   double density_scale = 1.0;
+  double dt = 0.0;              // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
   std::int64_t control_interval = 10;  // steps between stress evaluations (reversal check)
   std::int64_t record_interval = 1000; // steps between recorded rows
   double ru_threshold = 0.99, p_threshold = 1e3;  // initial liquefaction: r_u >= or p < (Pa)

@@ -1,6 +1,10 @@
 #include "measure.hpp"
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
+
+#include "analysis/measures.hpp"
 
 namespace qs::protocols {
 
@@ -16,13 +20,9 @@ double specimen_length(const System& s, int a) {
   return s.domain.length(a);
 }
 
-double specimen_volume(const System& s) {
-  return specimen_length(s, 0) * specimen_length(s, 1) * specimen_length(s, 2);
-}
-
 std::array<double, 3> axis_stresses(const System& s) {
   std::array<double, 3> out{};
-  const double V = specimen_volume(s);
+  const double V = analysis::specimen_volume(s);
   bool need_tensor = false;
   for (int a = 0; a < 3; ++a) {
     const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
@@ -69,7 +69,27 @@ double normal_elastic_energy(const System& s) {
 
 double energy_ratio(const System& s) {
   const double el = normal_elastic_energy(s);
-  const double ke = s.kinetic_energy() + s.rotational_energy();
+  // Rattlers (fewer than two touching contacts) keep their kinetic energy in a cage
+  // without gravity or global damping and would hold the ratio up for ever. Rotation
+  // is left out too: with EPSD3 rolling resistance a few particles in a settled
+  // packing can keep spinning (seen in 216-sphere samples at 10 kPa, where the
+  // rotational part grew while the stresses stood at their targets).
+  const auto& P = s.particles;
+  std::vector<std::uint8_t> nc(P.size(), 0);
+  auto bump = [&](std::uint32_t i) { nc[i] = static_cast<std::uint8_t>(std::min(2, nc[i] + 1)); };
+  for (std::size_t k = 0; k < s.pairs.size(); ++k)
+    if (s.pairs.touching[k]) {
+      bump(s.pairs.i[k]);
+      bump(s.pairs.j[k]);
+    }
+  for (std::size_t k = 0; k < s.wall_contacts.size(); ++k)
+    if (s.wall_contacts.touching[k]) bump(s.wall_contacts.i[k]);
+  double ke = 0.0;
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    if (P.glue[i] != kFree || nc[i] < 2) continue;
+    const Vec3 v = P.vel(i);
+    ke += 0.5 * P.mass[i] * dot(v, v);
+  }
   return el > 0.0 ? ke / el : INFINITY;
 }
 

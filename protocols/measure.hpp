@@ -11,7 +11,7 @@ namespace qs::protocols {
 // Specimen extent along axis a: the gap between its two walls if it has both, the box
 // length otherwise.
 double specimen_length(const System& s, int a);
-double specimen_volume(const System& s);
+// (The specimen volume, stress, void ratio and coordination are analysis/measures.hpp's.)
 // Index of the wall on `axis` (lower or upper side), -1 if none.
 int find_wall(const System& s, int axis, bool upper);
 
@@ -24,8 +24,9 @@ std::array<double, 3> axis_stresses(const System& s);
 // Elastic energy stored in the normal Hertz springs, sum 2/5 F_n delta over touching
 // particle-particle and particle-wall contacts (J).
 double normal_elastic_energy(const System& s);
-// (translational + rotational kinetic energy of free particles) / normal elastic
-// energy; +inf when nothing is loaded.
+// Translational kinetic energy of the free particles with at least two
+// touching contacts (rattlers left out) / normal elastic energy; +inf when nothing is
+// loaded.
 double energy_ratio(const System& s);
 
 }  // namespace qs::protocols

@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <numbers>
 
+#include "analysis/measures.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "engine/error.hpp"
 #include "measure.hpp"
@@ -14,12 +15,6 @@
 namespace qs::protocols {
 
 namespace {
-
-double solid_volume(const System& s) {
-  double v = 0.0;
-  for (double r : s.particles.radius) v += 4.0 / 3.0 * std::numbers::pi * r * r * r;
-  return v;
-}
 
 }  // namespace
 
@@ -148,7 +143,7 @@ bool Preparation::control(System& s, Progress& pr) {
   }
   pr.stress = axis_stresses(s);
   if (stage_ == 1) {
-    const double e = specimen_volume(s) / solid_volume(s) - 1.0;
+    const double e = analysis::void_ratio(s);
     pr.note = fmt::format("e = {:.4f}", e);
     if (e <= p.stage1_void_ratio) return true;
   } else {
@@ -159,7 +154,8 @@ bool Preparation::control(System& s, Progress& pr) {
       const double t = tg[static_cast<std::size_t>(a)], sig = pr.stress[static_cast<std::size_t>(a)];
       const double err = (t - sig) / t;
       in_tol = in_tol && std::abs(err) <= sv.tolerance;
-      const double rate = sv.max_strain_rate * std::clamp(sv.gain * err, -1.0, 1.0);
+      const double rate = sig < sv.fast_below * t ? sv.max_strain_rate
+                                                  : std::clamp(sv.gain * err, -sv.max_strain_rate, sv.max_strain_rate);
       const double L = specimen_length(s, a);
       const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
       if (lo >= 0 && hi >= 0) {

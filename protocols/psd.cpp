@@ -53,7 +53,12 @@ void characterize(Gradation& g) {
   }
   std::vector<double> cum(vol.size());
   double c = 0;
-  for (std::size_t k = 0; k < vol.size(); ++k) cum[k] = (c += vol[k] / total);
+  // Each class's volume is centred on its diameter: the fraction passing at d_k is the
+  // volume of the smaller classes plus half of class k.
+  for (std::size_t k = 0; k < vol.size(); ++k) {
+    cum[k] = c + 0.5 * vol[k] / total;
+    c += vol[k] / total;
+  }
   auto dq = [&](double q) {
     if (q <= cum[0]) return g.classes[0].diameter;
     for (std::size_t k = 1; k < cum.size(); ++k)

@@ -37,8 +37,9 @@ Gradation f65_gradation(std::int64_t total, double d_min, double d_max, int ncla
 Gradation user_gradation(std::int64_t total, const std::vector<double>& diameters,
                          const std::vector<double>& fractions_or_counts, bool counts_given);
 
-// Fills d10..cu of g from its classes: the cumulative volume fraction passing is taken
-// as a step at each class diameter, linearly interpolated between class diameters.
+// Fills d10..cu of g from its classes: the volume fraction passing at a class diameter
+// is that of the smaller classes plus half its own, linearly interpolated between class
+// diameters (and clamped to the smallest / largest diameter outside).
 void characterize(Gradation& g);
 
 }  // namespace qs::protocols

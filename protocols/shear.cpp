@@ -3,11 +3,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fmt/format.h>
 #include <fstream>
 #include <sstream>
 
+#include "analysis/measures.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "engine/error.hpp"
 #include "measure.hpp"
@@ -16,10 +18,6 @@
 namespace qs::protocols {
 
 namespace fs = std::filesystem;
-
-Mat3 specimen_stress(const System& s) { return s.contact_stress(specimen_volume(s), true); }
-
-double shear_stress_of(const Mat3& sig) { return -0.5 * (sig[0][2] + sig[2][0]); }
 
 Shear::Shear(const CaseConfig& c) : c_(c) {
   const auto& sh = c_.shear;
@@ -52,9 +50,10 @@ void Shear::begin(System& s, double nominal_p0) {
   if (glued[0] + glued[1] >= s.particles.size())
     throw Error(fmt::format("shear.glue_thickness = {} x d_max glues every particle", sh.glue_thickness));
   if (sh.density_scale != 1.0) set_density_scale(s, c_.material, sh.density_scale);
+  if (sh.dt > 0) s.settings.dt = sh.dt;
   s.setup();
   h_ = specimen_length(s, 2);
-  const Mat3 sig = specimen_stress(s);
+  const Mat3 sig = analysis::specimen_stress(s);
   const double p_meas = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
   p0_ = sh.p0_source == "nominal" ? nominal_p0 : p_meas;
   if (!(p0_ > 0)) throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
@@ -74,19 +73,14 @@ ShearRow Shear::measure(const System& s) const {
   r.step = s.step;
   r.time = s.time;
   r.gamma = x_wall_ / h_;
-  const Mat3 sig = specimen_stress(s);
+  const Mat3 sig = analysis::specimen_stress(s);
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) r.sigma[static_cast<std::size_t>(3 * a + b)] = sig[a][b];
-  r.p = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
-  double s2 = 0;
-  for (int a = 0; a < 3; ++a)
-    for (int b = 0; b < 3; ++b) {
-      const double d = 0.5 * (sig[a][b] + sig[b][a]) - (a == b ? r.p : 0.0);
-      s2 += d * d;
-    }
-  r.q = std::sqrt(1.5 * s2);
-  r.tau = shear_stress_of(sig);
-  r.r_u = 1.0 - r.p / p0_;
+  const analysis::StressSummary st = analysis::stress_summary(sig);
+  r.p = st.p;
+  r.q = st.q;
+  r.tau = st.tau;
+  r.r_u = analysis::pore_pressure_ratio(r.p, p0_);
   r.direction = dir_;
   r.quarters = quarters_;
   return r;
@@ -104,7 +98,7 @@ void Shear::write_checkpoint_files(const System& s, const RunControl& rc, const 
   write_checkpoint(s, (fs::path(rc.directory) / file).string(), info);
 }
 
-bool Shear::run(System& s, const RunControl& rc, const std::function<double(const System&)>& coordination) {
+bool Shear::run(System& s, const RunControl& rc) {
   const auto& sh = c_.shear;
   fs::create_directories(rc.directory);
   Cadence cad(rc, s.step);
@@ -134,7 +128,7 @@ bool Shear::run(System& s, const RunControl& rc, const std::function<double(cons
     r.direction = dir_;
     r.quarters = quarters_;
     if (rel % sh.record_interval == 0 || event) {
-      if (coordination) r.coordination = coordination(s);
+      r.coordination = analysis::coordination(s).z_m;
       rows_.push_back(r);
     }
     if (static_cast<double>(quarters_) >= 4.0 * sh.max_cycles) stop_reason_ = fmt::format("max_cycles = {} reached", sh.max_cycles);
@@ -208,6 +202,30 @@ constexpr const char* kHeader =
     "step,time,gamma,tau,p,q,r_u,s_xx,s_xy,s_xz,s_yx,s_yy,s_yz,s_zx,s_zy,s_zz,direction,quarters,z_m";
 }
 
+analysis::ShearSeries Shear::series() const {
+  analysis::ShearSeries out;
+  out.sample = c_.name;
+  out.p0 = p0_;
+  out.tau_amp = tau_amp_;
+  out.gamma_dot = c_.shear.gamma_dot;
+  out.height = h_;
+  std::vector<double> gamma;
+  std::vector<std::int8_t> dir;
+  for (const auto& r : rows_) {
+    gamma.push_back(r.gamma);
+    dir.push_back(static_cast<std::int8_t>(r.direction));
+  }
+  const std::vector<double> cycles = analysis::count_cycles(gamma, dir);
+  for (std::size_t k = 0; k < rows_.size(); ++k) {
+    const auto& r = rows_[k];
+    Mat3 sig;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b) sig[a][b] = r.sigma[static_cast<std::size_t>(3 * a + b)];
+    out.append_row(r.step, r.time, r.gamma, sig, r.direction, cycles[k], r.coordination);
+  }
+  return out;
+}
+
 void Shear::write_rows(const std::string& dir) const {
   const fs::path path = fs::path(dir) / "series.csv", tmp = fs::path(dir) / "series.csv.tmp";
   {
@@ -230,6 +248,7 @@ void Shear::write_rows(const std::string& dir) const {
     if (!o) throw Error("cannot write " + tmp.string());
   }
   fs::rename(tmp, path);
+  analysis::write_series((fs::path(dir) / "series.h5").string(), series());
 }
 
 void Shear::load_rows(const std::string& dir, std::int64_t step) {
@@ -243,13 +262,27 @@ void Shear::load_rows(const std::string& dir, std::int64_t step) {
   std::size_t lineno = 1;
   while (std::getline(in, line)) {
     ++lineno;
-    std::replace(line.begin(), line.end(), ',', ' ');
-    std::istringstream ls(line);
+    std::vector<double> f;
+    const char* c = line.c_str();
+    while (*c) {
+      char* end = nullptr;
+      f.push_back(std::strtod(c, &end));  // also reads "nan" (z_m without contacts)
+      if (end == c || (*end != ',' && *end != '\0')) throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
+      c = *end ? end + 1 : end;
+    }
+    if (f.size() != 19) throw Error(fmt::format("{}:{}: expected 19 columns, got {}", path.string(), lineno, f.size()));
     ShearRow r;
-    ls >> r.step >> r.time >> r.gamma >> r.tau >> r.p >> r.q >> r.r_u;
-    for (double& v : r.sigma) ls >> v;
-    ls >> r.direction >> r.quarters >> r.coordination;
-    if (ls.fail()) throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
+    r.step = static_cast<std::int64_t>(f[0]);
+    r.time = f[1];
+    r.gamma = f[2];
+    r.tau = f[3];
+    r.p = f[4];
+    r.q = f[5];
+    r.r_u = f[6];
+    for (std::size_t k = 0; k < 9; ++k) r.sigma[k] = f[7 + k];
+    r.direction = static_cast<int>(f[16]);
+    r.quarters = static_cast<std::int64_t>(f[17]);
+    r.coordination = f[18];
     if (r.step < step) rows_.push_back(r);  // the row at `step` is measured again
   }
 }

@@ -12,6 +12,7 @@
 #include <functional>
 #include <vector>
 
+#include "analysis/series.hpp"
 #include "config.hpp"
 #include "engine/system.hpp"
 #include "runner.hpp"
@@ -25,16 +26,12 @@ struct ShearRow {
   std::array<double, 9> sigma{};  // row-major, compression positive
   int direction = 1;
   std::int64_t quarters = 0;      // quarter-cycle events so far
-  double coordination = 0;        // z_m when RunControl gives a measure, else 0
+  double coordination = 0;        // z_m (analysis::coordination)
 };
 
-// Stress of the specimen, compression positive: sum l (x) f over touching contacts of
-// free particles (glued-glued pairs and glued-wall contacts are not contacts here:
-// the engine does not list them) over V = Lx Ly h.
-Mat3 specimen_stress(const System& s);
-// tau from the stress tensor: minus the symmetric xz part, so that tau > 0 while the
-// top wall drags the specimen in +x (compression-positive sign convention).
-double shear_stress_of(const Mat3& sig);
+// The stress is analysis::specimen_stress: sum l (x) f over the listed contacts (the
+// engine lists no glued-glued pair and no glued-wall contact) over V = Lx Ly h; p, q
+// and tau (> 0 while the top wall drags the specimen in +x) from analysis::stress_summary.
 
 class Shear {
  public:
@@ -43,10 +40,12 @@ class Shear {
   void begin(System& s, double nominal_p0);
   // Runs to a stop criterion; writes <dir>/series.csv and resume.h5 at checkpoints and
   // <dir>/shear_end.h5 at the end. Returns false if rc.stop_after stopped it.
-  bool run(System& s, const RunControl& rc, const std::function<double(const System&)>& coordination = {});
+  bool run(System& s, const RunControl& rc);
 
   StateMap save_state() const;
   void load_state(const StateMap& m);
+  // The recorded rows as the analysis' series (cycle column from analysis::count_cycles).
+  analysis::ShearSeries series() const;
   // Reads <dir>/series.csv, keeping the rows up to `step` (for a resume).
   void load_rows(const std::string& dir, std::int64_t step);
   void write_rows(const std::string& dir) const;

@@ -13,6 +13,11 @@ target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_m
 target_include_directories(qs_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})  # the checkpoint tests forge files
 gtest_discover_tests(qs_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit")
 
+# The study's protocols on small samples (about a minute in all).
+add_executable(qs_protocols test_protocols.cpp)
+target_link_libraries(qs_protocols PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
+gtest_discover_tests(qs_protocols DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "protocols" TIMEOUT 900)
+
 # Bitwise determinism across thread counts and kernel flavours.
 add_executable(qs_determinism test_determinism.cpp)
 target_link_libraries(qs_determinism PRIVATE quicksand_app GTest::gtest GTest::gtest_main)

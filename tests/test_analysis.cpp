@@ -76,8 +76,8 @@ TEST(Stress, SummaryInvariants) {
   a = an::stress_summary(k0);
   EXPECT_DOUBLE_EQ(a.p, 100e3);
   EXPECT_NEAR(a.q, 75e3, 1e-6);
-  // Simple shear: q = sqrt(3) tau for a pure shear sigma_xz = sigma_zx = tau.
-  qs::Mat3 sh{{{0, 0, 10e3}, {0, 0, 0}, {10e3, 0, 0}}};
+  // Simple shear: q = sqrt(3) |tau| for a pure shear sigma_xz = sigma_zx = -tau.
+  qs::Mat3 sh{{{0, 0, -10e3}, {0, 0, 0}, {-10e3, 0, 0}}};
   a = an::stress_summary(sh);
   EXPECT_DOUBLE_EQ(a.tau, 10e3);
   EXPECT_NEAR(a.q, std::sqrt(3.0) * 10e3, 1e-6);
