@@ -18,6 +18,9 @@ add_executable(qs_protocols test_protocols.cpp)
 target_link_libraries(qs_protocols PRIVATE quicksand_app GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_protocols DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "protocols" TIMEOUT 900)
 
+add_test(NAME protocol_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/protocol_cli_test.sh $<TARGET_FILE:quicksand>)
+set_tests_properties(protocol_cli PROPERTIES LABELS "protocols" TIMEOUT 900)
+
 # Bitwise determinism across thread counts and kernel flavours.
 add_executable(qs_determinism test_determinism.cpp)
 target_link_libraries(qs_determinism PRIVATE quicksand_app GTest::gtest GTest::gtest_main)

@@ -1,0 +1,77 @@
+#!/usr/bin/env bash
+# The study's commands end to end on a tiny sample: prepare, a sweep of two CSRs equal
+# bit for bit to single shear runs, a shear test killed with -9 and resumed equal to an
+# uninterrupted one, and refusals that name the culprit.
+# Usage: protocol_cli_test.sh QUICKSAND_BINARY
+set -u
+qs="$1"
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+fail=0; pass=0
+ok() { echo "ok   $1"; pass=$((pass + 1)); }
+bad() { echo "FAIL $1"; fail=$((fail + 1)); }
+expect() {  # expect NAME WANT_RC(0|nonzero) PATTERN -- command...
+  local name="$1" want="$2" pat="$3"; shift 4
+  local out rc
+  out=$("$@" 2>&1); rc=$?
+  if { [ "$want" = 0 ] && [ $rc -ne 0 ]; } || { [ "$want" != 0 ] && [ $rc -eq 0 ]; } || ! grep -q -- "$pat" <<<"$out"; then
+    bad "$name (rc=$rc): $out"
+  else
+    ok "$name"
+  fi
+}
+cat > "$tmp/tiny.toml" <<'TOML'
+[case]
+name = "tiny"
+[sample]
+count = 216
+seed = 5
+[engine]
+dt = 1e-8
+[preparation]
+mu_1 = 0.2
+stage1_wall_velocity = 0.5
+[preparation.servo]
+max_strain_rate = 20.0
+tolerance = 0.05
+quiet_ratio = 1e-2
+hold_steps = 500
+[shear]
+csr = 0.3
+gamma_dot = 10.0
+record_interval = 100
+glue_thickness = 0.6
+max_cycles = 4
+TOML
+expect prepare 0 "prepared: $tmp/prep/prepared.h5" -- "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1
+for k in 1 2 3 4; do [ -s "$tmp/prep/PA_stage$k.h5" ] || bad "PA_stage$k.h5 missing"; done
+expect gradation 0 "D50" -- cat "$tmp/prep/gradation.txt"
+
+expect single 0 "shear: " -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/single" -t 1
+expect sweep 0 "2 of 2 cases finished, 0 failed" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25,0.35 --out "$tmp/sweep" -j 2
+if cmp -s "$tmp/single/series.csv" "$tmp/sweep/csr-0.25/series.csv"; then ok "sweep case equals the single run bit for bit"; else bad "sweep csr-0.25 differs from the single run"; fi
+[ -s "$tmp/sweep/csr-0.35/series.h5" ] && ok "second sweep case has its series" || bad "sweep csr-0.35 has no series.h5"
+
+# kill -9 mid-run, then resume: the series equals the uninterrupted run's.
+sed -i 's/^\[shear\]/[output]\ncheckpoint_interval = 2000\n[shear]/' "$tmp/tiny.toml"
+"$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/killed" -t 1 -q &
+pid=$!
+for _ in $(seq 1 600); do [ -s "$tmp/killed/resume.h5" ] && break; sleep 0.05; done
+sleep 0.$((RANDOM % 5))
+kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
+if [ -s "$tmp/killed/shear_end.h5" ]; then echo "note: the run finished before the kill"; fi
+expect resume 0 "" -- "$qs" resume "$tmp/killed" -t 1
+if cmp -s "$tmp/single/series.csv" "$tmp/killed/series.csv"; then ok "resumed shear equals the uninterrupted run bit for bit"; else bad "resumed shear differs"; fi
+h5dump -d /particles/x "$tmp/single/shear_end.h5" > "$tmp/a.txt" 2>/dev/null
+h5dump -d /particles/x "$tmp/killed/shear_end.h5" > "$tmp/b.txt" 2>/dev/null
+if [ -s "$tmp/a.txt" ] && diff -q <(tail -n +3 "$tmp/a.txt") <(tail -n +3 "$tmp/b.txt") >/dev/null; then ok "final positions equal"; else bad "final positions differ"; fi
+
+# Refusals naming the culprit.
+expect shear-from-stage nonzero "is not a prepared sample" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/PA_stage2.h5" --out "$tmp/x"
+expect shear-from-shear nonzero "is not a prepared sample" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/single/shear_end.h5" --out "$tmp/x"
+expect bad-csr nonzero "--csr" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.2,abc
+expect csr-range nonzero "csr" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 5
+printf '[shear]\ncsr = 0.2\nspeed = 3\n' > "$tmp/bad.toml"
+expect unknown-key nonzero "unknown key 'shear.speed'" -- "$qs" prepare "$tmp/bad.toml"
+expect resume-nothing nonzero "resume.h5" -- "$qs" resume "$tmp"
+echo "$pass passed, $fail failed"
+[ $fail -eq 0 ]
