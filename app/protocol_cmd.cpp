@@ -70,6 +70,15 @@ RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, 
   return rc;
 }
 
+// The prepared sample's measures, <dir>/sample.h5, for `figures` and Table 2.
+void write_summary(const System& s, const CaseConfig& c, const std::string& dir) {
+  analysis::SampleSummary sum = analysis::summarize_sample(s);
+  sum.sample = c.name;
+  sum.protocol = c.preparation.protocol;
+  sum.mu_1 = c.preparation.mu_1;
+  analysis::write_sample_summary((fs::path(dir) / "sample.h5").string(), sum);
+}
+
 void report_prepared(const System& s, const std::string& path, bool quiet) {
   if (quiet) return;
   const auto st = axis_stresses(s);
@@ -86,18 +95,18 @@ int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool 
                sh.rows().empty() ? 0 : sh.rows().back().quarters,
                sh.liquefied() ? fmt::format("at step {}", sh.liquefaction_step()) : std::string("not reached"),
                sh.limit_reversals() ? fmt::format("; {} reversals at the strain limit (cyclic instability)", sh.limit_reversals()) : "");
-    fmt::print("outputs: {}/series.csv, {}/shear_end.h5\n", dir, dir);
+    fmt::print("outputs: {}/series.h5 (and series.csv), {}/shear_end.h5\n", dir, dir);
   }
   return 0;
 }
 
-int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet) {
+int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, bool dry_run) {
   set_threads(threads, c);
   if (!out.empty()) c.output = out;
   Preparation prep(c);
   const Gradation g = case_gradation(c.sample);
-  fs::create_directories(c.output);
-  {
+  if (!dry_run) fs::create_directories(c.output);
+  if (!dry_run) {
     std::FILE* f = std::fopen((fs::path(c.output) / "gradation.txt").c_str(), "w");
     if (f) {
       fmt::print(f, "{}", g.describe());
@@ -105,12 +114,24 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet) {
     }
   }
   if (!quiet) fmt::print("{}: {} {} particles, protocol {}, output {}\n{}", c.source, c.name, c.sample.count,
-                         c.preparation.protocol, c.output, g.describe());
+                         c.preparation.protocol, dry_run ? "(dry run)" : c.output, g.describe());
   System s = prep.initial_state();
+  if (dry_run) {
+    s.setup();  // validates the state and the time step
+    const auto e = s.estimate_time_step();
+    fmt::print("{}: valid; dt = {:.4g} s = {:.3f} of the smaller of Rayleigh {:.4g} s and Hertz {:.4g} s; {} stages\n",
+               c.source, s.settings.dt, s.settings.dt / std::min(e.rayleigh, e.hertz), e.rayleigh, e.hertz,
+               prep.stage_count());
+    for (int k = 1; k <= prep.stage_count(); ++k) fmt::print("  {}\n", prep.stage_description(k));
+    return 0;
+  }
   const auto rc = run_control(c, c.output, quiet, false);
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
+  write_summary(s, c, c.output);
   report_prepared(s, path, quiet);
+  if (!quiet) fmt::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
+                         c.output, (fs::path(c.output) / c.preparation.protocol).string());
   return 0;
 }
 
@@ -231,6 +252,7 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   rc.parent_hash = info.parent_hash;
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
+  write_summary(s, c, dir);
   report_prepared(s, path, quiet);
   return 0;
 }
@@ -260,7 +282,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
     std::string case_path, from, out, csr_list, dir;
     double csr = 0;
     int threads = 0, jobs = 0;
-    bool quiet = false;
+    bool quiet = false, dry_run = false;
   };
   auto o = std::make_shared<Opts>();
   auto* prep = app.add_subcommand("prepare", "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
@@ -271,7 +293,10 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
                    "bitwise the same results for any count")->check(CLI::PositiveNumber);
   prep->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
   prep->add_flag("--progress", g_progress_lines, "Progress lines also when stderr is not a terminal");
-  prep->callback([o, &exit_code] { exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet); });
+  prep->add_flag("--dry-run", o->dry_run, "Validate the case, build the initial sample and check the time step; run nothing");
+  prep->callback([o, &exit_code] {
+    exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run);
+  });
 
   auto* sh = app.add_subcommand("shear", "Constant-volume cyclic simple shear at one CSR from a prepared sample");
   sh->add_option("case", o->case_path, "Case file (its [shear] table; the sample must come from the same case)")
