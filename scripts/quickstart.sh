@@ -13,6 +13,6 @@ cmake --build build --target quicksand
 # machine stalls OpenMP teams (README, "Threads").
 ./build/quicksand prepare examples/demo.toml --threads 1 "$@"
 ./build/quicksand shear examples/demo.toml --from out/demo/prepared.h5 --threads 1
-./build/quicksand analyze out/demo/csr-0.3
+./build/quicksand analyze out/demo/csr-0.12
 ./build/quicksand figures out --out out/figures
-echo "outputs: out/demo/ (prepared.h5, PA_stage*.h5, sample.h5), out/demo/csr-0.3/ (series.h5, series.csv, shear_end.h5), out/figures/ (PNG, table2.md)"
+echo "outputs: out/demo/ (prepared.h5, PA_stage*.h5, sample.h5), out/demo/csr-0.12/ (series.h5, series.csv, shear_end.h5), out/figures/ (PNG, table2.md)"
