@@ -55,6 +55,8 @@ target_include_directories(quicksand_checkpoint PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(quicksand_checkpoint PRIVATE ${HDF5_DEFINITIONS})
 target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_LIBRARIES})
+target_sources(quicksand_checkpoint PRIVATE checkpoint/config.cpp)
+target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${TOML11_INCLUDE})
 
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp)

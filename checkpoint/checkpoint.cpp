@@ -10,6 +10,7 @@
 #include <type_traits>
 #include <utility>
 
+#include "checkpoint/config.hpp"
 #include "engine/error.hpp"
 
 namespace qs {
@@ -125,6 +126,7 @@ struct Loc {
   hid_t id;
   std::string path;  // "/" or "/particles"
   std::string file;
+  const WriteOptions* opt;  // writing: compression; nullptr when reading
   std::string child(const std::string& name) const { return (path == "/" ? "/" : path + "/") + name; }
   [[noreturn]] void fail(const std::string& what) const {
     const std::string h5 = hdf5_message();
@@ -176,7 +178,10 @@ void stamp_hash(const std::string& file) {
   if (std::fclose(f) != 0 || !ok) throw Error("checkpoint '" + file + "': cannot stamp the file checksum");
 }
 
-// "" if the file matches its stamped hash, else what is wrong.
+constexpr const char* kNoHash = "no file checksum in the user block";
+
+// "" if the file matches its stamped hash, else what is wrong (kNoHash if the user
+// block holds no hash line at all).
 std::string verify_hash(const std::string& file) {
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) return "cannot open";
@@ -187,7 +192,14 @@ std::string verify_hash(const std::string& file) {
   if (got != kUserBlock || std::strncmp(line, kHashTag, tag) != 0 ||
       std::sscanf(line + tag, "%16llx bytes=%llu", &h, &size) != 2) {
     std::fclose(f);
-    return "no file checksum in the user block";
+    return kNoHash;
+  }
+  // The whole block must be exactly what stamp_hash writes (no flipped padding byte).
+  char expect[kUserBlock] = {};
+  std::snprintf(expect, sizeof expect, "%s%016llx bytes=%llu\n", kHashTag, h, size);
+  if (std::memcmp(expect, line, kUserBlock) != 0) {
+    std::fclose(f);
+    return "user block damaged (flipped or modified bytes)";
   }
   std::uint64_t bytes = 0;
   const std::uint64_t actual = fnv1a(f, bytes);
@@ -203,7 +215,7 @@ std::string verify_hash(const std::string& file) {
 Loc make_group(const Loc& parent, const std::string& name) {
   const hid_t g = H5Gcreate2(parent.id, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
   if (g < 0) parent.fail("cannot create group " + parent.child(name));
-  return Loc{g, parent.child(name), parent.file};
+  return Loc{g, parent.child(name), parent.file, parent.opt};
 }
 
 struct Group {
@@ -220,9 +232,13 @@ void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t fi
   Handle space(H5Screate_simple(rank, dims, maxdims), H5Sclose);
   Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   const hsize_t chunk[2] = {std::max<hsize_t>(1, std::min<hsize_t>(rows, 1 << 15)), cols};
-  if (!space.valid() || !dcpl.valid() || H5Pset_chunk(dcpl.get(), rank, chunk) < 0 ||
-      H5Pset_fletcher32(dcpl.get()) < 0)
+  if (!space.valid() || !dcpl.valid() || H5Pset_chunk(dcpl.get(), rank, chunk) < 0)
     loc.fail("cannot set up dataset " + loc.child(name));
+  // Filter order: shuffle, deflate, then the checksum over the stored (compressed) bytes.
+  if (loc.opt && loc.opt->compress &&
+      (H5Pset_shuffle(dcpl.get()) < 0 || H5Pset_deflate(dcpl.get(), static_cast<unsigned>(loc.opt->gzip_level)) < 0))
+    loc.fail("cannot set up compression of dataset " + loc.child(name));
+  if (H5Pset_fletcher32(dcpl.get()) < 0) loc.fail("cannot set up the checksum of dataset " + loc.child(name));
   Handle ds(H5Dcreate2(loc.id, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
             H5Dclose);
   if (!ds.valid()) loc.fail("cannot create dataset " + loc.child(name));
@@ -290,14 +306,14 @@ void hook(const std::string& stage) {
   if (checkpoint_write_hook) checkpoint_write_hook(stage);
 }
 
-void write_file(const System& sys, const std::string& file, const CheckpointInfo& info) {
+void write_file(const System& sys, const std::string& file, const CheckpointInfo& info, const WriteOptions& opt) {
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   // Superblock v2 and v2 object headers: the metadata carries checksums too.
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_LATEST);
   Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
   H5Pset_userblock(fcpl.get(), kUserBlock);
   Handle f(H5Fcreate(file.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose);
-  const Loc root{f.get(), "/", file};
+  const Loc root{f.get(), "/", file, &opt};
   if (!f.valid()) root.fail("cannot create the file");
 
   write_attr(root, "kind", std::string(kCheckpointKind));
@@ -305,6 +321,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
   write_attr(root, "stage", info.stage);
   write_attr(root, "engine_version", info.engine_version);
   write_attr(root, "parent_hash", info.parent_hash);
+  write_attr(root, "scene_hash", scene_hash(info.scene_text));
   write_attr(root, "step", std::int64_t{sys.step});
   write_attr(root, "time", sys.time);
   write_strings(root, "scene", {info.scene_text});
@@ -411,6 +428,14 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write3(g.loc, "torque", p.torque);
   }
   hook("/particles");
+  {
+    // Not state: the vertex list of the XDMF Polyvertex topology (0 .. N-1), which
+    // the Xdmf3 readers need to make one cell per particle.
+    Group g(root, "view");
+    std::vector<std::uint32_t> vertices(sys.particles.size());
+    for (std::size_t k = 0; k < vertices.size(); ++k) vertices[k] = static_cast<std::uint32_t>(k);
+    write1(g.loc, "vertices", vertices);
+  }
   {
     Group c(root, "contacts");
     {
@@ -601,23 +626,29 @@ OpenGroup open_group(const Loc& parent, const std::string& name) {
   if (H5Lexists(parent.id, name.c_str(), H5P_DEFAULT) <= 0) parent.fail("missing group " + full);
   const hid_t g = H5Gopen2(parent.id, name.c_str(), H5P_DEFAULT);
   if (g < 0) parent.fail("cannot open group " + full);
-  return OpenGroup{Loc{g, full, parent.file}, Handle(g, H5Gclose)};
+  return OpenGroup{Loc{g, full, parent.file, nullptr}, Handle(g, H5Gclose)};
 }
 
 void read_file(const std::string& file, System& s, CheckpointInfo& info) {
-  const Loc none{-1, "/", file};
+  const Loc none{-1, "/", file, nullptr};
   std::error_code ec;
   if (!std::filesystem::exists(file, ec)) none.fail("no such file");
   const htri_t is = H5Fis_hdf5(file.c_str());
   if (is == 0) none.fail("not an HDF5 file");
+  // The whole-file hash first: HDF5 never parses a damaged file (a corrupt object
+  // header can leave the library holding the file open). Without any hash line the
+  // file may be a foreign HDF5 file: its kind is reported first.
+  const std::string bad = verify_hash(file);
+  if (!bad.empty() && bad != kNoHash) none.fail(bad);
   Handle f(H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (is < 0 || !f.valid()) none.fail("cannot open: not an HDF5 file, truncated or corrupt");
-  const Loc root{f.get(), "/", file};
+  const Loc root{f.get(), "/", file, nullptr};
 
   if (H5Aexists(root.id, "kind") <= 0) root.fail("not a quicksand checkpoint (no 'kind' attribute)");
   const std::string kind = read_attr_string(root, "kind");
   if (kind != kCheckpointKind)
     root.fail("kind is '" + kind + "', expected '" + std::string(kCheckpointKind) + "'");
+  if (!bad.empty()) root.fail(bad);
   info.format_version = read_attr<std::int32_t>(root, "format_version");
   if (info.format_version > kCheckpointFormatVersion)
     root.fail("format version " + std::to_string(info.format_version) + " is newer than this build supports (" +
@@ -627,6 +658,10 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
   info.engine_version = read_attr_string(root, "engine_version");
   info.parent_hash = read_attr_string(root, "parent_hash");
   info.scene_text = read_strings(root, "scene", 1)[0];
+  if (info.format_version >= 2) {
+    const std::string stored = read_attr_string(root, "scene_hash"), actual = scene_hash(info.scene_text);
+    if (stored != actual) root.fail("scene_hash " + stored + " does not match the stored scene text (" + actual + ")");
+  }
   s.step = read_attr<std::int64_t>(root, "step");
   s.time = read_attr<double>(root, "time");
 
@@ -769,9 +804,6 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     const auto values = read_strings(g.loc, "values", keys.size());
     for (std::size_t k = 0; k < keys.size(); ++k) info.protocol[keys[k]] = values[k];
   }
-  // Last, so that a damaged dataset is named when HDF5's own checks catch it.
-  const std::string bad = verify_hash(file);
-  if (!bad.empty()) none.fail(bad);
   try {
     s.restore_from_checkpoint(std::move(st));
   } catch (const Error& e) {
@@ -781,25 +813,19 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
 
 }  // namespace
 
-void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info) {
-  const QuietErrors quiet;
-  const std::string tmp = path + ".tmp";
-  try {
-    write_file(sys, tmp, info);
-    // The data must be on disk before the rename makes it the checkpoint.
-    const int fd = ::open(tmp.c_str(), O_RDONLY);
-    if (fd < 0 || ::fsync(fd) != 0) {
-      if (fd >= 0) ::close(fd);
-      throw Error("checkpoint '" + path + "': cannot sync " + tmp);
-    }
-    ::close(fd);
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) throw Error("checkpoint '" + path + "': cannot rename " + tmp + ": " + ec.message());
-  } catch (...) {
-    std::remove(tmp.c_str());
-    throw;
+namespace {
+
+// Makes a fully written tmp file the file at path: fsync, rename, fsync the directory.
+void commit_file(const std::string& tmp, const std::string& path, const std::string& what) {
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    if (fd >= 0) ::close(fd);
+    throw Error(what + " '" + path + "': cannot sync " + tmp);
   }
+  ::close(fd);
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw Error(what + " '" + path + "': cannot rename " + tmp + ": " + ec.message());
   // Persist the rename itself.
   const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
   const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
@@ -807,6 +833,123 @@ void write_checkpoint(const System& sys, const std::string& path, const Checkpoi
     ::fsync(dfd);
     ::close(dfd);
   }
+}
+
+// XDMF 3 description of the particles for ParaView: one Polyvertex grid whose
+// geometry and attributes are the checkpoint's own datasets (read through the HDF5
+// library, so the user block, chunking, Fletcher32 and deflate are transparent).
+std::string xdmf_text(const System& sys, const std::string& h5_name) {
+  const std::size_t n = sys.particles.size();
+  std::string out;
+  auto item = [&](const std::string& dims, const char* type, int precision, const std::string& dataset) {
+    char buf[512];
+    std::snprintf(buf, sizeof buf,
+                  "        <DataItem Dimensions=\"%s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">%s:%s</DataItem>\n",
+                  dims.c_str(), type, precision, h5_name.c_str(), dataset.c_str());
+    return std::string(buf);
+  };
+  const std::string n1 = std::to_string(n), n3 = n1 + " 3";
+  auto attribute = [&](const char* name, const char* kind, const std::string& dims, const char* type, int precision,
+                       const std::string& dataset) {
+    return std::string("      <Attribute Name=\"") + name + "\" AttributeType=\"" + kind + "\" Center=\"Node\">\n" +
+           item(dims, type, precision, dataset) + "      </Attribute>\n";
+  };
+  char time[64];
+  std::snprintf(time, sizeof time, "%.17g", sys.time);
+  out += "<?xml version=\"1.0\" ?>\n";
+  out += "<!-- quicksand checkpoint particles; data in " + h5_name + " (docs/checkpoint-format.md) -->\n";
+  out += "<Xdmf Version=\"3.0\">\n  <Domain>\n";
+  out += "    <Grid Name=\"particles\" GridType=\"Uniform\">\n";
+  out += std::string("      <Time Value=\"") + time + "\"/>\n";
+  out += "      <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + n1 + "\" NodesPerElement=\"1\">\n" +
+         item(n1, "UInt", 4, "/view/vertices") + "      </Topology>\n";
+  out += "      <Geometry GeometryType=\"XYZ\">\n" + item(n3, "Float", 8, "/particles/x") + "      </Geometry>\n";
+  out += attribute("radius", "Scalar", n1, "Float", 8, "/particles/radius");
+  out += attribute("velocity", "Vector", n3, "Float", 8, "/particles/v");
+  out += attribute("angular_velocity", "Vector", n3, "Float", 8, "/particles/omega");
+  out += attribute("force", "Vector", n3, "Float", 8, "/particles/force");
+  out += attribute("mass", "Scalar", n1, "Float", 8, "/particles/mass");
+  out += attribute("id", "Scalar", n1, "Int", 8, "/particles/id");
+  out += attribute("type", "Scalar", n1, "Int", 4, "/particles/type");
+  // "Int" with precision 1 (not "Char"): ParaView then reads it as a number.
+  out += attribute("glue", "Scalar", n1, "Int", 1, "/particles/glue");
+  out += "    </Grid>\n  </Domain>\n</Xdmf>\n";
+  return out;
+}
+
+void write_xdmf(const System& sys, const std::string& h5_path) {
+  const std::string path = xdmf_path(h5_path), tmp = path + ".tmp";
+  const std::string text = xdmf_text(sys, std::filesystem::path(h5_path).filename().string());
+  try {
+    std::FILE* f = std::fopen(tmp.c_str(), "wb");
+    if (!f) throw Error("XDMF file '" + path + "': cannot create " + tmp);
+    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
+    if (std::fclose(f) != 0 || !ok) throw Error("XDMF file '" + path + "': cannot write " + tmp);
+    commit_file(tmp, path, "XDMF file");
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+}
+
+}  // namespace
+
+std::string xdmf_path(const std::string& h5_path) {
+  const std::filesystem::path p(h5_path);
+  if (p.extension() == ".h5") return std::filesystem::path(p).replace_extension(".xdmf").string();
+  return h5_path + ".xdmf";
+}
+
+void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info,
+                      const WriteOptions& opt) {
+  if (opt.compress && (opt.gzip_level < 1 || opt.gzip_level > 9))
+    throw Error("checkpoint '" + path + "': gzip level " + std::to_string(opt.gzip_level) + " is not in 1..9");
+  if (opt.compress && H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0)
+    throw Error("checkpoint '" + path + "': this HDF5 library has no deflate filter (write without compression)");
+  const QuietErrors quiet;
+  const std::string tmp = path + ".tmp";
+  try {
+    write_file(sys, tmp, info, opt);
+    // The data must be on disk before the rename makes it the checkpoint.
+    commit_file(tmp, path, "checkpoint");
+  } catch (...) {
+    std::remove(tmp.c_str());
+    throw;
+  }
+  // After the checkpoint: a crash in between leaves the previous XDMF, which names
+  // the same file (the particle count is the only thing that could disagree).
+  if (opt.xdmf) write_xdmf(sys, path);
+}
+
+void expect_checkpoint(const std::string& path, const CheckpointInfo& info, const CheckpointExpectation& want) {
+  const std::string where = "checkpoint '" + path + "': ";
+  if (info.stage.compare(0, want.stage_prefix.size(), want.stage_prefix) != 0)
+    throw Error(where + "stage is '" + info.stage + "', but this command needs a '" + want.stage_prefix +
+                "' checkpoint");
+  if (!want.command.empty()) {
+    const auto it = info.protocol.find("command");
+    const std::string cmd = it == info.protocol.end() ? "" : it->second;
+    if (cmd != want.command)
+      throw Error(where + "written by " + (cmd.empty() ? "no command" : "'" + cmd + "'") +
+                  ", but this command needs a checkpoint of '" + want.command + "'");
+  }
+  if (!want.check_scene) return;
+  std::vector<std::string> diff;
+  try {
+    diff = config_differences(info.scene_text, want.scene_text, want.allowed_overrides);
+  } catch (const Error& e) {
+    throw Error(where + e.what());
+  }
+  if (diff.empty()) return;
+  std::string msg = where + "its configuration differs from the requested one in " + std::to_string(diff.size()) +
+                    " setting(s): ";
+  for (std::size_t k = 0; k < diff.size(); ++k) msg += (k ? "; " : "") + diff[k];
+  if (!want.allowed_overrides.empty()) {
+    msg += " (allowed to differ:";
+    for (const auto& a : want.allowed_overrides) msg += " " + a;
+    msg += ")";
+  }
+  throw Error(msg);
 }
 
 std::string checkpoint_hash(const std::string& path) {

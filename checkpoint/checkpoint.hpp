@@ -6,12 +6,14 @@
 #include <functional>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "engine/system.hpp"
 
 namespace qs {
 
-inline constexpr int kCheckpointFormatVersion = 1;
+// 2: root attribute scene_hash (version 1 files, without it, are still read).
+inline constexpr int kCheckpointFormatVersion = 2;
 inline constexpr const char* kCheckpointKind = "quicksand-checkpoint";
 
 struct CheckpointInfo {
@@ -24,22 +26,51 @@ struct CheckpointInfo {
   // text key/value pairs, stored as the string datasets /protocol/keys and
   // /protocol/values. Numbers are written so that they read back exactly.
   std::map<std::string, std::string> protocol;
+  // (The root attribute scene_hash is written as scene_hash(scene_text), see
+  // checkpoint/config.hpp, and verified against the scene text on read.)
+};
+
+struct WriteOptions {
+  bool compress = false;  // shuffle + deflate on every dataset (Fletcher32 stays)
+  int gzip_level = 4;     // deflate level, 1..9
+  bool xdmf = true;       // also write the XDMF description beside the file
 };
 
 // Writes atomically: to path + ".tmp", flushed and closed, then renamed over path.
 // On any error the tmp file is removed and an existing file at path is untouched.
-// Throws qs::Error naming the file.
-void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info);
+// Throws qs::Error naming the file. With opt.xdmf, xdmf_path(path) is then written
+// the same way (tmp + rename) for ParaView.
+void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info,
+                      const WriteOptions& opt = {});
+
+// The XDMF file beside a checkpoint: "dir/name.h5" -> "dir/name.xdmf" (any other
+// name gets ".xdmf" appended).
+std::string xdmf_path(const std::string& h5_path);
 
 // Reads a checkpoint into out (replaced only on success), restored so that
 // out.advance() continues exactly. Refuses, with qs::Error naming the file and the
 // problem: a missing, truncated or non-HDF5 file, another kind, a newer format
-// version, a missing dataset, a checksum mismatch.
+// version, a missing dataset, a checksum mismatch, a scene_hash that does not match
+// the stored scene text.
 void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info = nullptr);
 
 // The whole-file hash stamped in a checkpoint's user block ("fnv1a64:<16 hex>"), for
 // lineage records; throws qs::Error if the file has none or does not match it.
 std::string checkpoint_hash(const std::string& path);
+
+// What a command requires of a checkpoint it starts from.
+struct CheckpointExpectation {
+  std::string stage_prefix;  // info.stage must start with this ("" = any stage)
+  std::string command;       // info.protocol["command"] must equal this ("" = any)
+  bool check_scene = false;  // compare the stored scene text with scene_text below
+  std::string scene_text;    // the configuration the command asks for (TOML)
+  // Key-path prefixes allowed to differ (e.g. "shear", "output", "run.steps").
+  std::vector<std::string> allowed_overrides;
+};
+
+// Throws qs::Error("checkpoint '<path>': ...") naming the mismatch: the stage, the
+// command that wrote it, or every differing setting (config_differences).
+void expect_checkpoint(const std::string& path, const CheckpointInfo& info, const CheckpointExpectation& want);
 
 // Test hook: called after each group is written (with the group name); a throwing
 // hook simulates an interrupted write. Empty by default.

@@ -8,11 +8,16 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 #include <string>
 
+#include <omp.h>
 #include <unistd.h>
 
+#include <regex>
+
 #include "checkpoint/checkpoint.hpp"
+#include "checkpoint/config.hpp"
 #include "engine/error.hpp"
 #include "engine/system.hpp"
 
@@ -131,15 +136,35 @@ std::string tmp_path(const std::string& name) {
   return (fs::path(testing::TempDir()) / ("qs_ckpt_" + std::to_string(::getpid()) + "_" + name)).string();
 }
 
-void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
+// Sets the OpenMP thread count for a scope and restores it.
+class Threads {
+ public:
+  explicit Threads(int n) : saved_(omp_get_max_threads()) { omp_set_num_threads(n); }
+  ~Threads() { omp_set_num_threads(saved_); }
+  Threads(const Threads&) = delete;
+  Threads& operator=(const Threads&) = delete;
+
+ private:
+  int saved_;
+};
+
+// The straight run and the first half on `threads_first` threads, the restored second
+// half on `threads_second`. parallel_min = 0 forks a team for every loop, so that the
+// threaded paths run even for 216 particles.
+void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1,
+                         int threads_second = 1) {
   constexpr std::int64_t N = 3000;
-  const qs::System init = scene(lifetime);
+  qs::System init = scene(lifetime);
+  init.settings.parallel_min = 0;
 
   qs::System straight = init;
-  straight.setup();
-  run_to(straight, 2 * N);
-
   qs::System first = init;
+  {
+    const Threads t(threads_first);
+    straight.setup();
+    run_to(straight, 2 * N);
+  }
+  const Threads t1(threads_first);
   first.setup();
   const std::int64_t b0 = first.neighbor_stats.builds;
   run_to(first, N);
@@ -157,7 +182,7 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
   qs::System second;
   qs::CheckpointInfo back;
   qs::read_checkpoint(path, second, &back);
-  EXPECT_EQ(back.format_version, 1);
+  EXPECT_EQ(back.format_version, qs::kCheckpointFormatVersion);
   EXPECT_EQ(back.stage, "half");
   EXPECT_EQ(back.engine_version, "test");
   EXPECT_EQ(back.scene_text, info.scene_text);
@@ -166,7 +191,11 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
   EXPECT_EQ(qs::checkpoint_hash(path).rfind("fnv1a64:", 0), 0u);
   EXPECT_EQ(qs::checkpoint_hash(path).size(), 8u + 16u);
   expect_identical(first, second);  // the round trip itself
-  run_to(second, 2 * N);
+  EXPECT_EQ(second.settings.parallel_min, 0);
+  {
+    const Threads t2(threads_second);
+    run_to(second, 2 * N);
+  }
 
   EXPECT_GT(b1 - b0, 0) << "no neighbour rebuild in the first half";
   EXPECT_GT(second.neighbor_stats.builds - b1, 0) << "no neighbour rebuild in the second half";
@@ -185,10 +214,19 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag) {
               static_cast<long long>(second.neighbor_stats.builds - b1));
   expect_identical(straight, second);
   fs::remove(path);
+  fs::remove(qs::xdmf_path(path));
 }
 
 TEST(Checkpoint, ExactRestartContactLifetime) { check_exact_restart(qs::HistoryLifetime::Contact, "contact"); }
 TEST(Checkpoint, ExactRestartLiggghtsLifetime) { check_exact_restart(qs::HistoryLifetime::Liggghts, "liggghts"); }
+TEST(Checkpoint, ExactRestartTwoThreads) {
+  check_exact_restart(qs::HistoryLifetime::Contact, "contact_2t", 2, 2);
+  check_exact_restart(qs::HistoryLifetime::Liggghts, "liggghts_2t", 2, 2);
+}
+TEST(Checkpoint, ExactRestartWrittenOnTwoThreadsRestoredOnOne) {
+  check_exact_restart(qs::HistoryLifetime::Contact, "contact_2to1", 2, 1);
+  check_exact_restart(qs::HistoryLifetime::Liggghts, "liggghts_1to2", 1, 2);
+}
 
 // A small written checkpoint for the refusal tests.
 std::string good_checkpoint(const std::string& name) {
@@ -196,7 +234,7 @@ std::string good_checkpoint(const std::string& name) {
   s.setup();
   run_to(s, 200);
   const std::string path = tmp_path(name);
-  qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", "", {}});
+  qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", "", {}}, {false, 4, false});
   return path;
 }
 
@@ -212,6 +250,22 @@ void expect_refused(const std::string& path, const std::string& what) {
     EXPECT_NE(msg.find(what), std::string::npos) << msg;
     std::printf("refused: %s\n", msg.c_str());
   }
+}
+
+// Re-stamps the whole-file hash of a file edited behind the writer's back (HDF5
+// tools, a simulated bit flip), so that the checks behind it are reached: the user
+// block line "quicksand-checkpoint-hash fnv1a64=<hex> bytes=<size>" over bytes 512...
+void restamp(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  in.close();
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (std::size_t k = 512; k < bytes.size(); ++k) h = (h ^ static_cast<unsigned char>(bytes[k])) * 0x100000001b3ull;
+  char line[512] = {};
+  std::snprintf(line, sizeof line, "quicksand-checkpoint-hash fnv1a64=%016llx bytes=%llu\n",
+                static_cast<unsigned long long>(h), static_cast<unsigned long long>(bytes.size()));
+  std::fstream f(path, std::ios::in | std::ios::out | std::ios::binary);
+  f.write(line, sizeof line);
 }
 
 std::string copy_of(const std::string& src, const std::string& name) {
@@ -274,6 +328,8 @@ TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
     H5Aclose(a);
     H5Fclose(f);
   }
+  expect_refused(newer, "file checksum mismatch");  // edited: the whole-file hash catches it first
+  restamp(newer);
   expect_refused(newer, "format version 99 is newer");
 
   const std::string missing = copy_of(good, "missing.h5");
@@ -282,13 +338,32 @@ TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
     H5Ldelete(f, "/particles/radius", H5P_DEFAULT);
     H5Fclose(f);
   }
+  restamp(missing);
   expect_refused(missing, "missing dataset /particles/radius");
+
+  // The stored scene_hash must match the stored scene text (same length, other digits).
+  const std::string rehashed = copy_of(good, "rehashed.h5");
+  {
+    const hid_t f = H5Fopen(rehashed.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    const hid_t a = H5Aopen(f, "scene_hash", H5P_DEFAULT);
+    const hid_t t = H5Aget_type(a);
+    std::string forged = qs::scene_hash("[run]\ndt = 1\n");
+    forged.resize(H5Tget_size(t), '\0');
+    H5Awrite(a, t, forged.data());
+    H5Tclose(t);
+    H5Aclose(a);
+    H5Fclose(f);
+  }
+  restamp(rehashed);
+  expect_refused(rehashed, "does not match the stored scene text");
+  fs::remove(rehashed);
 
   for (const auto& p : {good, trunc, flipped, text, foreign, newer, missing}) fs::remove(p);
 }
 
-// Flips a byte inside the particle positions: the Fletcher32 checksum catches it and
-// the message names the dataset.
+// Flips a byte inside the particle positions: the whole-file hash refuses it; with
+// the hash re-stamped (damage the hash cannot see, e.g. before it was computed) the
+// Fletcher32 checksum catches it and the message names the dataset.
 TEST(Checkpoint, ChecksumNamesTheDataset) {
   const std::string good = good_checkpoint("good2.h5");
   const std::string bad = copy_of(good, "bad_data.h5");
@@ -310,6 +385,8 @@ TEST(Checkpoint, ChecksumNamesTheDataset) {
     const char c = 0x7f;
     f.write(&c, 1);
   }
+  expect_refused(bad, "file checksum mismatch");
+  restamp(bad);
   expect_refused(bad, "/particles/x");
   fs::remove(good);
   fs::remove(bad);
@@ -341,6 +418,282 @@ TEST(Checkpoint, InterruptedWriteKeepsThePreviousCheckpoint) {
     EXPECT_NE(std::string(e.what()).find(nowhere), std::string::npos) << e.what();
   }
   fs::remove(path);
+}
+
+// Every truncation and every flipped byte (any position, user block included) is
+// refused with a qs::Error naming the file, never accepted and never a crash.
+TEST(Checkpoint, RefusesEveryTruncationAndFlippedByte) {
+  const std::string good = good_checkpoint("sweep.h5");
+  const auto size = static_cast<std::size_t>(fs::file_size(good));
+  std::ifstream in(good, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  ASSERT_EQ(bytes.size(), size);
+  const std::string bad = tmp_path("sweep_bad.h5");
+  auto refused = [&](const std::string& content, const std::string& what) {
+    std::ofstream(bad, std::ios::binary | std::ios::trunc) << content;
+    qs::System s;
+    try {
+      qs::read_checkpoint(bad, s);
+      ADD_FAILURE() << what << " was accepted";
+    } catch (const qs::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(bad), std::string::npos) << e.what();
+    }
+    EXPECT_EQ(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL), 0) << "HDF5 objects left open after " << what;
+  };
+  for (const std::size_t cut : {std::size_t{0}, std::size_t{1}, std::size_t{100}, std::size_t{511}, std::size_t{512},
+                                std::size_t{600}, size / 4, size / 2, size - 4096, size - 100, size - 1})
+    refused(bytes.substr(0, cut), "truncation at " + std::to_string(cut));
+  std::mt19937_64 rng(2024);
+  std::vector<std::size_t> positions = {0, 3, 40, 70, 100, 511, 512, 513, 600, 1000, size - 1};
+  for (int k = 0; k < 150; ++k) positions.push_back(static_cast<std::size_t>(rng() % size));
+  for (const std::size_t pos : positions) {
+    std::string flipped = bytes;
+    flipped[pos] = static_cast<char>(flipped[pos] ^ static_cast<char>(1 + rng() % 255));
+    refused(flipped, "flipped byte at " + std::to_string(pos));
+  }
+  fs::remove(good);
+  fs::remove(bad);
+}
+
+// Compression: the same state back, a smaller file, three filters on a dataset
+// (shuffle, deflate, Fletcher32), and a damaged compressed chunk still refused.
+TEST(Checkpoint, CompressedRoundTrip) {
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  run_to(s, 500);
+  const std::string plain = tmp_path("plain.h5"), packed = tmp_path("packed.h5");
+  qs::write_checkpoint(s, plain, qs::CheckpointInfo{}, {false, 4, false});
+  qs::write_checkpoint(s, packed, qs::CheckpointInfo{}, {true, 6, false});
+  EXPECT_LT(fs::file_size(packed), fs::file_size(plain));
+  std::printf("216 particles: %ju bytes plain, %ju compressed\n", static_cast<std::uintmax_t>(fs::file_size(plain)),
+              static_cast<std::uintmax_t>(fs::file_size(packed)));
+  qs::System back;
+  ASSERT_NO_THROW(qs::read_checkpoint(packed, back));
+  expect_identical(s, back);
+  {
+    const hid_t f = H5Fopen(packed.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+    const hid_t d = H5Dopen2(f, "/particles/x", H5P_DEFAULT);
+    const hid_t p = H5Dget_create_plist(d);
+    ASSERT_EQ(H5Pget_nfilters(p), 3);
+    unsigned flags = 0, cd[4];
+    std::size_t ncd = 4;
+    EXPECT_EQ(H5Pget_filter2(p, 0, &flags, &ncd, cd, 0, nullptr, nullptr), H5Z_FILTER_SHUFFLE);
+    ncd = 4;
+    EXPECT_EQ(H5Pget_filter2(p, 1, &flags, &ncd, cd, 0, nullptr, nullptr), H5Z_FILTER_DEFLATE);
+    ncd = 4;
+    EXPECT_EQ(H5Pget_filter2(p, 2, &flags, &ncd, cd, 0, nullptr, nullptr), H5Z_FILTER_FLETCHER32);
+    H5Pclose(p);
+    H5Dclose(d);
+    H5Fclose(f);
+  }
+  {
+    std::fstream f(packed, std::ios::in | std::ios::out | std::ios::binary);
+    const auto mid = static_cast<std::streamoff>(fs::file_size(packed) / 2);
+    f.seekp(mid);
+    const char c = 0x55;
+    f.write(&c, 1);
+  }
+  expect_refused(packed, "");
+  try {
+    qs::write_checkpoint(s, packed, qs::CheckpointInfo{}, {true, 12, false});
+    ADD_FAILURE() << "gzip level 12 accepted";
+  } catch (const qs::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("gzip level 12"), std::string::npos) << e.what();
+  }
+  fs::remove(plain);
+  fs::remove(packed);
+}
+
+// The XDMF beside a checkpoint references only datasets that exist, with the shapes
+// it states; it is written atomically (no tmp left) and only when asked.
+TEST(Checkpoint, XdmfReferencesExistingDatasets) {
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  run_to(s, 100);
+  const std::string h5 = tmp_path("view.h5");
+  qs::write_checkpoint(s, h5, qs::CheckpointInfo{}, {true, 4, true});
+  const std::string xdmf = qs::xdmf_path(h5);
+  EXPECT_EQ(fs::path(xdmf).extension(), ".xdmf");
+  ASSERT_TRUE(fs::exists(xdmf));
+  EXPECT_FALSE(fs::exists(xdmf + ".tmp"));
+  std::ifstream in(xdmf);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::regex item(R"re(<DataItem Dimensions="([0-9 ]+)" NumberType="(\w+)" Precision="(\d)" Format="HDF">([^:<]+):([^<]+)</DataItem>)re");
+  const hid_t f = H5Fopen(h5.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  ASSERT_GE(f, 0);
+  std::set<std::string> seen;
+  for (auto it = std::sregex_iterator(text.begin(), text.end(), item); it != std::sregex_iterator(); ++it) {
+    const std::smatch& m = *it;
+    EXPECT_EQ(m[4].str(), fs::path(h5).filename().string()) << "relative file name";
+    const std::string ds = m[5].str();
+    seen.insert(ds);
+    const hid_t d = H5Dopen2(f, ds.c_str(), H5P_DEFAULT);
+    ASSERT_GE(d, 0) << ds << " does not exist";
+    const hid_t sp = H5Dget_space(d);
+    hsize_t dims[2] = {0, 0};
+    const int rank = H5Sget_simple_extent_dims(sp, dims, nullptr);
+    std::string want = std::to_string(dims[0]) + (rank == 2 ? " " + std::to_string(dims[1]) : "");
+    EXPECT_EQ(m[1].str(), want) << ds;
+    const hid_t t = H5Dget_type(d);
+    EXPECT_EQ(std::to_string(H5Tget_size(t)), m[3].str()) << ds << " precision";
+    EXPECT_EQ(H5Tget_class(t) == H5T_FLOAT, m[2].str() == "Float") << ds;
+    H5Tclose(t);
+    H5Sclose(sp);
+    H5Dclose(d);
+  }
+  H5Fclose(f);
+  for (const char* ds : {"/particles/x", "/particles/radius", "/particles/v", "/particles/omega", "/particles/id",
+                         "/particles/type", "/particles/glue", "/view/vertices"})
+    EXPECT_TRUE(seen.count(ds)) << ds << " not in the XDMF";
+  EXPECT_NE(text.find("TopologyType=\"Polyvertex\" NumberOfElements=\"216\""), std::string::npos) << text;
+  {
+    qs::System back;
+    qs::read_checkpoint(h5, back);  // the view group does not disturb reading
+    expect_identical(s, back);
+  }
+  fs::remove(xdmf);
+  qs::write_checkpoint(s, h5, qs::CheckpointInfo{}, {false, 4, false});
+  EXPECT_FALSE(fs::exists(xdmf)) << "XDMF written although xdmf = false";
+  EXPECT_EQ(qs::xdmf_path("/a/b/name.h5"), "/a/b/name.xdmf");
+  EXPECT_EQ(qs::xdmf_path("/a/b/name.ckpt"), "/a/b/name.ckpt.xdmf");
+  fs::remove(h5);
+}
+
+const char* kSceneA = R"(# a scene
+[run]
+dt = 1e-6
+steps = 1000
+gravity = [0.0, 0.0, -9.81]
+
+[[material]]
+name = "sand"
+density = 2650
+
+[[wall]]
+name = "floor"
+position = 0.0
+)";
+
+// The same configuration, spelled differently: comments, order, number spelling.
+const char* kSceneA2 = R"([[material]]
+density = 2650.0   # kg/m^3
+name = "sand"
+[run]
+steps = 1000
+gravity = [0, 0.0, -9.81e0]
+dt = 0.000001
+[[wall]]
+position = 0
+name = "floor"
+)";
+
+TEST(Checkpoint, SceneHashIgnoresSpellingButNotValues) {
+  EXPECT_EQ(qs::scene_hash(kSceneA), qs::scene_hash(kSceneA2));
+  EXPECT_EQ(qs::normalized_config(kSceneA), qs::normalized_config(kSceneA2));
+  std::string changed = kSceneA;
+  changed.replace(changed.find("steps = 1000"), 12, "steps = 1001");
+  EXPECT_NE(qs::scene_hash(kSceneA), qs::scene_hash(changed));
+  EXPECT_EQ(qs::scene_hash(kSceneA).rfind("fnv1a64:", 0), 0u);
+  EXPECT_EQ(qs::scene_hash(kSceneA).size(), 8u + 16u);
+  EXPECT_NE(qs::scene_hash("not = [toml"), qs::scene_hash("not = [toml "));  // raw text, hashed as is
+  EXPECT_THROW(qs::normalized_config("not = [toml"), qs::Error);
+
+  // Written as a root attribute and checked on read.
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  const std::string path = tmp_path("hashed.h5");
+  qs::CheckpointInfo info;
+  info.scene_text = kSceneA;
+  qs::write_checkpoint(s, path, info, {false, 4, false});
+  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  const hid_t a = H5Aopen(f, "scene_hash", H5P_DEFAULT);
+  const hid_t t = H5Aget_type(a);
+  std::string stored(H5Tget_size(t), '\0');
+  H5Aread(a, t, stored.data());
+  stored.resize(std::strlen(stored.c_str()));
+  H5Tclose(t);
+  H5Aclose(a);
+  H5Fclose(f);
+  EXPECT_EQ(stored, qs::scene_hash(kSceneA2));
+  fs::remove(path);
+}
+
+TEST(Checkpoint, ConfigDifferencesListAddedRemovedChanged) {
+  EXPECT_TRUE(qs::config_differences(kSceneA, kSceneA2).empty());
+  const std::string req = R"([run]
+dt = 2e-6
+steps = 5000
+gravity = [0.0, 0.0, -9.81]
+[[material]]
+name = "sand"
+density = 2650
+[[wall]]
+name = "floor"
+position = 0.0
+[[wall]]
+name = "lid"
+position = 0.05
+[shear]
+rate = 0.1
+)";
+  const auto d = qs::config_differences(kSceneA, req);
+  const std::vector<std::string> want = {"run.dt changed (checkpoint 1e-06, requested 2e-06)",
+                                         "run.steps changed (checkpoint 1000, requested 5000)",
+                                         "shear.rate added (requested 0.1)",
+                                         "wall[1].name added (requested \"lid\")",
+                                         "wall[1].position added (requested 0.05)"};
+  EXPECT_EQ(d, want);
+  const auto back = qs::config_differences(req, kSceneA);
+  ASSERT_EQ(back.size(), 5u);
+  EXPECT_EQ(back[2], "shear.rate removed (checkpoint 0.1)");
+  // Allowed overrides: a table, an array of tables, one key; "run" must not cover "runs".
+  EXPECT_EQ(qs::config_differences(kSceneA, req, {"shear", "wall", "run.steps"}),
+            std::vector<std::string>{"run.dt changed (checkpoint 1e-06, requested 2e-06)"});
+  EXPECT_TRUE(qs::config_differences("[runs]\nx = 1\n", "[runs]\nx = 2\n", {"run"}).size() == 1);
+  try {
+    qs::config_differences(kSceneA, "dt = = 1");
+    ADD_FAILURE() << "bad TOML accepted";
+  } catch (const qs::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("requested configuration is not valid TOML"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Checkpoint, ExpectCheckpointRefusesOtherStageCommandOrConfiguration) {
+  qs::CheckpointInfo info;
+  info.stage = "shear:csr0.2";
+  info.scene_text = kSceneA;
+  info.protocol = {{"command", "shear"}};
+  auto refused = [&](const qs::CheckpointExpectation& want, const std::string& what) {
+    try {
+      qs::expect_checkpoint("ck.h5", info, want);
+      ADD_FAILURE() << "accepted: " << what;
+    } catch (const qs::Error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find("checkpoint 'ck.h5'"), std::string::npos) << msg;
+      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+      std::printf("refused: %s\n", msg.c_str());
+    }
+  };
+  qs::CheckpointExpectation want;
+  want.stage_prefix = "prepared";
+  refused(want, "stage is 'shear:csr0.2', but this command needs a 'prepared' checkpoint");
+  want.stage_prefix = "shear";
+  EXPECT_NO_THROW(qs::expect_checkpoint("ck.h5", info, want));
+  want.command = "run";
+  refused(want, "written by 'shear', but this command needs a checkpoint of 'run'");
+  want.command = "shear";
+  want.check_scene = true;
+  want.scene_text = kSceneA2;
+  EXPECT_NO_THROW(qs::expect_checkpoint("ck.h5", info, want));
+  std::string other = kSceneA;
+  other.replace(other.find("density = 2650"), 14, "density = 2700");
+  want.scene_text = other;
+  refused(want, "differs from the requested one in 1 setting(s): material[0].density changed (checkpoint 2650, "
+                "requested 2700)");
+  want.allowed_overrides = {"material"};
+  EXPECT_NO_THROW(qs::expect_checkpoint("ck.h5", info, want));
+  info.protocol.clear();
+  refused(want, "written by no command");
 }
 
 }  // namespace
