@@ -63,6 +63,7 @@ add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.c
 target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
 target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint fmt::fmt)
+target_sources(quicksand_app PRIVATE app/checkpoint_cmd.cpp)
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)

@@ -1,7 +1,10 @@
 #include "run.hpp"
 
 #include <chrono>
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <fmt/format.h>
 #include <omp.h>
 #include <unistd.h>
@@ -9,6 +12,7 @@
 #include "kernels/kernels.hpp"
 
 #include "app/liggghts_bridge.hpp"
+#include "checkpoint/checkpoint.hpp"
 #include "engine/error.hpp"
 
 namespace qs {
@@ -69,13 +73,176 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
 
 }  // namespace
 
+namespace {
+
+std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("cannot read scene file '" + path + "'");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+std::string thermo_header(const System& s) {
+  char* buf = nullptr;
+  std::size_t len = 0;
+  std::FILE* f = open_memstream(&buf, &len);
+  if (!f) throw Error("out of memory");
+  write_thermo_header(f, s);
+  std::fclose(f);
+  std::string h(buf, len);
+  std::free(buf);
+  return h;
+}
+
+// Written beside the final outputs: tmp + rename, so that a kill never leaves half a file.
+void write_final_particles(const System& s, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  std::FILE* fp = std::fopen(tmp.c_str(), "w");
+  if (!fp) throw Error("cannot write '" + tmp + "'");
+  fmt::print(fp, "id,type,radius,glue,x,y,z,vx,vy,vz,wx,wy,wz\n");
+  const Particles& p = s.particles;
+  // %.17g: every double reads back to the same bits, so files compare bitwise.
+  for (std::size_t i = 0; i < p.size(); ++i)
+    fmt::print(fp, "{},{},{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", p.id[i],
+               p.type[i], p.radius[i], static_cast<int>(p.glue[i]), p.x[0][i], p.x[1][i], p.x[2][i], p.v[0][i],
+               p.v[1][i], p.v[2][i], p.omega[0][i], p.omega[1][i], p.omega[2][i]);
+  if (std::fclose(fp) != 0) throw Error("cannot write '" + tmp + "'");
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw Error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+}
+
+// What a run carries besides the System: where it goes and what it stores.
+struct RunContext {
+  std::string dir;
+  std::int64_t target = 0;  // the step to reach
+  std::string scene_text;
+  std::string parent_hash;
+  bool resumed = false;
+};
+
+// Makes thermo.csv durable up to now and checkpoints the run there.
+void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std::FILE* th,
+                    const std::string& thermo_path) {
+  if (std::fflush(th) != 0 || ::fsync(fileno(th)) != 0) throw Error("cannot flush '" + thermo_path + "'");
+  const long bytes = std::ftell(th);
+  if (bytes < 0) throw Error("cannot tell the length of '" + thermo_path + "'");
+  CheckpointInfo info;
+  info.stage = "run";
+  info.engine_version = engine_version();
+  info.scene_text = ctx.scene_text;
+  info.parent_hash = ctx.parent_hash;
+  info.protocol = {{"command", "run"},
+                   {"steps", std::to_string(ctx.target)},
+                   {"thermo_bytes", std::to_string(bytes)},
+                   {"scene_source", sc.source}};
+  WriteOptions wo;
+  wo.compress = sc.output.checkpoint_compress;
+  write_checkpoint(s, run_checkpoint_path(ctx.dir), info, wo);
+}
+
+// The time loop from the current step to ctx.target, with thermo rows, periodic
+// checkpoints, the profile, the final particles and the final checkpoint. `th` is
+// open for appending, the rows up to the current step already in it.
+int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FILE* th, const std::string& thermo_path) {
+  System& s = scene.system;
+  const auto& out = scene.output;
+  const int threads = omp_get_max_threads();
+  s.times = {};
+  double io = 0.0;
+  const std::int64_t first = s.step, nsteps = ctx.target - s.step;
+  const bool tty = opt.progress && !opt.quiet && isatty(STDOUT_FILENO);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto last = t0, last_ckpt = t0;
+  std::int64_t checkpoints = 0;
+  while (s.step < ctx.target) {
+    s.advance();
+    const bool end = s.step == ctx.target;
+    if ((out.thermo_every > 0 && s.step % out.thermo_every == 0) || end) {
+      const auto t_io = std::chrono::steady_clock::now();
+      write_thermo_row(th, s);
+      io += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_io).count();
+    }
+    if (!end && (out.checkpoint_every > 0 || out.checkpoint_minutes > 0)) {
+      const auto now = std::chrono::steady_clock::now();
+      const bool by_steps = out.checkpoint_every > 0 && s.step % out.checkpoint_every == 0;
+      const bool by_time = out.checkpoint_minutes > 0 &&
+                           std::chrono::duration<double>(now - last_ckpt).count() >= 60.0 * out.checkpoint_minutes;
+      if (by_steps || by_time) {
+        checkpoint_run(s, scene, ctx, th, thermo_path);
+        ++checkpoints;
+        last_ckpt = std::chrono::steady_clock::now();
+        io += std::chrono::duration<double>(last_ckpt - now).count();
+      }
+    }
+    if (tty && (s.step & 255) == 0) {
+      const auto now = std::chrono::steady_clock::now();
+      if (now - last > std::chrono::milliseconds(500)) {
+        last = now;
+        const double el = std::chrono::duration<double>(now - t0).count();
+        const double sps = static_cast<double>(s.step - first) / el;
+        fmt::print("\rstep {}/{}  t = {:.4g} s  {:.0f} steps/s  ETA {:.0f} s   ", s.step, ctx.target, s.time, sps,
+                   static_cast<double>(ctx.target - s.step) / sps);
+        std::fflush(stdout);
+      }
+    }
+  }
+  if (std::fflush(th) != 0) throw Error("cannot write '" + thermo_path + "'");
+  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (tty) fmt::print("\n");
+  write_profile(s, el, io, nsteps, threads, (fs::path(ctx.dir) / "profile.csv").string(), !opt.quiet);
+  write_final_particles(s, (fs::path(ctx.dir) / "final_particles.csv").string());
+  // Last: a run killed before this point resumes from its previous checkpoint and
+  // writes the same final files again.
+  checkpoint_run(s, scene, ctx, th, thermo_path);
+  std::fclose(th);
+
+  if (!opt.quiet) {
+    const double ps = el > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(nsteps) / el : 0.0;
+    if (ctx.resumed)
+      fmt::print("done: resumed at step {}, {} steps to step {} in {:.3f} s ({:.3g} particle-steps/s), ", first, nsteps,
+                 ctx.target, el, ps);
+    else
+      fmt::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), ", nsteps, el, ps);
+    fmt::print("{} neighbour builds, {} contacts, KE = {:.6g} J\n", s.neighbor_stats.builds, s.contact_count(),
+               s.kinetic_energy());
+    fmt::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv, checkpoint.h5{}{})\n", ctx.dir,
+               checkpoints ? fmt::format(" written {} times before the end", checkpoints) : "",
+               out.liggghts && !ctx.resumed ? ", liggghts/" : "");
+  }
+  return 0;
+}
+
+std::int64_t protocol_int(const CheckpointInfo& info, const std::string& key, const std::string& path) {
+  const auto it = info.protocol.find(key);
+  if (it == info.protocol.end()) throw Error("checkpoint '" + path + "': protocol key '" + key + "' is missing");
+  try {
+    std::size_t used = 0;
+    const long long v = std::stoll(it->second, &used);
+    if (used != it->second.size() || v < 0) throw std::invalid_argument("");
+    return v;
+  } catch (const std::exception&) {
+    throw Error("checkpoint '" + path + "': protocol key '" + key + "' is not a count: '" + it->second + "'");
+  }
+}
+
+}  // namespace
+
+std::string run_checkpoint_path(const std::string& dir) { return (fs::path(dir) / "checkpoint.h5").string(); }
+
 int run_scene(Scene& scene, const RunOptions& opt) {
   System& s = scene.system;
   if (opt.threads > 0) omp_set_num_threads(opt.threads);
-  const int threads = omp_get_max_threads();
   const auto& out = scene.output;
+  RunContext ctx;
+  ctx.dir = out.directory;
+  ctx.scene_text = opt.scene_text.empty() ? read_text(scene.source) : opt.scene_text;
   fs::create_directories(out.directory);
   s.setup();
+  ctx.target = s.step + scene.steps;
   if (!s.dt_warning().empty()) fmt::print(stderr, "{}\n", s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
   if (!opt.quiet)
@@ -97,56 +264,76 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   if (!th) throw Error("cannot write '" + thermo_path + "'");
   write_thermo_header(th, s);
   write_thermo_row(th, s);
-  s.times = {};
-  double io = 0.0;
-
-  const bool tty = opt.progress && !opt.quiet && isatty(STDOUT_FILENO);
-  const auto t0 = std::chrono::steady_clock::now();
-  auto last = t0;
-  for (std::int64_t k = 0; k < scene.steps; ++k) {
-    s.advance();
-    if ((out.thermo_every > 0 && s.step % out.thermo_every == 0) || k + 1 == scene.steps) {
-      const auto t_io = std::chrono::steady_clock::now();
-      write_thermo_row(th, s);
-      io += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_io).count();
-    }
-    if (tty && (k & 255) == 0) {
-      const auto now = std::chrono::steady_clock::now();
-      if (now - last > std::chrono::milliseconds(500)) {
-        last = now;
-        const double el = std::chrono::duration<double>(now - t0).count();
-        const double sps = (k + 1) / el;
-        fmt::print("\rstep {}/{}  t = {:.4g} s  {:.0f} steps/s  ETA {:.0f} s   ", s.step, scene.steps, s.time, sps,
-                   (scene.steps - k - 1) / sps);
-        std::fflush(stdout);
-      }
-    }
+  try {
+    return run_loop(scene, opt, ctx, th, thermo_path);
+  } catch (...) {
+    std::fclose(th);
+    throw;
   }
-  std::fclose(th);
-  const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (tty) fmt::print("\n");
-  write_profile(s, el, io, scene.steps, threads, (fs::path(out.directory) / "profile.csv").string(), !opt.quiet);
+}
 
-  const std::string fin = (fs::path(out.directory) / "final_particles.csv").string();
-  std::FILE* fp = std::fopen(fin.c_str(), "w");
-  if (!fp) throw Error("cannot write '" + fin + "'");
-  fmt::print(fp, "id,type,radius,glue,x,y,z,vx,vy,vz,wx,wy,wz\n");
-  const Particles& p = s.particles;
-  for (std::size_t i = 0; i < p.size(); ++i)
-    fmt::print(fp, "{},{},{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", p.id[i],
-               p.type[i], p.radius[i], static_cast<int>(p.glue[i]), p.x[0][i], p.x[1][i], p.x[2][i], p.v[0][i],
-               p.v[1][i], p.v[2][i], p.omega[0][i], p.omega[1][i], p.omega[2][i]);
-  std::fclose(fp);
-
-  if (!opt.quiet) {
-    const double ps = el > 0 ? static_cast<double>(p.size()) * static_cast<double>(scene.steps) / el : 0.0;
-    fmt::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), {} neighbour builds, {} contacts, "
-               "KE = {:.6g} J\n",
-               scene.steps, el, ps, s.neighbor_stats.builds, s.contact_count(), s.kinetic_energy());
-    fmt::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv{})\n", out.directory,
-               out.liggghts ? ", liggghts/" : "");
+int resume_run(const std::string& dir, const RunOptions& opt) {
+  if (opt.threads > 0) omp_set_num_threads(opt.threads);
+  const std::string path = run_checkpoint_path(dir);
+  System sys;
+  CheckpointInfo info;
+  read_checkpoint(path, sys, &info);
+  CheckpointExpectation want;
+  want.stage_prefix = "run";
+  want.command = "run";
+  expect_checkpoint(path, info, want);
+  const std::int64_t target = protocol_int(info, "steps", path);
+  const std::int64_t bytes = protocol_int(info, "thermo_bytes", path);
+  if (sys.step > target)
+    throw Error("checkpoint '" + path + "': step " + std::to_string(sys.step) + " is beyond the run's last step " +
+                std::to_string(target));
+  Scene scene;
+  try {
+    scene = parse_scene(info.scene_text, path + ":/scene");
+  } catch (const Error& e) {
+    throw Error("checkpoint '" + path + "': the stored scene does not load: " + e.what());
   }
-  return 0;
+  auto it = info.protocol.find("scene_source");
+  if (it != info.protocol.end()) scene.source = it->second;
+  scene.system = std::move(sys);
+  scene.output.directory = dir;
+
+  // thermo.csv back to its state at the checkpoint.
+  const std::string thermo_path = (fs::path(dir) / "thermo.csv").string();
+  std::error_code ec;
+  const auto size = fs::file_size(thermo_path, ec);
+  if (ec) throw Error("cannot resume in '" + dir + "': " + thermo_path + " is missing (" + ec.message() + ")");
+  if (size < static_cast<std::uintmax_t>(bytes))
+    throw Error("cannot resume in '" + dir + "': " + thermo_path + " has " + std::to_string(size) +
+                " bytes, fewer than the " + std::to_string(bytes) + " it had at the checkpoint");
+  const std::string header = thermo_header(scene.system);
+  {
+    std::ifstream in(thermo_path, std::ios::binary);
+    std::string first(header.size(), '\0');
+    in.read(first.data(), static_cast<std::streamsize>(first.size()));
+    if (!in || first != header)
+      throw Error("cannot resume in '" + dir + "': " + thermo_path + " does not start with the header of this run");
+  }
+  fs::resize_file(thermo_path, static_cast<std::uintmax_t>(bytes), ec);
+  if (ec) throw Error("cannot cut " + thermo_path + " back to its checkpoint length: " + ec.message());
+  std::FILE* th = std::fopen(thermo_path.c_str(), "a");
+  if (!th) throw Error("cannot append to '" + thermo_path + "'");
+
+  RunContext ctx;
+  ctx.dir = dir;
+  ctx.target = target;
+  ctx.scene_text = info.scene_text;
+  ctx.parent_hash = info.parent_hash;  // the same run: its origin stays the lineage
+  ctx.resumed = true;
+  if (!opt.quiet)
+    fmt::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
+               path, scene.system.step, target, scene.system.particles.size(), info.stage, info.engine_version);
+  try {
+    return run_loop(scene, opt, ctx, th, thermo_path);
+  } catch (...) {
+    std::fclose(th);
+    throw;
+  }
 }
 
 }  // namespace qs

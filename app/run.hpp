@@ -12,6 +12,9 @@ struct RunOptions {
   bool quiet = false;      // no progress lines
   bool progress = true;    // progress line on a terminal
   int threads = 0;         // OpenMP threads; 0 = OpenMP's default (OMP_NUM_THREADS or all cores)
+  // The scene text stored in checkpoints (resume re-reads the scene from it); empty:
+  // the file scene.source is read.
+  std::string scene_text;
 };
 
 // Returns 0 on success. Writes into scene.output.directory:
@@ -20,7 +23,20 @@ struct RunOptions {
 //   final_particles.csv  id, type, radius, glue, position, velocity, angular velocity
 //   profile.csv  wall-clock time per phase (also printed as a table)
 //   liggghts/   data.lmp + in.lmp (output.liggghts = true)
+//   checkpoint.h5 (+ checkpoint.xdmf)  every output.checkpoint_every steps and
+//               output.checkpoint_minutes minutes, and at the end (stage "run",
+//               protocol: command = run, steps = the target step, thermo_bytes =
+//               the length of thermo.csv at that step)
 int run_scene(Scene& scene, const RunOptions& opt);
+
+// Continues a run from DIR/checkpoint.h5 (written by run_scene) to its target step,
+// in DIR: thermo.csv is cut back to its length at the checkpoint and continued, so
+// that thermo.csv, final_particles.csv and the checkpoint end as if the run had
+// never stopped. Throws qs::Error naming the file on a bad checkpoint or outputs.
+int resume_run(const std::string& dir, const RunOptions& opt);
+
+// The checkpoint of a run in DIR.
+std::string run_checkpoint_path(const std::string& dir);
 
 // Writes the thermo header / one row (shared by `run` and tests).
 void write_thermo_header(std::FILE* f, const System& s);

@@ -213,7 +213,11 @@ std::string verify_hash(const std::string& file) {
 // ---- writing -------------------------------------------------------------------------
 
 Loc make_group(const Loc& parent, const std::string& name) {
-  const hid_t g = H5Gcreate2(parent.id, name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT);
+  // No modification times in object headers: the same state gives the same bytes
+  // (and the same lineage hash), whenever and wherever it is written.
+  Handle gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose);
+  H5Pset_obj_track_times(gcpl.get(), false);
+  const hid_t g = H5Gcreate2(parent.id, name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT);
   if (g < 0) parent.fail("cannot create group " + parent.child(name));
   return Loc{g, parent.child(name), parent.file, parent.opt};
 }
@@ -232,7 +236,8 @@ void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t fi
   Handle space(H5Screate_simple(rank, dims, maxdims), H5Sclose);
   Handle dcpl(H5Pcreate(H5P_DATASET_CREATE), H5Pclose);
   const hsize_t chunk[2] = {std::max<hsize_t>(1, std::min<hsize_t>(rows, 1 << 15)), cols};
-  if (!space.valid() || !dcpl.valid() || H5Pset_chunk(dcpl.get(), rank, chunk) < 0)
+  if (!space.valid() || !dcpl.valid() || H5Pset_chunk(dcpl.get(), rank, chunk) < 0 ||
+      H5Pset_obj_track_times(dcpl.get(), false) < 0)
     loc.fail("cannot set up dataset " + loc.child(name));
   // Filter order: shuffle, deflate, then the checksum over the stored (compressed) bytes.
   if (loc.opt && loc.opt->compress &&
@@ -312,6 +317,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V18, H5F_LIBVER_LATEST);
   Handle fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
   H5Pset_userblock(fcpl.get(), kUserBlock);
+  H5Pset_obj_track_times(fcpl.get(), false);  // the root group too
   Handle f(H5Fcreate(file.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose);
   const Loc root{f.get(), "/", file, &opt};
   if (!f.valid()) root.fail("cannot create the file");

@@ -420,6 +420,8 @@ TEST(Checkpoint, InterruptedWriteKeepsThePreviousCheckpoint) {
   fs::remove(path);
 }
 
+const char* kSceneForSame = "[run]\ndt = 1e-6\n";
+
 // Every truncation and every flipped byte (any position, user block included) is
 // refused with a qs::Error naming the file, never accepted and never a crash.
 TEST(Checkpoint, RefusesEveryTruncationAndFlippedByte) {
@@ -557,6 +559,28 @@ TEST(Checkpoint, XdmfReferencesExistingDatasets) {
   EXPECT_EQ(qs::xdmf_path("/a/b/name.h5"), "/a/b/name.xdmf");
   EXPECT_EQ(qs::xdmf_path("/a/b/name.ckpt"), "/a/b/name.ckpt.xdmf");
   fs::remove(h5);
+}
+
+// No timestamps in the file: the same state written twice, a second apart, gives the
+// same bytes and so the same lineage hash.
+TEST(Checkpoint, SameStateSameBytes) {
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  run_to(s, 50);
+  const std::string a = tmp_path("same_a.h5"), b = tmp_path("same_b.h5");
+  qs::CheckpointInfo info;
+  info.stage = "x";
+  info.scene_text = kSceneForSame;
+  qs::write_checkpoint(s, a, info, {true, 4, false});
+  ::usleep(1100000);
+  qs::write_checkpoint(s, b, info, {true, 4, false});
+  std::ifstream fa(a, std::ios::binary), fb(b, std::ios::binary);
+  const std::string ba((std::istreambuf_iterator<char>(fa)), std::istreambuf_iterator<char>());
+  const std::string bb((std::istreambuf_iterator<char>(fb)), std::istreambuf_iterator<char>());
+  EXPECT_TRUE(ba == bb) << "the files differ";
+  EXPECT_EQ(qs::checkpoint_hash(a), qs::checkpoint_hash(b));
+  fs::remove(a);
+  fs::remove(b);
 }
 
 const char* kSceneA = R"(# a scene
