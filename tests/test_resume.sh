@@ -124,5 +124,18 @@ expect import-no-scene nonzero "scene is required" -- "$qs" import exp/liggghts/
 grep -v "^\[\[generate\]\]" scene.toml | sed '/^count = \|^material = "sand"\|^radius_m\|^region_\|^spacing\|^seed\|^velocity_max\|^angular_velocity_max/d' > materials_only.toml
 expect import-materials-only 0 "950 particles" -- "$qs" import exp/liggghts/data.lmp --scene materials_only.toml --out imp2.h5
 
+# Scene keys: refusals, and wall-clock checkpoints.
+sed "s/^checkpoint_every = 2000/checkpoint_every = -5/" scene.toml > neg_every.toml
+expect scene-negative-every nonzero "key 'output.checkpoint_every' must be >= 0" -- "$qs" check neg_every.toml
+{ cat scene.toml; echo "checkpoint_minutes = -1"; } > neg_minutes.toml
+expect scene-negative-minutes nonzero "key 'output.checkpoint_minutes' must be >= 0" -- "$qs" check neg_minutes.toml
+{ cat scene.toml; echo "checkpoint_compress = 1"; } > bad_compress.toml
+expect scene-compress-type nonzero "key 'output.checkpoint_compress' must be true or false" -- "$qs" check bad_compress.toml
+sed 's/^checkpoint_every = 2000/checkpoint_every = 0\ncheckpoint_minutes = 0.0005/' scene.toml > by_time.toml
+expect checkpoint-minutes 0 "checkpoint.h5 written [1-9][0-9]* times before the end" -- "$qs" run by_time.toml --out by_time --steps 4000
+sed 's/^checkpoint_every = 2000/checkpoint_every = 0/' scene.toml > at_end.toml
+expect checkpoint-at-end-only 0 "checkpoint.h5)" -- "$qs" run at_end.toml --out at_end --steps 300
+expect checkpoint-at-end-info 0 "step 300," -- "$qs" info at_end/checkpoint.h5
+
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]
