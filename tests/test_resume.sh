@@ -62,6 +62,10 @@ if [ $killed = 1 ]; then
 else
   bad "could not kill the run before it ended (seed $seed)"
 fi
+if [ $killed = 1 ]; then
+  kept=$("$qs" info cut/checkpoint.h5 | sed -n "s/.*thermo_bytes=\([0-9]*\).*/\1/p")
+  echo "thermo.csv at the kill: $(stat -c %s cut/thermo.csv) bytes, $kept at the checkpoint (the rest is cut back)"
+fi
 expect resume 0 "done: resumed at step" -- "$qs" resume cut --threads 1
 same "thermo.csv bitwise" ref/thermo.csv cut/thermo.csv
 same "final_particles.csv bitwise" ref/final_particles.csv cut/final_particles.csv
