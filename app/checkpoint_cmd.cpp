@@ -142,6 +142,9 @@ int resume(const std::string& dir_or_file, int threads) {
     throw Error("cannot resume '" + dir_or_file + "': no such directory");
   }
   const std::string path = run_checkpoint_path(dir);
+  if (!fs::exists(path, ec))
+    throw Error("cannot resume '" + dir + "': there is no " + path +
+                " (the work stopped before its first checkpoint, or never wrote one: start it again)");
   System sys;
   CheckpointInfo info;
   read_checkpoint(path, sys, &info);

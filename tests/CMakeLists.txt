@@ -27,7 +27,13 @@ add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_
 set_tests_properties(cli PROPERTIES LABELS "unit" TIMEOUT 300)
 
 # Checkpoints end to end: kill -9 and resume bitwise, info/import/resume refusals.
-add_test(NAME resume_kill9 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_resume.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
+# (A sanitizer build runs ~40x slower: a shorter run there.)
+if(QS_SANITIZE)
+  set(QS_RESUME_STEPS 3000)
+else()
+  set(QS_RESUME_STEPS 40000)
+endif()
+add_test(NAME resume_kill9 COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_resume.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR} ${QS_RESUME_STEPS})
 set_tests_properties(resume_kill9 PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETURN_CODE 77)
 # The XDMF beside a checkpoint: datasets and shapes (h5dump), and ParaView's pvpython reads it (skipped without it).
 add_test(NAME xdmf_paraview COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_xdmf.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})

@@ -3,16 +3,19 @@
 # resumed with `quicksand resume` ends with the same thermo.csv, final_particles.csv
 # (%.17g: every double exact) and final checkpoint, byte for byte, as a run never
 # interrupted. Also the refusals of resume, info and import.
-# Usage: test_resume.sh QUICKSAND_BINARY SOURCE_DIR
+# Usage: test_resume.sh QUICKSAND_BINARY SOURCE_DIR [STEPS]
+# STEPS (default 40000, the scene's) shortens the run for slow (sanitizer) builds;
+# checkpoints are then every STEPS/20 steps.
 set -u
-qs="$1"; src="$2"
+qs="$1"; src="$2"; steps="${3:-40000}"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
 if ! "$qs" --help 2>&1 | grep -q "^  resume"; then
   echo "SKIPPED: this quicksand binary has no resume/info/import commands (app/checkpoint_cmd.hpp not wired into main)"
   exit 77
 fi
-cp "$src/tests/scenes/resume.toml" scene.toml
+sed "s/^steps = 40000/steps = $steps/; s/^checkpoint_every = 2000/checkpoint_every = $((steps / 20))/" \
+  "$src/tests/scenes/resume.toml" > scene.toml
 fail=0; pass=0
 ok() { echo "ok   $1"; pass=$((pass + 1)); }
 bad() { echo "FAIL $1"; fail=$((fail + 1)); }
@@ -58,7 +61,7 @@ done
 if [ $killed = 1 ]; then
   at=$("$qs" info cut/checkpoint.h5 | sed -n "s/.*step \([0-9]*\),.*/\1/p")
   ok "killed with -9 after ${delay} s (seed $seed); last checkpoint at step $at; tmp file left: $(ls cut/*.tmp 2>/dev/null | wc -l)"
-  [ "$at" -gt 0 ] && [ "$at" -lt 40000 ] || bad "checkpoint step $at not inside the run"
+  [ "$at" -gt 0 ] && [ "$at" -lt "$steps" ] || bad "checkpoint step $at not inside the run"
 else
   bad "could not kill the run before it ended (seed $seed)"
 fi
@@ -88,19 +91,19 @@ sys.exit(0 if n > 1000 else "too few numbers")
 PY
 
 # A finished run resumes to the same outputs (nothing left to do).
-expect resume-finished 0 "done: resumed at step 40000, 0 steps" -- "$qs" resume cut
+expect resume-finished 0 "done: resumed at step $steps, 0 steps" -- "$qs" resume cut
 same "thermo.csv after resuming a finished run" ref/thermo.csv cut/thermo.csv
 same "final_particles.csv after resuming a finished run" ref/final_particles.csv cut/final_particles.csv
 
 # info describes the checkpoint.
-expect info 0 "stage 'run', step 40000" -- "$qs" info ref/checkpoint.h5
+expect info 0 "stage 'run', step $steps" -- "$qs" info ref/checkpoint.h5
 expect info-protocol 0 "protocol: command=run" -- "$qs" info ref/checkpoint.h5
 [ -s ref/checkpoint.xdmf ] && ok "XDMF beside the run checkpoint" || bad "no ref/checkpoint.xdmf"
 
 # Refusals, each with a message naming the item and exit code 2.
 expect resume-no-dir nonzero "no such directory" -- "$qs" resume "$tmp/none"
 mkdir empty
-expect resume-no-checkpoint nonzero "empty/checkpoint.h5': no such file" -- "$qs" resume empty
+expect resume-no-checkpoint nonzero "there is no empty/checkpoint.h5 (the work stopped before its first checkpoint" -- "$qs" resume empty
 cp -r ref short && head -c 100 ref/thermo.csv > short/thermo.csv
 expect resume-short-thermo nonzero "thermo.csv has 100 bytes, fewer than" -- "$qs" resume short
 cp -r ref nothermo && rm nothermo/thermo.csv
@@ -129,15 +132,15 @@ grep -v "^\[\[generate\]\]" scene.toml | sed '/^count = \|^material = "sand"\|^r
 expect import-materials-only 0 "950 particles" -- "$qs" import exp/liggghts/data.lmp --scene materials_only.toml --out imp2.h5
 
 # Scene keys: refusals, and wall-clock checkpoints.
-sed "s/^checkpoint_every = 2000/checkpoint_every = -5/" scene.toml > neg_every.toml
+sed "s/^checkpoint_every = .*/checkpoint_every = -5/" scene.toml > neg_every.toml
 expect scene-negative-every nonzero "key 'output.checkpoint_every' must be >= 0" -- "$qs" check neg_every.toml
 { cat scene.toml; echo "checkpoint_minutes = -1"; } > neg_minutes.toml
 expect scene-negative-minutes nonzero "key 'output.checkpoint_minutes' must be >= 0" -- "$qs" check neg_minutes.toml
 { cat scene.toml; echo "checkpoint_compress = 1"; } > bad_compress.toml
 expect scene-compress-type nonzero "key 'output.checkpoint_compress' must be true or false" -- "$qs" check bad_compress.toml
-sed 's/^checkpoint_every = 2000/checkpoint_every = 0\ncheckpoint_minutes = 0.0005/' scene.toml > by_time.toml
-expect checkpoint-minutes 0 "checkpoint.h5 written [1-9][0-9]* times before the end" -- "$qs" run by_time.toml --out by_time --steps 4000
-sed 's/^checkpoint_every = 2000/checkpoint_every = 0/' scene.toml > at_end.toml
+sed 's/^checkpoint_every = .*/checkpoint_every = 0\ncheckpoint_minutes = 0.0005/' scene.toml > by_time.toml
+expect checkpoint-minutes 0 "checkpoint.h5 written [1-9][0-9]* times before the end" -- "$qs" run by_time.toml --out by_time --steps $((steps / 10))
+sed 's/^checkpoint_every = .*/checkpoint_every = 0/' scene.toml > at_end.toml
 expect checkpoint-at-end-only 0 "checkpoint.h5)" -- "$qs" run at_end.toml --out at_end --steps 300
 expect checkpoint-at-end-info 0 "step 300," -- "$qs" info at_end/checkpoint.h5
 
