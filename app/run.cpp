@@ -71,10 +71,6 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
              s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar");
 }
 
-}  // namespace
-
-namespace {
-
 std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
 
 std::string read_text(const std::string& path) {

@@ -148,26 +148,33 @@ class Threads {
   int saved_;
 };
 
-// The straight run and the first half on `threads_first` threads, the restored second
-// half on `threads_second`. parallel_min = 0 forks a team for every loop, so that the
-// threaded paths run even for 216 particles.
+// The straight reference on one thread, the first half on `threads_first` threads,
+// the restored second half on `threads_second`. parallel_min = 0 forks a team for
+// every loop, so that the threaded paths run even for 216 particles. Threaded cases
+// start from the dense state at step 4000 (reached on one thread) and run N = 1000
+// steps a half: on a busy 2-core machine every forked loop can wait for a descheduled
+// thread (3000-step halves from step 0 took minutes there).
 void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1,
                          int threads_second = 1) {
-  constexpr std::int64_t N = 3000;
+  const bool threaded = threads_first != 1 || threads_second != 1;
+  const std::int64_t N = threaded ? 1000 : 3000, start = threaded ? 4000 : 0;
   qs::System init = scene(lifetime);
   init.settings.parallel_min = 0;
+  {
+    const Threads t(1);
+    init.setup();
+    run_to(init, start);
+  }
 
   qs::System straight = init;
   qs::System first = init;
   {
-    const Threads t(threads_first);
-    straight.setup();
-    run_to(straight, 2 * N);
+    const Threads t(1);
+    run_to(straight, start + 2 * N);
   }
   const Threads t1(threads_first);
-  first.setup();
   const std::int64_t b0 = first.neighbor_stats.builds;
-  run_to(first, N);
+  run_to(first, start + N);
   const std::int64_t b1 = first.neighbor_stats.builds;
   const std::string path = tmp_path(std::string("restart_") + tag + ".h5");
   qs::CheckpointInfo info;
@@ -194,7 +201,7 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int thre
   EXPECT_EQ(second.settings.parallel_min, 0);
   {
     const Threads t2(threads_second);
-    run_to(second, 2 * N);
+    run_to(second, start + 2 * N);
   }
 
   EXPECT_GT(b1 - b0, 0) << "no neighbour rebuild in the first half";
@@ -252,13 +259,16 @@ void expect_refused(const std::string& path, const std::string& what) {
   }
 }
 
+std::string file_bytes(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
 // Re-stamps the whole-file hash of a file edited behind the writer's back (HDF5
 // tools, a simulated bit flip), so that the checks behind it are reached: the user
 // block line "quicksand-checkpoint-hash fnv1a64=<hex> bytes=<size>" over bytes 512...
 void restamp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  in.close();
+  const std::string bytes = file_bytes(path);
   std::uint64_t h = 0xcbf29ce484222325ull;
   for (std::size_t k = 512; k < bytes.size(); ++k) h = (h ^ static_cast<unsigned char>(bytes[k])) * 0x100000001b3ull;
   char line[512] = {};
@@ -373,8 +383,7 @@ TEST(Checkpoint, ChecksumNamesTheDataset) {
     qs::read_checkpoint(good, s);
     // First row of x (three doubles, interleaved) as written.
     const double row[3] = {s.particles.x[0][0], s.particles.x[1][0], s.particles.x[2][0]};
-    std::ifstream in(bad, std::ios::binary);
-    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string bytes = file_bytes(bad);
     const auto pos = bytes.find(std::string(reinterpret_cast<const char*>(row), sizeof row));
     ASSERT_NE(pos, std::string::npos);
     offset = pos;
@@ -427,8 +436,7 @@ const char* kSceneForSame = "[run]\ndt = 1e-6\n";
 TEST(Checkpoint, RefusesEveryTruncationAndFlippedByte) {
   const std::string good = good_checkpoint("sweep.h5");
   const auto size = static_cast<std::size_t>(fs::file_size(good));
-  std::ifstream in(good, std::ios::binary);
-  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bytes = file_bytes(good);
   ASSERT_EQ(bytes.size(), size);
   const std::string bad = tmp_path("sweep_bad.h5");
   auto refused = [&](const std::string& content, const std::string& what) {
@@ -518,8 +526,7 @@ TEST(Checkpoint, XdmfReferencesExistingDatasets) {
   EXPECT_EQ(fs::path(xdmf).extension(), ".xdmf");
   ASSERT_TRUE(fs::exists(xdmf));
   EXPECT_FALSE(fs::exists(xdmf + ".tmp"));
-  std::ifstream in(xdmf);
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string text = file_bytes(xdmf);
   const std::regex item(R"re(<DataItem Dimensions="([0-9 ]+)" NumberType="(\w+)" Precision="(\d)" Format="HDF">([^:<]+):([^<]+)</DataItem>)re");
   const hid_t f = H5Fopen(h5.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   ASSERT_GE(f, 0);
@@ -574,10 +581,7 @@ TEST(Checkpoint, SameStateSameBytes) {
   qs::write_checkpoint(s, a, info, {true, 4, false});
   ::usleep(1100000);
   qs::write_checkpoint(s, b, info, {true, 4, false});
-  std::ifstream fa(a, std::ios::binary), fb(b, std::ios::binary);
-  const std::string ba((std::istreambuf_iterator<char>(fa)), std::istreambuf_iterator<char>());
-  const std::string bb((std::istreambuf_iterator<char>(fb)), std::istreambuf_iterator<char>());
-  EXPECT_TRUE(ba == bb) << "the files differ";
+  EXPECT_TRUE(file_bytes(a) == file_bytes(b)) << "the files differ";
   EXPECT_EQ(qs::checkpoint_hash(a), qs::checkpoint_hash(b));
   fs::remove(a);
   fs::remove(b);
