@@ -639,6 +639,7 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
   const Loc none{-1, "/", file, nullptr};
   std::error_code ec;
   if (!std::filesystem::exists(file, ec)) none.fail("no such file");
+  if (!std::filesystem::is_regular_file(file, ec)) none.fail("not a regular file");
   const htri_t is = H5Fis_hdf5(file.c_str());
   if (is == 0) none.fail("not an HDF5 file");
   // The whole-file hash first: HDF5 never parses a damaged file (a corrupt object
