@@ -20,6 +20,7 @@
 #include "checkpoint/config.hpp"
 #include "engine/error.hpp"
 #include "engine/system.hpp"
+#include "scenes.hpp"
 
 namespace fs = std::filesystem;
 
@@ -35,9 +36,6 @@ constexpr std::int64_t kSqueeze = 5000;  // steps over which the periodic cell s
 // friction and EPSD3 rolling resistance.
 qs::System scene(qs::HistoryLifetime lifetime) {
   qs::System s;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {kL0, kL0, kN * kSpacing + 2 * kRmax};
-  s.domain.periodic = {true, true, false};
   s.materials = qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}},
                                   qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
   s.materials.set_pair(0, 1, qs::PairCoefficients{0.7, 0.4, 0.05, 0.3});
@@ -47,25 +45,15 @@ qs::System scene(qs::HistoryLifetime lifetime) {
   s.settings.lifetime = lifetime;
   s.settings.rolling = qs::RollingModel::Epsd3;
   std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> ur(0.7e-3, 1e-3), uv(-0.05, 0.05);
-  std::int64_t id = 1;
-  for (int k = 0; k < kN; ++k)
-    for (int j = 0; j < kN; ++j)
-      for (int i = 0; i < kN; ++i)
-        s.particles.add(id++, 0, ur(rng), 2650,
-                        {(i + 0.5) * kSpacing, (j + 0.5) * kSpacing, kRmax + (k + 0.5) * kSpacing},
-                        {uv(rng), uv(rng), uv(rng)}, {uv(rng) * 100, uv(rng) * 100, uv(rng) * 100});
-  qs::Wall lo, hi;
-  lo.axis = hi.axis = 2;
-  hi.upper = true;
-  lo.position = 0.0;
-  hi.position = s.domain.hi[2];
-  lo.type = hi.type = 1;
-  lo.name = "bottom";
-  hi.name = "top";
-  lo.velocity = {0, 0, 0.5};       // along its normal
-  hi.velocity = {0.05, 0, -0.25};  // shearing (and closing in)
-  s.walls = {lo, hi};
+  qs_test::Lattice l;
+  l.nx = l.ny = l.nz = kN;
+  l.rmin = 0.7e-3;
+  l.rmax = kRmax;
+  l.spacing = kSpacing;
+  l.spin_scale = 100;
+  qs_test::fill_lattice(s, l, rng);
+  // The lower wall moves along its normal, the upper one shears (and closes in).
+  qs_test::add_z_walls(s, 1, {0, 0, 0.5}, {0.05, 0, -0.25});
   return s;
 }
 

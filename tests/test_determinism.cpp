@@ -9,6 +9,7 @@
 #include <random>
 
 #include "engine/system.hpp"
+#include "scenes.hpp"
 
 namespace {
 
@@ -16,32 +17,15 @@ namespace {
 // walls, then stirred so that contacts slide and rolling caps.
 qs::System dense_sample(const qs::PairCoefficients& coeff) {
   qs::System s;
-  const int nx = 10, ny = 10, nz = 10;
-  const double rmax = 1e-3, spacing = 2.1 * rmax;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {nx * spacing, ny * spacing, nz * spacing + 2 * rmax};
-  s.domain.periodic = {true, true, false};
   s.materials = qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}}, coeff);
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
   s.settings.gravity = {0, 0, -9.81};
   std::mt19937_64 rng(11);
-  std::uniform_real_distribution<double> ur(0.5e-3, 1e-3), uv(-0.05, 0.05);
-  std::int64_t id = 1;
-  for (int k = 0; k < nz; ++k)
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i)
-        s.particles.add(id++, 0, ur(rng), 2650, {(i + 0.5) * spacing, (j + 0.5) * spacing, rmax + (k + 0.5) * spacing},
-                        {uv(rng), uv(rng), uv(rng)}, {uv(rng) * 100, uv(rng) * 100, uv(rng) * 100});
-  qs::Wall lo, hi;
-  lo.axis = hi.axis = 2;
-  hi.upper = true;
-  lo.position = 0.0;
-  hi.position = s.domain.hi[2];
-  lo.type = hi.type = 1;
-  lo.velocity = {0, 0, 2.0};
-  hi.velocity = {0.02, 0, -2.0};
-  s.walls = {lo, hi};
+  qs_test::Lattice l;  // 10 x 10 x 10, radii 0.5..1 mm, spacing 2.1 mm
+  l.spin_scale = 100;
+  qs_test::fill_lattice(s, l, rng);
+  qs_test::add_z_walls(s, 1, {0, 0, 2.0}, {0.02, 0, -2.0});
   return s;
 }
 

@@ -19,6 +19,7 @@
 
 #include "app/liggghts_bridge.hpp"
 #include "engine/system.hpp"
+#include "scenes.hpp"
 
 namespace {
 
@@ -39,11 +40,6 @@ qs::MaterialTable parity_materials() {
 // with random velocities and spins so that contacts slide and rolling caps.
 qs::System make_dense_state(qs::RollingModel rolling) {
   qs::System s;
-  const int nx = 10, ny = 10, nz = 12;
-  const double rmax = 1e-3, spacing = 2.1 * rmax;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {nx * spacing, ny * spacing, nz * spacing + 2 * rmax};
-  s.domain.periodic = {true, true, false};
   s.materials = parity_materials();
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
@@ -51,30 +47,12 @@ qs::System make_dense_state(qs::RollingModel rolling) {
   s.settings.rolling = rolling;
   s.settings.rolling_stiffness = 2.25;
   std::mt19937_64 rng(7);
-  std::uniform_real_distribution<double> ur(0.5e-3, 1e-3), uv(-0.05, 0.05);
-  std::int64_t id = 1;
-  for (int k = 0; k < nz; ++k)
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i) {
-        const double r = ur(rng);
-        const int type = (i + j + k) % 3 == 0 ? 1 : 0;
-        s.particles.add(id++, type, r, s.materials.material(type).density,
-                        {(i + 0.5) * spacing, (j + 0.5) * spacing, rmax + (k + 0.5) * spacing},
-                        {uv(rng), uv(rng), uv(rng)});
-      }
-  qs::Wall lo, hi;
-  lo.axis = hi.axis = 2;
-  lo.upper = false;
-  hi.upper = true;
-  lo.position = 0.0;
-  hi.position = s.domain.hi[2];
-  lo.type = hi.type = 2;
-  lo.name = "bottom";
-  hi.name = "top";
+  qs_test::Lattice l;  // radii 0.5..1 mm, spacing 2.1 mm
+  l.nz = 12;
+  l.type = [](int i, int j, int k) { return (i + j + k) % 3 == 0 ? 1 : 0; };
+  qs_test::fill_lattice(s, l, rng);
   const double vwall = 0.25;  // m/s
-  lo.velocity = {0, 0, vwall};
-  hi.velocity = {0, 0, -vwall};
-  s.walls = {lo, hi};
+  qs_test::add_z_walls(s, 2, {0, 0, vwall}, {0, 0, -vwall});
   s.setup();
   const double L0 = s.domain.length(0);
   const int nsteps = 37000;
