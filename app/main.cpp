@@ -1,9 +1,11 @@
 // quicksand: command-line front end.
 //   quicksand run SCENE.toml [--out DIR] [--steps N] [--threads N] [--scalar] [--liggghts] [--quiet]
 //   quicksand check SCENE.toml       validate a scene and print its time-step limits
+//   quicksand info / import / resume  checkpoints (app/checkpoint_cmd.hpp)
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include "app/checkpoint_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "engine/error.hpp"
@@ -32,8 +34,15 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
   check->add_option("scene", check_path, "Scene file")->required()->check(CLI::ExistingFile);
 
-  CLI11_PARSE(app, argc, argv);
+  int exit_code = 0;
+  qs::add_checkpoint_commands(app, exit_code);
+
   try {
+    try {
+      app.parse(argc, argv);  // runs the checkpoint commands' callbacks
+    } catch (const CLI::ParseError& e) {
+      return app.exit(e);
+    }
     if (*run) {
       qs::Scene sc = qs::load_scene(scene_path);
       if (!out_dir.empty()) sc.output.directory = out_dir;
@@ -66,5 +75,5 @@ int main(int argc, char** argv) {
     fmt::print(stderr, "quicksand: error: {}\n", e.what());
     return 3;
   }
-  return 0;
+  return exit_code;
 }
