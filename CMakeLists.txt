@@ -55,6 +55,8 @@ target_include_directories(quicksand_checkpoint PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(quicksand_checkpoint PRIVATE ${HDF5_DEFINITIONS})
 target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_LIBRARIES})
+target_sources(quicksand_checkpoint PRIVATE checkpoint/config.cpp)
+target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${TOML11_INCLUDE})
 
 # The study's protocols: sample generation, servo-controlled preparation (PA/PB/PC),
 # cyclic simple shear. No file parsing here (app/case.cpp reads case files).
@@ -80,6 +82,7 @@ target_compile_definitions(quicksand_analysis PRIVATE ${HDF5_DEFINITIONS} QS_SOU
 target_link_libraries(quicksand_analysis PUBLIC quicksand_core PRIVATE Eigen3::Eigen fmt::fmt ${HDF5_LIBRARIES})
 target_sources(quicksand_app PRIVATE app/analysis_cmd.cpp)
 target_link_libraries(quicksand_app PUBLIC quicksand_analysis)
+target_sources(quicksand_app PRIVATE app/checkpoint_cmd.cpp)
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)

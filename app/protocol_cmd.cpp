@@ -13,6 +13,7 @@
 
 #include "analysis/measures.hpp"
 #include "app/case.hpp"
+#include "app/checkpoint_cmd.hpp"
 #include "engine/error.hpp"
 #include "protocols/measure.hpp"
 #include "protocols/preparation.hpp"
@@ -237,13 +238,13 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
 }  // namespace
 
 int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
-  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/resume.h5");
+  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
   c.output = dir;
   Preparation prep(c);
   prep.load_state(info.protocol);
   System s;
-  read_checkpoint((fs::path(dir) / "resume.h5").string(), s);
+  read_checkpoint((fs::path(dir) / "checkpoint.h5").string(), s);
   if (prep.finished()) {
     if (!quiet) fmt::print("{}: the preparation has already finished\n", dir);
     return 0;
@@ -258,13 +259,13 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
 }
 
 int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
-  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/resume.h5");
+  CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
   c.shear.csr = protocols::get_double(info.protocol, "shear.csr");
   Shear sh(c);
   sh.load_state(info.protocol);
   System s;
-  read_checkpoint((fs::path(dir) / "resume.h5").string(), s);
+  read_checkpoint((fs::path(dir) / "checkpoint.h5").string(), s);
   sh.load_rows(dir, s.step);
   auto rc = run_control(c, dir, quiet, true);
   rc.parent_hash = info.parent_hash;
@@ -278,6 +279,12 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
 }
 
 void add_protocol_commands(CLI::App& app, int& exit_code) {
+  register_resume_handler("prepare", [](const std::string& dir, const CheckpointInfo& info, int threads) {
+    return resume_prepare(dir, info, threads, false);
+  });
+  register_resume_handler("shear", [](const std::string& dir, const CheckpointInfo& info, int threads) {
+    return resume_shear(dir, info, threads, false);
+  });
   struct Opts {
     std::string case_path, from, out, csr_list, dir;
     double csr = 0;
@@ -286,7 +293,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   };
   auto o = std::make_shared<Opts>();
   auto* prep = app.add_subcommand("prepare", "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
-                                             "after every stage, prepared.h5 at the end and resume.h5 for `resume`");
+                                             "after every stage, prepared.h5 at the end and checkpoint.h5 for `resume`");
   prep->add_option("case", o->case_path, "Case file (TOML; see docs/user-guide.md)")->required()->check(CLI::ExistingFile);
   prep->add_option("--out", o->out, "Output directory (default: [output] directory, or out/<case name>)");
   prep->add_option("--threads,-t", o->threads, "OpenMP threads (default: [engine] threads, else OMP_NUM_THREADS or all cores); "

@@ -10,7 +10,7 @@ namespace qs {
 
 void add_protocol_commands(CLI::App& app, int& exit_code);
 
-// Continue a preparation or shear run from <dir>/resume.h5 (info read from it).
+// Continue a preparation or shear run from <dir>/checkpoint.h5 (info read from it).
 int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
 int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
 

@@ -178,7 +178,7 @@ bool Preparation::control(System& s, Progress& pr) {
   }
   if (rel >= sv.max_steps) {
     throw Error(fmt::format("{} {} did not converge within servo.max_steps = {} steps: stresses {:.4g}, {:.4g}, "
-                            "{:.4g} Pa (targets {:.4g}, {:.4g}, {:.4g}); {}. The state is in resume.h5; raise "
+                            "{:.4g} Pa (targets {:.4g}, {:.4g}, {:.4g}); {}. The state is in checkpoint.h5; raise "
                             "max_steps, the tolerance or quiet_ratio, or check the rates",
                             p.protocol, stage_description(stage_), sv.max_steps, pr.stress[0], pr.stress[1],
                             pr.stress[2], pr.target[0], pr.target[1], pr.target[2], pr.note));
@@ -205,7 +205,7 @@ void Preparation::end_stage(System& s, const RunControl& rc) {
   if (finished() && c_.preparation.density_scale != 1.0) set_density_scale(s, c_.material, 1.0);
   write(s, rc, name + ".h5", name);
   if (finished()) write(s, rc, "prepared.h5", "prepared");
-  write(s, rc, "resume.h5", name);
+  write(s, rc, "checkpoint.h5", name);
 }
 
 std::string Preparation::run(System& s, const RunControl& rc) {
@@ -213,13 +213,13 @@ std::string Preparation::run(System& s, const RunControl& rc) {
   Cadence cad(rc, s.step);
   while (!finished()) {
     if (!started_) begin_stage(s);
-    if (cad.checkpoint_due(s.step)) write(s, rc, "resume.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
+    if (cad.checkpoint_due(s.step)) write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
     Progress pr;
     bool done;
     try {
       done = control(s, pr);
     } catch (const Error&) {
-      write(s, rc, "resume.h5", fmt::format("{}_stage{}_failed", c_.preparation.protocol, stage_));
+      write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_failed", c_.preparation.protocol, stage_));
       throw;
     }
     if (cad.progress_due()) {

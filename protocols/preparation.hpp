@@ -6,7 +6,7 @@
 //   PB: PA + (5) coordinates and cell x lambda, random velocities in [-v1, v1], servo back
 //   PC: PA with random velocities in [-v1, v1] every n_stage steps of stage 2
 // A checkpoint <dir>/<protocol>_stage<k>.h5 is written after every stage, the last one
-// also as <dir>/prepared.h5; <dir>/resume.h5 holds the latest state for `resume`.
+// also as <dir>/prepared.h5; <dir>/checkpoint.h5 holds the latest state for `resume`.
 #pragma once
 #include <random>
 
@@ -28,7 +28,7 @@ class Preparation {
   System initial_state() const;
   // Runs from the current state to the end of the protocol, writing checkpoints.
   // Returns the path of prepared.h5. A stage that does not converge within
-  // servo.max_steps writes resume.h5 and throws qs::Error naming the stage and the
+  // servo.max_steps writes checkpoint.h5 and throws qs::Error naming the stage and the
   // stresses reached. Returns "" if rc.stop_after stopped it.
   std::string run(System& s, const RunControl& rc);
 

@@ -103,7 +103,7 @@ bool Shear::run(System& s, const RunControl& rc) {
   fs::create_directories(rc.directory);
   Cadence cad(rc, s.step);
   while (stop_reason_.empty()) {
-    if (cad.checkpoint_due(s.step)) write_checkpoint_files(s, rc, "resume.h5", "shear_running");
+    if (cad.checkpoint_due(s.step)) write_checkpoint_files(s, rc, "checkpoint.h5", "shear_running");
     const std::int64_t rel = s.step - start_;
     ShearRow r = measure(s);
     bool event = false;
@@ -155,7 +155,7 @@ bool Shear::run(System& s, const RunControl& rc) {
   }
   s.walls[1].velocity[0] = 0.0;
   write_checkpoint_files(s, rc, "shear_end.h5", "shear_end");
-  write_checkpoint_files(s, rc, "resume.h5", "shear_end");
+  write_checkpoint_files(s, rc, "checkpoint.h5", "shear_end");
   return true;
 }
 

@@ -38,7 +38,7 @@ class Shear {
   explicit Shear(const CaseConfig& c);
   // Turns a prepared state into the shear test's initial state.
   void begin(System& s, double nominal_p0);
-  // Runs to a stop criterion; writes <dir>/series.csv and resume.h5 at checkpoints and
+  // Runs to a stop criterion; writes <dir>/series.csv and checkpoint.h5 at checkpoints and
   // <dir>/shear_end.h5 at the end. Returns false if rc.stop_after stopped it.
   bool run(System& s, const RunControl& rc);
 

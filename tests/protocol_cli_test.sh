@@ -55,7 +55,7 @@ if cmp -s "$tmp/single/series.csv" "$tmp/sweep/csr-0.25/series.csv"; then ok "sw
 sed -i 's/^\[shear\]/[output]\ncheckpoint_interval = 2000\n[shear]/' "$tmp/tiny.toml"
 "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/killed" -t 1 -q &
 pid=$!
-for _ in $(seq 1 600); do [ -s "$tmp/killed/resume.h5" ] && break; sleep 0.05; done
+for _ in $(seq 1 600); do [ -s "$tmp/killed/checkpoint.h5" ] && break; sleep 0.05; done
 sleep 0.$((RANDOM % 5))
 kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
 if [ -s "$tmp/killed/shear_end.h5" ]; then echo "note: the run finished before the kill"; fi
@@ -72,6 +72,6 @@ expect bad-csr nonzero "--csr" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep
 expect csr-range nonzero "csr" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 5
 printf '[shear]\ncsr = 0.2\nspeed = 3\n' > "$tmp/bad.toml"
 expect unknown-key nonzero "unknown key 'shear.speed'" -- "$qs" prepare "$tmp/bad.toml"
-expect resume-nothing nonzero "resume.h5" -- "$qs" resume "$tmp"
+expect resume-nothing nonzero "checkpoint.h5" -- "$qs" resume "$tmp"
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]

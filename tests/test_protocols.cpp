@@ -230,7 +230,7 @@ TEST(Protocols, PreparationResumesBitwise) {
     ASSERT_EQ(done, "") << "the run was expected to stop in stage 3";
     qs::System probe;
     qs::CheckpointInfo info;
-    qs::read_checkpoint((fs::path(b) / "resume.h5").string(), probe, &info);
+    qs::read_checkpoint((fs::path(b) / "checkpoint.h5").string(), probe, &info);
     EXPECT_EQ(qs::resume_prepare(b, info, 0, true), 0);
   }
   qs::System sa, sb;
