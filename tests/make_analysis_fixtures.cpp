@@ -33,7 +33,7 @@ an::ShearSeries series(const std::string& sample, double csr, double n_il, doubl
     const int dir = (ph < 0.25 || ph >= 0.75) ? 1 : -1;
     const double ru = std::min(1.0, 0.99 * t / (n_il * T));
     const double p = p0 * (1 - ru), tau = s.tau_amp * g / A;
-    const qs::Mat3 sig{{{p, 0, tau}, {0, p, 0}, {tau, 0, p}}};
+    const qs::Mat3 sig{{{p, 0, -tau}, {0, p, 0}, {-tau, 0, p}}};  // tau = -sigma_xz
     s.append_row(k, t, g, sig, dir, live.add(g, dir), std::nan(""));
   }
   return s;

@@ -447,7 +447,7 @@ an::ShearSeries synthetic_series(double p0, double tau_amp, double T, double A, 
     const double ru = std::min(1.0, ru_rate * t);
     const double p = p0 * (1 - ru);
     const double tau = tau_amp * g[uk] / A;  // reaches +-tau_amp at the reversals
-    qs::Mat3 sig{{{p, 0, tau}, {0, p, 0}, {tau, 0, p}}};
+    qs::Mat3 sig{{{p, 0, -tau}, {0, p, 0}, {-tau, 0, p}}};  // tau = -sigma_xz
     s.append_row(k, t, g[uk], sig, d[uk], live.add(g[uk], d[uk]), std::nan(""));
   }
   return s;
