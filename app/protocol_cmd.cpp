@@ -153,6 +153,14 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   set_threads(threads, c);
   CheckpointInfo info;
   System s = read_prepared(from, info);
+  // The sample must come from this case: everything but the shear test and the
+  // outputs (which differ by design between the tests of a sweep) must match.
+  CheckpointExpectation want;
+  want.command = "prepare";
+  want.check_scene = true;
+  want.scene_text = c.text;
+  want.allowed_overrides = {"shear", "output", "engine.threads"};
+  expect_checkpoint(from, info, want);
   const std::string dir = out.empty() ? (fs::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
   Shear sh(c);
   sh.begin(s, c.preparation.p0);

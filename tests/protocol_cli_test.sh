@@ -68,6 +68,8 @@ if [ -s "$tmp/a.txt" ] && diff -q <(tail -n +3 "$tmp/a.txt") <(tail -n +3 "$tmp/
 # Refusals naming the culprit.
 expect shear-from-stage nonzero "is not a prepared sample" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/PA_stage2.h5" --out "$tmp/x"
 expect shear-from-shear nonzero "is not a prepared sample" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/single/shear_end.h5" --out "$tmp/x"
+sed 's/^mu_1 = 0.2$/mu_1 = 0.3/' "$tmp/tiny.toml" > "$tmp/other.toml"
+expect other-case nonzero "preparation.mu_1 changed" -- "$qs" shear "$tmp/other.toml" --from "$tmp/prep/prepared.h5" --out "$tmp/x"
 expect bad-csr nonzero "--csr" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.2,abc
 expect csr-range nonzero "csr" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 5
 printf '[shear]\ncsr = 0.2\nspeed = 3\n' > "$tmp/bad.toml"
