@@ -165,6 +165,7 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     s.p0_source = r->choice("p0_source", {"measured", "nominal"}, s.p0_source);
     s.density_scale = in_range(*r, "density_scale", s.density_scale, 1.0, 1e8);
     s.dt = r->nonnegative("dt", s.dt);
+    s.skin = r->nonnegative("skin", s.skin);
     s.control_interval = positive_int(*r, "control_interval", s.control_interval);
     s.record_interval = positive_int(*r, "record_interval", s.record_interval);
     if (s.record_interval % s.control_interval != 0)

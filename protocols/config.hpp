@@ -87,6 +87,7 @@ struct ShearConfig {
   std::string p0_source = "measured";  // "measured" (p at the start of shear) or "nominal" (preparation p0)
   double density_scale = 1.0;
   double dt = 0.0;              // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
+  double skin = 0.0;            // m; neighbour-list skin of the shear test, 0 = the prepared sample's
   std::int64_t control_interval = 10;  // steps between stress evaluations (reversal check)
   std::int64_t record_interval = 1000; // steps between recorded rows
   double ru_threshold = 0.99, p_threshold = 1e3;  // initial liquefaction: r_u >= or p < (Pa)

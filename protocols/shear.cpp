@@ -51,6 +51,7 @@ void Shear::begin(System& s, double nominal_p0) {
     throw Error(fmt::format("shear.glue_thickness = {} x d_max glues every particle", sh.glue_thickness));
   if (sh.density_scale != 1.0) set_density_scale(s, c_.material, sh.density_scale);
   if (sh.dt > 0) s.settings.dt = sh.dt;
+  if (sh.skin > 0) s.settings.skin = sh.skin;
   s.setup();
   h_ = specimen_length(s, 2);
   const Mat3 sig = analysis::specimen_stress(s);

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The XDMF beside a checkpoint: well-formed XML whose every HDF DataItem names a
 # dataset of the checkpoint with the stated dimensions (checked with h5dump, i.e. no
-# project code), and ParaView (pvpython, Debian package paraview) reads it with its
+# project code), and ParaView (pvpython, Debian package python3-paraview) reads it with its
 # default reader and the legacy XDMF reader, getting the particle count, one cell per
 # particle and the radius of the first particle exactly. Exit 77 (skipped) without
 # pvpython. Usage: test_xdmf.sh QUICKSAND_BINARY SOURCE_DIR
@@ -52,7 +52,7 @@ PY
 done
 
 if ! command -v pvpython >/dev/null; then
-  echo "SKIPPED: pvpython (Debian package paraview) is not installed; the ParaView read is not tested"
+  echo "SKIPPED: pvpython (Debian package python3-paraview) is not installed; the ParaView read is not tested"
   exit 77
 fi
 cat > read.py <<'PY'
