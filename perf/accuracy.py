@@ -61,7 +61,7 @@ gain = 10.0
 tolerance = 0.02
 quiet_ratio = 1e-3
 hold_steps = 5000
-
+{servo_extra}
 [shear]
 csr = {csr}
 gamma_dot = {gamma_dot}
@@ -144,8 +144,11 @@ def prepare(args, folder, seed, density, prep_dt):
     if os.path.exists(done):
         return json.load(open(done))
     case = os.path.join(folder, "case.toml")
+    # The samples keep the servo's max_steps default (their case is the shear points' case); the
+    # preparation-study points stop a stage after --prep-max-steps (a heavy sample may never get quiet).
+    extra = "" if os.path.basename(folder).startswith("sample-") else f"max_steps = {args.prep_max_steps}\n"
     write_case(case, seed=seed, count=args.count, prep_dt=f"{prep_dt:.6g}", density=f"{density:g}", csr=args.csr,
-               gamma_dot=1.0, dt=0, skin=0, record=500)
+               gamma_dot=1.0, dt=0, skin=0, record=500, servo_extra=extra)
     out = os.path.join(folder, "out")
     log = os.path.join(folder, "log.txt")
     if os.path.exists(os.path.join(out, "checkpoint.h5")) and not os.path.exists(os.path.join(out, "prepared.h5")):
@@ -154,11 +157,17 @@ def prepare(args, folder, seed, density, prep_dt):
         rc, el = run([args.quicksand, "prepare", case, "--out", out, "--threads", "1", "--quiet"], log)
     wall, cpu = add_elapsed(folder, el)
     if rc != 0:
-        raise RuntimeError(f"prepare failed (status {rc}), see {log}")
+        last = open(log).read().strip().splitlines()[-1] if os.path.exists(log) else ""
+        if os.path.basename(folder).startswith("sample-"):
+            raise RuntimeError(f"prepare failed (status {rc}), see {log}: {last}")
+        rec = {"name": os.path.basename(folder), "kind": "preparation", "seed": seed, "density_scale": density,
+               "dt": prep_dt, "wall_seconds": wall, "cpu_seconds": cpu, "status": rc, "error": last}
+        json.dump(rec, open(done, "w"), indent=1)
+        return rec
     s = analyze(args.quicksand, os.path.join(out, "prepared.h5"))
     rec = {"name": os.path.basename(folder), "kind": "preparation", "seed": seed, "density_scale": density,
            "dt": prep_dt, "wall_seconds": wall, "cpu_seconds": cpu, "steps": s["step"], "steps_per_second": s["step"] / cpu,
-           "e0": s["e"], "z_m0": s["z_m"], "a_c0": s["a_c"], "p0": s["p"], "checkpoint": os.path.join(out, "prepared.h5")}
+           "status": 0, "e0": s["e"], "z_m0": s["z_m"], "a_c0": s["a_c"], "p0": s["p"], "checkpoint": os.path.join(out, "prepared.h5")}
     json.dump(rec, open(done, "w"), indent=1)
     return rec
 
@@ -176,7 +185,7 @@ def shear(args, folder, sample, seed, mult, gamma_dot, skin_factor):
     case = os.path.join(folder, "case.toml")
     # The case must equal the sample's except in [shear] and [output]; only the sample's case text is reused.
     write_case(case, seed=seed, count=args.count, prep_dt=f"{args.prep_dt:.6g}", density="1", csr=args.csr,
-               gamma_dot=gamma_dot, dt=f"{dt:.6g}", skin=f"{skin:.6g}", record=record)
+               gamma_dot=gamma_dot, dt=f"{dt:.6g}", skin=f"{skin:.6g}", record=record, servo_extra="")
     out = os.path.join(folder, "out")
     log = os.path.join(folder, "log.txt")
     if os.path.exists(os.path.join(out, "checkpoint.h5")) and not os.path.exists(os.path.join(out, "series.h5")):
@@ -252,7 +261,7 @@ def report(args, prep, shear_recs):
         points.append(q)
     for r in prep:
         q = dict(r)
-        if pref:
+        if pref and r.get("status", 0) == 0:
             q["speedup"] = pref["cpu_seconds"] / r["cpu_seconds"]
             q["errors"] = {k: r[k] - pref[k] for k in ("e0", "z_m0", "a_c0")}
             q["errors_against"] = pref["name"]
@@ -266,7 +275,7 @@ def report(args, prep, shear_recs):
             m = sum(vals) / len(vals)
             sd = math.sqrt(sum((v - m) ** 2 for v in vals) / (len(vals) - 1))
             scatter[setting] = {"n_il": vals, "mean": m, "sd": sd, "cv": sd / m}
-    samples = [r for r in prep if r["name"].startswith("sample-")]
+    samples = [r for r in prep if r["name"].startswith("sample-") and r.get("status", 0) == 0]
     if len(samples) >= 2:
         for k in ("e0", "z_m0", "a_c0"):
             vals = [r[k] for r in samples]
@@ -298,6 +307,9 @@ def report(args, prep, shear_recs):
     for q in points:
         if q["kind"] == "preparation":
             e = q.get("errors", {})
+            if q.get("status", 0) != 0:
+                print(f"{q['name']:28s} {q['cpu_seconds']:8.1f}  FAILED: {q.get('error', '')}")
+                continue
             print(f"{q['name']:28s} {q['cpu_seconds']:8.1f} {q['steps_per_second']:9.0f} {q.get('speedup', 0):8.2f} "
                   f"e0 {q['e0']:.4f} z_m0 {q['z_m0']:.3f} a_c0 {q['a_c0']:.4f}" +
                   (f"  (d: {e['e0']:+.4f} {e['z_m0']:+.3f} {e['a_c0']:+.4f})" if e else ""))
@@ -353,6 +365,8 @@ def main():
     ap.add_argument("--classes", type=int, default=10)
     ap.add_argument("--csr", type=float, default=0.12)
     ap.add_argument("--prep-dt", type=float, default=1e-8, help="time step of the shear samples' preparation")
+    ap.add_argument("--prep-max-steps", type=int, default=2000000,
+                    help="preparation-study points: steps per stage before the stage gives up")
     ap.add_argument("--seeds", type=int, default=3, help="samples for the scatter (seed 1 is the reference's)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", choices=["shear", "prep"], default=None)
