@@ -227,12 +227,21 @@ def interp(x, xs, ys):
     return ys[-1]
 
 
+def strain_path(p):
+    """Accumulated |d gamma| from the start to initial liquefaction (the run stops there; a row is
+    written at every reversal, so the sum is exact). Unlike N_IL it does not saturate in the last,
+    unfinished quarter (whose amplitude is unknown: the counter clamps N there at the quarter mark)."""
+    g = p["curve_gamma"]
+    return sum(abs(g[k] - g[k - 1]) for k in range(1, len(g)))
+
+
 def errors(ref, p):
     """Errors of point p against the reference: N_IL (relative), r_u(N) (RMS over N in [0, min N_IL]),
     peak |gamma| per completed cycle before liquefaction (largest relative difference)."""
     if p.get("status", 0) != 0 or not p.get("liquefied") or not ref.get("liquefied"):
         return {}
-    e = {"n_il_rel": (p["n_il"] - ref["n_il"]) / ref["n_il"]}
+    e = {"n_il_rel": (p["n_il"] - ref["n_il"]) / ref["n_il"],
+         "strain_path_rel": (strain_path(p) - strain_path(ref)) / strain_path(ref)}
     top = min(p["n_il"], ref["n_il"])
     grid = [top * k / 200 for k in range(201)]
     d = [interp(n, p["curve_cycle"], p["curve_ru"]) - interp(n, ref["curve_cycle"], ref["curve_ru"]) for n in grid]
@@ -254,6 +263,8 @@ def report(args, prep, shear_recs):
     points = []
     for r in shear_recs:
         q = {k: v for k, v in r.items() if not k.startswith("curve_")}
+        if r.get("status") == 0 and r.get("liquefied"):
+            q["strain_path_il"] = strain_path(r)
         if ref and ref.get("status") == 0 and r.get("status") == 0:
             q["speedup"] = ref["cpu_seconds"] / r["cpu_seconds"]
             q["step_ratio"] = ref["steps"] / r["steps"]
@@ -294,7 +305,7 @@ def report(args, prep, shear_recs):
     os.makedirs(os.path.dirname(args.json), exist_ok=True)
     json.dump(res, open(args.json, "w"), indent=1)
     print(f"wrote {args.json}")
-    print(f"{'point':28s} {'cpu s':>8s} {'steps/s':>9s} {'speed-up':>8s} {'N_IL':>7s} {'dN_IL %':>8s} {'r_u rms':>8s} {'peak g %':>8s} {'I':>8s}")
+    print(f"{'point':28s} {'cpu s':>8s} {'steps/s':>9s} {'speed-up':>8s} {'N_IL':>7s} {'dN_IL %':>8s} {'dS_IL %':>8s} {'r_u rms':>8s} {'peak g %':>8s} {'I':>8s}")
     for q in points:
         if q["kind"] != "shear":
             continue
@@ -302,6 +313,7 @@ def report(args, prep, shear_recs):
         f = lambda v, s: (s % v) if isinstance(v, (int, float)) else "-"
         print(f"{q['name']:28s} {q['cpu_seconds']:8.1f} {q.get('steps_per_second', 0):9.0f} {f(q.get('speedup'), '%8.2f'):>8s} "
               f"{f(q.get('n_il'), '%7.3f'):>7s} {f(100 * e['n_il_rel'] if 'n_il_rel' in e else None, '%8.1f'):>8s} "
+              f"{f(100 * e['strain_path_rel'] if 'strain_path_rel' in e else None, '%8.1f'):>8s} "
               f"{f(e.get('ru_rms'), '%8.4f'):>8s} {f(100 * e['peak_gamma_rel'] if 'peak_gamma_rel' in e else None, '%8.1f'):>8s} "
               f"{f(q.get('inertial_number'), '%8.1e'):>8s}" + (f"  FAILED: {q.get('error', '')}" if q.get("status") else ""))
     for q in points:
