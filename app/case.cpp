@@ -52,39 +52,6 @@ void read_servo(Reader& s, protocols::ServoConfig& c) {
   s.finish();
 }
 
-// Named accelerations (docs/user-guide.md "Presets", measured in perf/accuracy.py):
-// defaults that the case file's own keys override. The preparation time step follows
-// the mass scaling (sqrt(scale) x 2e-9 s keeps the paper's fraction of the Rayleigh
-// limit); the shear runs at the unscaled mass with its own dt.
-struct Preset {
-  const char* name;
-  double prep_density_scale;
-  double shear_dt;         // s
-  double shear_gamma_dot;  // 1/s
-};
-constexpr Preset kPresets[] = {
-    {"reference", 1.0, 0.0, 1.0},
-    {"fast", PRESET_FAST_RHO, PRESET_FAST_DT, PRESET_FAST_RATE},
-    {"fastest", PRESET_FASTEST_RHO, PRESET_FASTEST_DT, PRESET_FASTEST_RATE},
-};
-
-void apply_preset(Reader& r, CaseConfig& c) {
-  std::vector<std::string> names;
-  for (const auto& p : kPresets) names.emplace_back(p.name);
-  const std::string want = r.choice("preset", names, "reference");
-  for (const auto& p : kPresets) {
-    if (want != p.name) continue;
-    c.preset = p.name;
-    c.preparation.density_scale = p.prep_density_scale;
-    c.engine.dt = 2e-9 * std::sqrt(p.prep_density_scale);
-    c.shear.dt = p.shear_dt;
-    c.shear.gamma_dot = p.shear_gamma_dot;
-    // The shear time steps of the presets lie below the Rayleigh limit but above the
-    // default check fraction 0.2: the preset states its own bound.
-    if (p.shear_dt > 0) c.engine.dt_fraction = PRESET_DT_FRACTION;
-  }
-}
-
 }  // namespace
 
 CaseConfig parse_case(const std::string& text, const std::string& name) {
@@ -102,7 +69,6 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   if (auto r = top.table("case")) {
     c.name = r->string("name", c.name);
     if (c.name.empty() || c.name.find('/') != std::string::npos) r->fail("name", "must be a non-empty name without '/'");
-    apply_preset(*r, c);
     r->finish();
   }
   c.output = "out/" + c.name;

@@ -101,7 +101,6 @@ struct ShearConfig {
 
 struct CaseConfig {
   std::string name = "case";
-  std::string preset = "reference";  // named accelerations ([case] preset), applied before the other keys
   MaterialConfig material;
   SampleConfig sample;
   EngineConfig engine;
