@@ -41,7 +41,7 @@ endif()
 # Engine and kernels: no files, no command line.
 add_library(quicksand_core STATIC
   engine/particles.cpp engine/domain.cpp engine/materials.cpp engine/contacts.cpp
-  engine/neighbor.cpp engine/system.cpp
+  engine/neighbor.cpp engine/system.cpp engine/guards.cpp
   kernels/pair_kernel.cpp kernels/wall_kernel.cpp kernels/pair_kernel_simd.cpp)
 target_include_directories(quicksand_core PUBLIC ${CMAKE_SOURCE_DIR})
 target_include_directories(quicksand_core SYSTEM PUBLIC ${XSIMD_INCLUDE})

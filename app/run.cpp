@@ -51,6 +51,7 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
                                                  {"wall kernel", t.wall},
                                                  {"force gather", t.gather},
                                                  {"integration", t.integrate},
+                                                 {"stability guards", t.guards},
                                                  {"output (I/O)", io_seconds},
                                                  {"other", other}};
   const double ps = wall_seconds > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(steps) / wall_seconds : 0.0;

@@ -135,6 +135,12 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     if (st.dt_fraction > 1.0) r->fail("dt_fraction", "must be <= 1");
     st.impact_velocity = r->positive("impact_velocity", 1.0);
     st.allow_large_dt = r->boolean("allow_large_dt", false);
+    // Stability guards (docs/engine.md).
+    st.guard_every = r->integer("guard_every", Settings{}.guard_every);
+    if (st.guard_every < 0) r->fail("guard_every", "must be >= 0 (0 = off)");
+    st.max_overlap_fraction = r->nonnegative("max_overlap_fraction", Settings{}.max_overlap_fraction);
+    if (!(st.max_overlap_fraction < 1.0)) r->fail("max_overlap_fraction", "must be < 1 (0 = off)");
+    st.energy_growth_limit = r->nonnegative("energy_growth_limit", Settings{}.energy_growth_limit);
     r->finish();
   }
   // [domain]

@@ -357,6 +357,9 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "kernel", std::string(kernel_name(s.kernel)));
     write_attr(g.loc, "light_kernels", std::uint8_t{s.light_kernels});
     write_attr(g.loc, "parallel_min", std::int64_t{s.parallel_min});
+    write_attr(g.loc, "guard_every", std::int64_t{s.guard_every});
+    write_attr(g.loc, "max_overlap_fraction", s.max_overlap_fraction);
+    write_attr(g.loc, "energy_growth_limit", s.energy_growth_limit);
   }
   hook("/settings");
   {
@@ -707,6 +710,15 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     else g.loc.fail("unknown kernel flavour '" + kn + "'");
     st.light_kernels = read_attr<std::uint8_t>(g.loc, "light_kernels") != 0;
     st.parallel_min = read_attr<std::int64_t>(g.loc, "parallel_min");
+    // The stability guards' settings (added within format version 1): older files
+    // have none and get the defaults.
+    const Settings defaults;
+    auto has = [&](const char* name) { return H5Aexists(g.loc.id, name) > 0; };
+    st.guard_every = has("guard_every") ? read_attr<std::int64_t>(g.loc, "guard_every") : defaults.guard_every;
+    st.max_overlap_fraction =
+        has("max_overlap_fraction") ? read_attr<double>(g.loc, "max_overlap_fraction") : defaults.max_overlap_fraction;
+    st.energy_growth_limit =
+        has("energy_growth_limit") ? read_attr<double>(g.loc, "energy_growth_limit") : defaults.energy_growth_limit;
   }
   {
     OpenGroup g = open_group(root, "materials");

@@ -12,4 +12,14 @@ class Error : public std::runtime_error {
   explicit Error(const std::string& what) : std::runtime_error(what) {}
 };
 
+// A stability guard tripped during a run (engine/guards.hpp): a non-finite value, an
+// overlap or a speed beyond its bound, exploding kinetic energy, or a wall set to move
+// too fast. Thrown from System::advance before the step returns, so nothing of the
+// bad state has been written by a caller that writes after each step. The message
+// names the step, the particle id(s) or wall, the value and the likely cause.
+class InstabilityError : public Error {
+ public:
+  explicit InstabilityError(const std::string& what) : Error(what) {}
+};
+
 }  // namespace qs

@@ -9,6 +9,7 @@
 
 #include "../kernels/kernels.hpp"
 #include "error.hpp"
+#include "guards.hpp"
 
 namespace qs {
 
@@ -65,6 +66,10 @@ void System::setup() {
   if (!(settings.dt_fraction > 0.0 && settings.dt_fraction <= 1.0))
     throw Error("dt_fraction must be in (0, 1]");
   if (walls.size() > kMaxWalls) throw Error("at most 6 walls");
+  if (settings.guard_every < 0) throw Error("guard_every must be >= 0 (0 = off)");
+  if (!(settings.max_overlap_fraction >= 0.0 && settings.max_overlap_fraction < 1.0))
+    throw Error("max_overlap_fraction must be in [0, 1) (0 = off), got " + num(settings.max_overlap_fraction));
+  if (!(settings.energy_growth_limit >= 0.0)) throw Error("energy_growth_limit must be >= 0 (0 = off)");
   for (std::size_t w = 0; w < walls.size(); ++w) {
     const Wall& wl = walls[w];
     if (wl.axis < 0 || wl.axis > 2) throw Error("wall " + std::to_string(w) + ": axis must be x, y or z");
@@ -105,6 +110,7 @@ void System::setup() {
     for (double r : particles.radius) rmin = std::min(rmin, r);
     settings.skin = n ? 0.5 * rmin : 1e-3;
   }
+  guards::check_wall_speeds(*this, true);
 
   dt_warning_.clear();
   if (n > 0) {
@@ -123,7 +129,9 @@ void System::setup() {
   impose_glued_motion();
   rebuild();
   check_glued_layout();
+  guards::check_setup_overlaps(*this);
   compute_forces(true);
+  guard_prev_ke_ = -1.0;
   is_setup_ = true;
 }
 
@@ -290,6 +298,7 @@ void System::restore_from_checkpoint(RestartState state) {
   refresh_integration_factors();
   build_adjacency();
   dt_warning_.clear();
+  guard_prev_ke_ = -1.0;
   is_setup_ = true;
 }
 
@@ -469,6 +478,7 @@ void System::advance() {
   if (factors_dt_ != settings.dt) refresh_integration_factors();
   const double dt = settings.dt;
   auto t0 = Clock::now();
+  guards::check_wall_speeds(*this, false);  // a servo may have changed them
   impose_glued_motion();
   // (1) first half kick and drift; (2) walls move, glued particles with them (drift)
   kick(true);
@@ -486,6 +496,11 @@ void System::advance() {
   ++step;
   time = static_cast<double>(step) * dt;
   times.integrate += since(t0);
+  if (settings.guard_every > 0 && step % settings.guard_every == 0) {
+    t0 = Clock::now();
+    guards::check_step(*this, guard_prev_ke_);
+    times.guards += since(t0);
+  }
 }
 
 void System::run(std::int64_t nsteps) {

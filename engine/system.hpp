@@ -30,7 +30,8 @@ struct PhaseTimes {
   double wall = 0;       // particle-wall kernel
   double gather = 0;     // per-particle sums of contact forces, gravity
   double integrate = 0;  // velocity Verlet, wall and glued motion
-  double total() const { return neighbor + pair + wall + gather + integrate; }
+  double guards = 0;     // stability guards (engine/guards.hpp)
+  double total() const { return neighbor + pair + wall + gather + integrate + guards; }
 };
 
 struct Settings {
@@ -44,6 +45,15 @@ struct Settings {
   double dt_fraction = 0.2;
   double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate
   bool allow_large_dt = false;   // override of the check (loudly reported)
+  // Stability guards (engine/guards.hpp, docs/engine.md). Steps between run-time
+  // checks (0 = off; the set-up checks always run).
+  std::int64_t guard_every = 1;
+  // Largest pair or particle-wall overlap, as a fraction of the smaller radius, at
+  // set-up and during the run (0 = off). Hertz DEM contacts stay below ~1%.
+  double max_overlap_fraction = 0.2;
+  // Trip when the kinetic energy grows by more than this factor between two checks
+  // while above 0.5 M impact_velocity^2 (0 = off).
+  double energy_growth_limit = 1e3;
   KernelFlavour kernel = KernelFlavour::Simd;  // the scalar reference gives the same bits
   // Skip model parts no material pair uses (rolling when every mu_r = 0, friction
   // when every mu = 0, dashpots when every e = 1). false forces the full kernels:
@@ -77,12 +87,15 @@ class System {
   double time = 0.0;
   PhaseTimes times;
 
-  // Validates the state, checks the time step, builds the lists and evaluates the
-  // forces at the current positions (a set-up evaluation, which does not advance
-  // the tangential history). Throws qs::Error naming what is wrong.
+  // Validates the state, checks the time step, the wall speeds and the overlaps
+  // (engine/guards.hpp), builds the lists and evaluates the forces at the current
+  // positions (a set-up evaluation, which does not advance the tangential history).
+  // Throws qs::Error naming what is wrong.
   void setup();
   void run(std::int64_t nsteps);
-  void advance();  // one time step
+  // One time step. Throws qs::InstabilityError when a stability guard trips (checked
+  // every settings.guard_every steps, before the step returns).
+  void advance();
 
   TimeStepEstimate estimate_time_step() const;
   // The warning printed when allow_large_dt let an over-large step through ("" if none).
@@ -143,6 +156,7 @@ class System {
   double factors_dt_ = -1.0;
   bool is_setup_ = false;
   std::string dt_warning_;
+  double guard_prev_ke_ = -1.0;  // kinetic energy at the last guard check (< 0: none)
 };
 
 }  // namespace qs
