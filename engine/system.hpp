@@ -49,8 +49,9 @@ struct Settings {
   // checks (0 = off; the set-up checks always run).
   std::int64_t guard_every = 1;
   // Largest pair or particle-wall overlap, as a fraction of the smaller radius, at
-  // set-up and during the run (0 = off). Hertz DEM contacts stay below ~1%.
-  double max_overlap_fraction = 0.2;
+  // set-up and during the run (0 = off). Hertz DEM contacts stay below ~1%; stable but
+  // aggressive soft-material compressions reach ~30%: 0.5 flags penetration only.
+  double max_overlap_fraction = 0.5;
   // Trip when the kinetic energy grows by more than this factor between two checks
   // while above 0.5 M impact_velocity^2 (0 = off).
   double energy_growth_limit = 1e3;

@@ -46,6 +46,17 @@ add_test(NAME analysis_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_analysi
          $<TARGET_FILE:make_analysis_fixtures>)
 set_tests_properties(analysis_cli PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77)
 
+# Stability guards, stress tests and the integrator's convergence order (issue 7).
+add_executable(qs_stability test_stability.cpp)
+target_link_libraries(qs_stability PRIVATE quicksand_core GTest::gtest GTest::gtest_main)
+if(QS_SANITIZE)
+  target_compile_definitions(qs_stability PRIVATE QS_QUIET_STEPS=20000)  # 1e6 in other builds
+endif()
+gtest_discover_tests(qs_stability DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit" TIMEOUT 300)
+# A guard trip through the CLI: non-zero exit, the message, the last checkpoint intact.
+add_test(NAME guard_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_guard_cli.sh $<TARGET_FILE:quicksand>)
+set_tests_properties(guard_cli PROPERTIES LABELS "unit" TIMEOUT 120)
+
 # Checkpoints end to end: kill -9 and resume bitwise, info/import/resume refusals.
 # (A sanitizer build runs ~40x slower: a shorter run there.)
 if(QS_SANITIZE)

@@ -395,6 +395,9 @@ TEST(NeighborPairList, PeriodicBoundaryRemap) {
     sys.particles = p;
     sys.settings.skin = skin;
     sys.settings.dt = 1e-7;
+    // x = hi and x just below lo both wrap to lo: coincident particles, which the
+    // set-up overlap guard refuses. This tests the lists only: guard off.
+    sys.settings.max_overlap_fraction = 0.0;
     sys.setup();
     for (std::size_t i = 0; i < sys.particles.size(); ++i)
       for (int a = 0; a < 3; ++a) {
