@@ -157,15 +157,15 @@ void check_step(const System& s, double& prev_ke) {
   const Particles& p = s.particles;
   const Settings& st = s.settings;
   const std::int64_t n = static_cast<std::int64_t>(p.size());
-  // One pass over the particles: a non-finite value anywhere makes the sum non-finite
-  // (t - t != 0 for t = inf or NaN), the largest free speed, the free kinetic energy
-  // and mass. (The sums' rounding depends on the thread count; they only feed the
-  // factor-of-energy_growth_limit test, never the trajectory.)
-  const double *x0 = p.x[0].data(), *x1 = p.x[1].data(), *x2 = p.x[2].data();
+  // One pass over the particles, reading only v, omega, mass and glue: the largest free
+  // speed, the free kinetic energy and mass, and a non-finite check of v and omega (t - t
+  // != 0 for t = inf or NaN). That covers the forces, torques and positions too: the
+  // second half kick has just added (dt/2m) f and (dt/2I) tau to v and omega (for a
+  // glued particle the factor is 0, and 0 x NaN is NaN), and a position only turns
+  // non-finite through a velocity that was. (The sums' rounding depends on the thread
+  // count; they only feed the factor-of-energy_growth_limit test, never the trajectory.)
   const double *v0 = p.v[0].data(), *v1 = p.v[1].data(), *v2 = p.v[2].data();
   const double *w0 = p.omega[0].data(), *w1 = p.omega[1].data(), *w2 = p.omega[2].data();
-  const double *f0 = p.force[0].data(), *f1 = p.force[1].data(), *f2 = p.force[2].data();
-  const double *t0 = p.torque[0].data(), *t1 = p.torque[1].data(), *t2 = p.torque[2].data();
   const double* mass = p.mass.data();
   const std::int8_t* glue = p.glue.data();
   double vmax2 = 0.0, ke2 = 0.0, msum = 0.0;
@@ -173,8 +173,7 @@ void check_step(const System& s, double& prev_ke) {
 #pragma omp parallel for simd schedule(static) reduction(max : vmax2) reduction(+ : ke2, msum) \
     reduction(| : bad) if (n > st.parallel_min)
   for (std::int64_t i = 0; i < n; ++i) {
-    const double t = x0[i] + x1[i] + x2[i] + v0[i] + v1[i] + v2[i] + w0[i] + w1[i] + w2[i] + f0[i] + f1[i] + f2[i] +
-                     t0[i] + t1[i] + t2[i];
+    const double t = v0[i] + v1[i] + v2[i] + w0[i] + w1[i] + w2[i];
     bad |= (t - t != 0.0);
     const double fr = glue[i] == kFree ? 1.0 : 0.0;
     const double s2 = fr * (v0[i] * v0[i] + v1[i] * v1[i] + v2[i] * v2[i]);
@@ -195,7 +194,8 @@ void check_step(const System& s, double& prev_ke) {
             throw InstabilityError(at_step(s) + "particle " + pid(s, i) + " has a non-finite " + name + " (" +
                                    std::string(1, "xyz"[a]) + " = " + num((*arr)[a][i]) + "); " + likely_cause(s));
     }
-    throw InstabilityError(at_step(s) + "a non-finite value (sum overflow) in the particle state; " + likely_cause(s));
+    throw InstabilityError(at_step(s) + "a non-finite value (sum overflow) in the particle velocities; " +
+                           likely_cause(s));
   }
 
   // (c1) a particle moving more than the skin in one step.

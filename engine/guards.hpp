@@ -8,7 +8,8 @@
 //   - a wall whose normal speed exceeds skin / (2 dt).
 // During the run, every Settings::guard_every steps at the end of System::advance
 // (qs::InstabilityError), in this order:
-//   (a) a non-finite position, velocity, angular velocity or force;
+//   (a) a non-finite velocity or angular velocity (forces, torques and positions
+//       reach them: see guards.cpp);
 //   (c1) a free particle moving more than the skin in one step (|v| dt > skin);
 //   (b) an overlap beyond max_overlap_fraction of the smaller radius (pair or wall);
 //   (c2) kinetic energy growing by more than Settings::energy_growth_limit between two
