@@ -52,6 +52,37 @@ void read_servo(Reader& s, protocols::ServoConfig& c) {
   s.finish();
 }
 
+// Named accelerations ([case] preset; docs/user-guide.md "Presets", measured by
+// perf/accuracy.py, perf/results/accuracy.json): defaults that the case file's own
+// keys override. Only time steps and the shear rate: mass scaling with the servo's
+// rates held fixed did not converge at 100x and 1000x in the study.
+struct Preset {
+  const char* name;
+  double prep_dt;          // s, [engine] dt (the preparation's)
+  double shear_dt;         // s, [shear] dt (0 = the preparation's)
+  double shear_gamma_dot;  // 1/s
+  double dt_fraction;      // the time-step check's bound that the preset needs
+};
+constexpr Preset kPresets[] = {
+    {"reference", 2e-9, 0.0, 1.0, 0.2},        // the paper's settings
+    {"fast", 1e-8, 1.6e-8, 3.0, 0.5},     // prep 5x dt; shear 8x dt, 3x rate
+    {"fastest", 1e-8, 3.2e-8, 3.0, 0.5},  // prep 5x dt; shear 16x dt, 3x rate
+};
+
+void apply_preset(Reader& r, CaseConfig& c) {
+  std::vector<std::string> names;
+  for (const auto& p : kPresets) names.emplace_back(p.name);
+  const std::string want = r.choice("preset", names, "reference");
+  for (const auto& p : kPresets) {
+    if (want != p.name) continue;
+    c.preset = p.name;
+    c.engine.dt = p.prep_dt;
+    c.engine.dt_fraction = p.dt_fraction;
+    c.shear.dt = p.shear_dt;
+    c.shear.gamma_dot = p.shear_gamma_dot;
+  }
+}
+
 }  // namespace
 
 CaseConfig parse_case(const std::string& text, const std::string& name) {
@@ -69,6 +100,7 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   if (auto r = top.table("case")) {
     c.name = r->string("name", c.name);
     if (c.name.empty() || c.name.find('/') != std::string::npos) r->fail("name", "must be a non-empty name without '/'");
+    apply_preset(*r, c);
     r->finish();
   }
   c.output = "out/" + c.name;

@@ -925,6 +925,8 @@ void write_checkpoint(const System& sys, const std::string& path, const Checkpoi
     throw Error("checkpoint '" + path + "': gzip level " + std::to_string(opt.gzip_level) + " is not in 1..9");
   if (opt.compress && H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0)
     throw Error("checkpoint '" + path + "': this HDF5 library has no deflate filter (write without compression)");
+  // A state the stability guards reject never becomes a checkpoint (the last good one stays).
+  sys.check_stability();
   const QuietErrors quiet;
   const std::string tmp = path + ".tmp";
   try {

@@ -473,6 +473,11 @@ void System::kick(bool drift) {
   }
 }
 
+void System::check_stability() const {
+  double no_previous = -1.0;
+  guards::check_step(*this, no_previous);
+}
+
 void System::advance() {
   if (!is_setup_) setup();
   if (factors_dt_ != settings.dt) refresh_integration_factors();

@@ -46,8 +46,10 @@ struct Settings {
   double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate
   bool allow_large_dt = false;   // override of the check (loudly reported)
   // Stability guards (engine/guards.hpp, docs/engine.md). Steps between run-time
-  // checks (0 = off; the set-up checks always run).
-  std::int64_t guard_every = 1;
+  // checks (0 = off; the set-up checks always run). Every 100 steps costs ~0.2% of a
+  // run (every step: 16%, docs/engine.md); checkpoint writes check the state first
+  // (System::check_stability), so a bad state between checks never reaches one.
+  std::int64_t guard_every = 100;
   // Largest pair or particle-wall overlap, as a fraction of the smaller radius, at
   // set-up and during the run (0 = off). Hertz DEM contacts stay below ~1%; stable but
   // aggressive soft-material compressions reach ~30%: 0.5 flags penetration only.
@@ -97,6 +99,9 @@ class System {
   // One time step. Throws qs::InstabilityError when a stability guard trips (checked
   // every settings.guard_every steps, before the step returns).
   void advance();
+  // The run-time guards now, whatever the cadence (no energy-growth check: it needs
+  // the previous check). Throws qs::InstabilityError. Writers call it before writing.
+  void check_stability() const;
 
   TimeStepEstimate estimate_time_step() const;
   // The warning printed when allow_large_dt let an over-large step through ("" if none).

@@ -86,13 +86,15 @@ def shear_points(args):
         pts.append((f"dt{m}x", 1, m, 1.0, 1.0))
     for g in (3, 10, 30, 100):
         pts.append((f"rate{g}", 1, 1, float(g), 1.0))
-    for m, g in ((4, 10), (8, 10), (16, 10), (8, 30), (16, 30), (16, 100), (32, 100)):
+    for m, g in ((4, 3), (8, 3), (16, 3), (4, 10), (8, 10), (16, 10), (8, 30), (16, 30), (16, 100), (32, 100)):
         pts.append((f"dt{m}x-rate{g}", 1, m, float(g), 1.0))
     for k in (0.5, 2.0):
         pts.append((f"dt8x-rate10-skin{k:g}", 1, 8, 10.0, k))
+    # Other samples: the scatter at fixed settings, and the presets' error on each sample.
     for s in range(2, 2 + args.seeds - 1):
-        pts.append((f"dt8x-rate10-seed{s}", s, 8, 10.0, 1.0))
-        pts.append((f"dt4x-rate3-seed{s}", s, 4, 3.0, 1.0))
+        pts.append((f"reference-seed{s}", s, 1, 1.0, 1.0))
+        for m, g in ((8, 10), (4, 3), (8, 3), (16, 3)):
+            pts.append((f"dt{m}x-rate{g}-seed{s}", s, m, float(g), 1.0))
     return pts
 
 
@@ -265,10 +267,13 @@ def report(args, prep, shear_recs):
         q = {k: v for k, v in r.items() if not k.startswith("curve_")}
         if r.get("status") == 0 and r.get("liquefied"):
             q["strain_path_il"] = strain_path(r)
-        if ref and ref.get("status") == 0 and r.get("status") == 0:
-            q["speedup"] = ref["cpu_seconds"] / r["cpu_seconds"]
-            q["step_ratio"] = ref["steps"] / r["steps"]
-            q["errors"] = errors(ref, r)
+        # Against the reference of the same sample (seed): the acceleration's error alone.
+        own = ref if r["seed"] == 1 else next((x for x in shear_recs if x["name"] == f"reference-seed{r['seed']}"), None)
+        if own and own.get("status") == 0 and r.get("status") == 0:
+            q["speedup"] = own["cpu_seconds"] / r["cpu_seconds"]
+            q["step_ratio"] = own["steps"] / r["steps"]
+            q["errors"] = errors(own, r)
+            q["errors_against"] = own["name"]
         points.append(q)
     for r in prep:
         q = dict(r)
@@ -279,7 +284,7 @@ def report(args, prep, shear_recs):
         points.append(q)
     # Sample-to-sample scatter at the same settings (the seed points and seed 1).
     scatter = {}
-    for setting in ("dt8x-rate10", "dt4x-rate3"):
+    for setting in ("reference", "dt8x-rate10", "dt4x-rate3", "dt8x-rate3", "dt16x-rate3"):
         vals = [r["n_il"] for r in shear_recs if r.get("liquefied") and
                 (r["name"] == setting or r["name"].startswith(setting + "-seed"))]
         if len(vals) >= 2:

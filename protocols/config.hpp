@@ -101,6 +101,7 @@ struct ShearConfig {
 
 struct CaseConfig {
   std::string name = "case";
+  std::string preset = "reference";  // named accelerations ([case] preset), applied before the other keys
   MaterialConfig material;
   SampleConfig sample;
   EngineConfig engine;

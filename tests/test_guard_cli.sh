@@ -13,6 +13,7 @@ cat > "$tmp/blowup.toml" <<TOML
 dt = 1e-4
 steps = 1000
 allow_large_dt = true
+guard_every = 1
 
 [domain]
 lo = [0.0, 0.0, 0.0]
@@ -56,5 +57,15 @@ trip=$(sed -n 's/.*instability at step \([0-9]*\):.*/\1/p' <<<"$out" | head -1)
 last=$(tail -1 "$tmp/out/thermo.csv" | cut -d, -f1)
 [ -n "$trip" ] && [ "$last" = "$((trip - 1))" ] || { echo "FAIL last thermo row is step $last, trip at step $trip"; fail=1; }
 grep -qi "nan" "$tmp/out/thermo.csv" && { echo "FAIL NaN in thermo.csv"; fail=1; }
+# The default cadence (guards every 100 steps): the check before each checkpoint write
+# catches the state first, at the step-60 checkpoint; the step-50 one stays.
+sed -i '/^guard_every = 1$/d' "$tmp/blowup.toml"
+rm -rf "$tmp/out"
+out=$("$qs" run "$tmp/blowup.toml" 2>&1); rc=$?
+echo "$out" | tail -1
+[ $rc -ne 0 ] || { echo "FAIL default cadence: the run exited 0"; fail=1; }
+grep -q "quicksand: error: instability at step 60: " <<<"$out" || { echo "FAIL default cadence: not caught at the step-60 checkpoint"; fail=1; }
+info=$("$qs" info "$tmp/out/checkpoint.h5" 2>&1) || { echo "FAIL default cadence: last checkpoint unreadable: $info"; fail=1; }
+grep -q "step 50\b" <<<"$info" || { echo "FAIL default cadence: the checkpoint is not the one of step 50"; fail=1; }
 [ $fail -eq 0 ] && echo "ok guard_cli"
 exit $fail

@@ -263,4 +263,24 @@ TEST(Protocols, CaseFilesAreValidated) {
   EXPECT_EQ(c.sample.count, 15625);
   EXPECT_EQ(c.engine.dt, 2e-9);
   EXPECT_EQ(c.output, "out/x");
+  EXPECT_EQ(c.preset, "reference");
+}
+
+TEST(Protocols, PresetsSetDefaultsThatKeysOverride) {
+  const pr::CaseConfig f = qs::parse_case("[case]\npreset = \"fast\"\n", "fast.toml");
+  EXPECT_EQ(f.preset, "fast");
+  EXPECT_EQ(f.engine.dt, 1e-8);
+  EXPECT_EQ(f.shear.dt, 1.6e-8);
+  EXPECT_EQ(f.shear.gamma_dot, 3.0);
+  EXPECT_EQ(f.engine.dt_fraction, 0.5);
+  // The case's own keys win over the preset, wherever they stand in the file.
+  const pr::CaseConfig o = qs::parse_case("[shear]\ndt = 4e-9\n[case]\npreset = \"fastest\"\n", "o.toml");
+  EXPECT_EQ(o.shear.dt, 4e-9);
+  EXPECT_EQ(o.engine.dt, 1e-8);
+  try {
+    qs::parse_case("[case]\npreset = \"ludicrous\"\n", "bad.toml");
+    ADD_FAILURE() << "unknown preset accepted";
+  } catch (const qs::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("'case.preset'"), std::string::npos) << e.what();
+  }
 }
