@@ -65,7 +65,7 @@ struct Preset {
 };
 constexpr Preset kPresets[] = {
     {"reference", 2e-9, 0.0, 1.0, 0.2},        // the paper's settings
-    {"fast", 1e-8, 1.6e-8, 3.0, 0.5},     // prep 5x dt; shear 8x dt, 3x rate
+    {"fast", 1e-8, 1.6e-8, 1.0, 0.5},     // prep 5x dt; shear 8x dt
     {"fastest", 1e-8, 3.2e-8, 3.0, 0.5},  // prep 5x dt; shear 16x dt, 3x rate
 };
 

@@ -95,6 +95,8 @@ def shear_points(args):
         pts.append((f"reference-seed{s}", s, 1, 1.0, 1.0))
         for m, g in ((8, 10), (4, 3), (8, 3), (16, 3)):
             pts.append((f"dt{m}x-rate{g}-seed{s}", s, m, float(g), 1.0))
+        for m in (8, 16):
+            pts.append((f"dt{m}x-seed{s}", s, m, 1.0, 1.0))
     return pts
 
 
@@ -146,9 +148,9 @@ def prepare(args, folder, seed, density, prep_dt):
     if os.path.exists(done):
         return json.load(open(done))
     case = os.path.join(folder, "case.toml")
-    # The samples keep the servo's max_steps default (their case is the shear points' case); the
-    # preparation-study points stop a stage after --prep-max-steps (a heavy sample may never get quiet).
-    extra = "" if os.path.basename(folder).startswith("sample-") else f"max_steps = {args.prep_max_steps}\n"
+    # Unscaled samples keep the servo's max_steps default (the samples' case is the shear points'
+    # case); mass-scaled points stop a stage after --prep-max-steps (a heavy sample may never get quiet).
+    extra = "" if density == 1.0 else f"max_steps = {args.prep_max_steps}\n"
     write_case(case, seed=seed, count=args.count, prep_dt=f"{prep_dt:.6g}", density=f"{density:g}", csr=args.csr,
                gamma_dot=1.0, dt=0, skin=0, record=500, servo_extra=extra)
     out = os.path.join(folder, "out")
@@ -260,7 +262,7 @@ def errors(ref, p):
 
 def report(args, prep, shear_recs):
     ref = next((r for r in shear_recs if r["name"] == "reference"), None)
-    pref = next((r for r in prep if r["name"] == "prep-paper"), None) or \
+    pref = next((r for r in prep if r["name"] == "prep-paper" and r.get("status", 0) == 0), None) or \
         next((r for r in prep if r["name"] == "sample-s1"), None)
     points = []
     for r in shear_recs:
@@ -284,7 +286,7 @@ def report(args, prep, shear_recs):
         points.append(q)
     # Sample-to-sample scatter at the same settings (the seed points and seed 1).
     scatter = {}
-    for setting in ("reference", "dt8x-rate10", "dt4x-rate3", "dt8x-rate3", "dt16x-rate3"):
+    for setting in ("reference", "dt8x", "dt16x", "dt8x-rate10", "dt4x-rate3", "dt8x-rate3", "dt16x-rate3"):
         vals = [r["n_il"] for r in shear_recs if r.get("liquefied") and
                 (r["name"] == setting or r["name"].startswith(setting + "-seed"))]
         if len(vals) >= 2:
@@ -343,19 +345,23 @@ def plot(args, res):
     except ImportError:
         print("matplotlib missing: no plot")
         return
-    sh = [q for q in res["points"] if q["kind"] == "shear" and q.get("errors")]
+    sh = [q for q in res["points"] if q["kind"] == "shear" and q.get("errors") and not q["name"].startswith("reference")]
     if not sh:
         return
-    fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig, ax = plt.subplots(1, 2, figsize=(12, 5))
+    colour = {1: "C0", 2: "C1", 3: "C2"}
     for q in sh:
-        x, y = q["speedup"], 100 * abs(q["errors"]["n_il_rel"])
+        x, y = q["speedup"], max(100 * abs(q["errors"]["n_il_rel"]), 0.05)
         mk = "o" if q["gamma_dot"] == 1 else ("s" if q["dt_multiple"] == 1 else "^")
-        ax[0].scatter(x, max(y, 0.05), marker=mk)
-        ax[0].annotate(q["name"], (x, max(y, 0.05)), fontsize=7, xytext=(3, 3), textcoords="offset points")
-        ax[1].scatter(x, max(q["errors"]["ru_rms"], 1e-4), marker=mk)
-    sc = res["scatter"].get("dt8x-rate10")
+        c = colour.get(q["seed"], "k")
+        ax[0].scatter(x, y, marker=mk, c=c)
+        if q["seed"] == 1:
+            ax[0].annotate(q["name"].replace("-", " "), (x, y), fontsize=6, xytext=(3, 2), textcoords="offset points",
+                           rotation=30)
+        ax[1].scatter(x, max(q["errors"]["ru_rms"], 1e-4), marker=mk, c=c)
+    sc = res["scatter"].get("reference")
     if sc:
-        ax[0].axhline(100 * sc["cv"], ls="--", c="gray", lw=1, label="sample scatter of N_IL (CV)")
+        ax[0].axhline(100 * sc["cv"], ls="--", c="gray", lw=1, label=f"sample-to-sample CV of N_IL ({100 * sc['cv']:.0f}%)")
     ax[0].axhline(10, ls=":", c="r", lw=1, label="10% bar")
     ax[0].axvline(5, ls=":", c="r", lw=1)
     for a in ax:
@@ -365,7 +371,8 @@ def plot(args, res):
     ax[0].set_ylabel("|N_IL error| (%)")
     ax[1].set_ylabel("RMS error of r_u(N)")
     ax[0].legend(fontsize=8)
-    ax[0].set_title("o: dt only, s: rate only, ^: both")
+    ax[0].set_title("o dt only, s rate only, ^ both; seed 1 blue, 2 orange, 3 green", fontsize=9)
+    ax[1].set_title("0.05% / 1e-4 plotted = exact", fontsize=9)
     fig.suptitle(f"accuracy vs cost: {res['count']} spheres, CSR {res['csr']} (reference dt 2e-9 s, 1 /s)")
     fig.tight_layout()
     fig.savefig(args.png, dpi=120)
@@ -383,7 +390,7 @@ def main():
     ap.add_argument("--csr", type=float, default=0.12)
     ap.add_argument("--prep-dt", type=float, default=1e-8, help="time step of the shear samples' preparation")
     ap.add_argument("--prep-max-steps", type=int, default=2000000,
-                    help="preparation-study points: steps per stage before the stage gives up")
+                    help="mass-scaled preparation points: steps per stage before the stage gives up")
     ap.add_argument("--seeds", type=int, default=3, help="samples for the scatter (seed 1 is the reference's)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", choices=["shear", "prep"], default=None)

@@ -271,7 +271,7 @@ TEST(Protocols, PresetsSetDefaultsThatKeysOverride) {
   EXPECT_EQ(f.preset, "fast");
   EXPECT_EQ(f.engine.dt, 1e-8);
   EXPECT_EQ(f.shear.dt, 1.6e-8);
-  EXPECT_EQ(f.shear.gamma_dot, 3.0);
+  EXPECT_EQ(f.shear.gamma_dot, 1.0);
   EXPECT_EQ(f.engine.dt_fraction, 0.5);
   // The case's own keys win over the preset, wherever they stand in the file.
   const pr::CaseConfig o = qs::parse_case("[shear]\ndt = 4e-9\n[case]\npreset = \"fastest\"\n", "o.toml");
