@@ -114,8 +114,9 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
       std::fclose(f);
     }
   }
-  if (!quiet) fmt::print("{}: {} {} particles, protocol {}, output {}\n{}", c.source, c.name, c.sample.count,
-                         c.preparation.protocol, dry_run ? "(dry run)" : c.output, g.describe());
+  if (!quiet) fmt::print("{}: {} {} particles, protocol {}{}, output {}\n{}", c.source, c.name, c.sample.count,
+                         c.preparation.protocol, c.preset == "reference" ? "" : ", preset " + c.preset,
+                         dry_run ? "(dry run)" : c.output, g.describe());
   System s = prep.initial_state();
   if (dry_run) {
     s.setup();  // validates the state and the time step
