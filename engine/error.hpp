@@ -2,10 +2,18 @@
 // unstable time step. The message names the offending item; the app prints it and
 // exits non-zero.
 #pragma once
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
 namespace qs {
+
+// A number as the engine's messages print it (4 significant digits).
+inline std::string msg_num(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
 
 class Error : public std::runtime_error {
  public:

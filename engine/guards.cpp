@@ -12,11 +12,7 @@ namespace qs::guards {
 
 namespace {
 
-std::string num(double v) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.4g", v);
-  return b;
-}
+const auto num = msg_num;
 
 std::string pid(const System& s, std::size_t i) { return std::to_string(s.particles.id[i]); }
 

@@ -633,24 +633,23 @@ Orders convergence_table(double e) {
   return o;
 }
 
+void expect_in(double v, double lo, double hi, const char* what) {
+  EXPECT_GT(v, lo) << what;
+  EXPECT_LT(v, hi) << what;
+}
+
 TEST(Convergence, TwoSphereImpactSecondOrder) {
   const Orders o = convergence_table(1.0);
-  EXPECT_GT(o.overlap, 1.8);
-  EXPECT_LT(o.overlap, 2.3);
-  EXPECT_GT(o.velocity, 1.8);
-  EXPECT_LT(o.velocity, 2.3);
-  EXPECT_GT(o.rebound, 1.8);
-  EXPECT_LT(o.rebound, 2.3);
+  expect_in(o.overlap, 1.8, 2.3, "overlap");
+  expect_in(o.velocity, 1.8, 2.3, "velocity");
+  expect_in(o.rebound, 1.8, 2.3, "rebound velocity");
 }
 
 TEST(Convergence, TwoSphereDampedImpactFirstOrder) {
   const Orders o = convergence_table(0.5);
-  EXPECT_GT(o.overlap, 0.8);
-  EXPECT_LT(o.overlap, 1.3);
-  EXPECT_GT(o.velocity, 0.8);
-  EXPECT_LT(o.velocity, 1.3);
-  EXPECT_GT(o.rebound, 0.7);
-  EXPECT_LT(o.rebound, 1.3);
+  expect_in(o.overlap, 0.8, 1.3, "overlap");
+  expect_in(o.velocity, 0.8, 1.3, "velocity");
+  expect_in(o.rebound, 0.7, 1.3, "rebound velocity");
 }
 
 }  // namespace
