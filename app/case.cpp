@@ -64,7 +64,7 @@ struct Preset {
   double dt_fraction;      // the time-step check's bound that the preset needs
 };
 constexpr Preset kPresets[] = {
-    {"reference", 2e-9, 0.0, 1.0, 0.2},        // the paper's settings
+    {"reference", 0, 0, 0, 0},            // the paper's settings: the defaults, untouched
     {"fast", 1e-8, 1.6e-8, 1.0, 0.5},     // prep 5x dt; shear 8x dt
     {"fastest", 1e-8, 3.2e-8, 3.0, 0.5},  // prep 5x dt; shear 16x dt, 3x rate
 };
@@ -76,6 +76,7 @@ void apply_preset(Reader& r, CaseConfig& c) {
   for (const auto& p : kPresets) {
     if (want != p.name) continue;
     c.preset = p.name;
+    if (p.prep_dt == 0) return;  // "reference": the defaults of protocols/config.hpp stay the one source
     c.engine.dt = p.prep_dt;
     c.engine.dt_fraction = p.dt_fraction;
     c.shear.dt = p.shear_dt;
