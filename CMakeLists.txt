@@ -82,7 +82,21 @@ target_compile_definitions(quicksand_analysis PRIVATE ${HDF5_DEFINITIONS} QS_SOU
 target_link_libraries(quicksand_analysis PUBLIC quicksand_core PRIVATE Eigen3::Eigen fmt::fmt ${HDF5_LIBRARIES})
 target_sources(quicksand_app PRIVATE app/analysis_cmd.cpp)
 target_link_libraries(quicksand_app PUBLIC quicksand_analysis)
-target_sources(quicksand_app PRIVATE app/checkpoint_cmd.cpp)
+target_sources(quicksand_app PRIVATE app/checkpoint_cmd.cpp app/spawn.cpp app/campaign.cpp app/campaign_mpi.cpp)
+
+# Campaigns across machines (`mpirun -n K quicksand campaign`): OpenMPI is optional;
+# without it everything else builds and campaigns run on one machine.
+option(QS_MPI "Use MPI for campaigns across machines when it is found" ON)
+if(QS_MPI)
+  find_package(MPI COMPONENTS CXX)
+endif()
+if(QS_MPI AND MPI_CXX_FOUND)
+  target_compile_definitions(quicksand_app PRIVATE QS_HAVE_MPI)
+  target_link_libraries(quicksand_app PRIVATE MPI::MPI_CXX)
+  message(STATUS "quicksand: campaigns with MPI (${MPI_CXX_LIBRARY_VERSION_STRING})")
+else()
+  message(STATUS "quicksand: campaigns without MPI (install libopenmpi-dev for mpirun campaigns)")
+endif()
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)

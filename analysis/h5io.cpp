@@ -74,7 +74,9 @@ void Node::fail(const std::string& problem) const {
 
 Node Node::create_group(const std::string& name) const {
   const QuietErrors q;
-  Id g(H5Gcreate2(get(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT), H5Gclose);
+  Id gcpl(H5Pcreate(H5P_GROUP_CREATE), H5Pclose);
+  H5Pset_obj_track_times(gcpl.get(), false);  // no times: the same results give the same bytes
+  Id g(H5Gcreate2(get(), name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), H5Gclose);
   if (!g.valid()) fail("cannot create group " + child(name));
   return Node(std::move(g), file_, child(name), what_);
 }
@@ -218,7 +220,8 @@ void write_raw(const Node& n, const std::string& name, hid_t mem_type, hid_t fil
   std::vector<hsize_t> chunk = dims;
   chunk[0] = std::max<hsize_t>(1, std::min<hsize_t>(dims[0], 1 << 14));
   for (auto& c : chunk) c = std::max<hsize_t>(c, 1);
-  if (!space.valid() || H5Pset_chunk(dcpl.get(), rank, chunk.data()) < 0 || H5Pset_fletcher32(dcpl.get()) < 0)
+  if (!space.valid() || H5Pset_chunk(dcpl.get(), rank, chunk.data()) < 0 || H5Pset_fletcher32(dcpl.get()) < 0 ||
+      H5Pset_obj_track_times(dcpl.get(), false) < 0)
     n.fail("cannot set up dataset " + n.child(name));
   Id ds(H5Dcreate2(n.get(), name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose);
   if (!ds.valid()) n.fail("cannot create dataset " + n.child(name));
@@ -310,7 +313,9 @@ void write_atomic(const std::string& path, const std::string& what, const std::f
   try {
     {
       const QuietErrors q;
-      Id f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, H5P_DEFAULT, H5P_DEFAULT), H5Fclose);
+      Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
+      H5Pset_obj_track_times(fcpl.get(), false);  // the root group too
+      Id f(H5Fcreate(tmp.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT), H5Fclose);
       if (!f.valid()) {
         const std::string h = hdf5_message();
         throw Error(what + " '" + path + "': cannot create " + tmp + (h.empty() ? "" : " (HDF5: " + h + ")"));

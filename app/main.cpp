@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 
 #include "app/analysis_cmd.hpp"
+#include "app/campaign.hpp"
 #include "app/checkpoint_cmd.hpp"
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
@@ -40,6 +41,7 @@ int main(int argc, char** argv) {
   qs::add_checkpoint_commands(app, exit_code);
   qs::add_protocol_commands(app, exit_code);
   qs::add_analysis_commands(app, exit_code);
+  qs::campaign::add_commands(app, exit_code);
 
   try {
     try {

@@ -1,26 +1,21 @@
 #include "protocol_cmd.hpp"
 
-#include <cstring>
-#include <fcntl.h>
 #include <filesystem>
 #include <sstream>
-#include <thread>
 #include <fmt/format.h>
 #include <omp.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include "analysis/measures.hpp"
 #include "app/case.hpp"
 #include "app/checkpoint_cmd.hpp"
+#include "app/spawn.hpp"
 #include "engine/error.hpp"
 #include "protocols/measure.hpp"
 #include "protocols/preparation.hpp"
 #include "protocols/sample.hpp"
 #include "protocols/shear.hpp"
-
-extern char** environ;
 
 namespace qs {
 
@@ -69,15 +64,6 @@ RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, 
   rc.progress = progress_printer(quiet, shear);
   rc.engine_version = engine_version();
   return rc;
-}
-
-// The prepared sample's measures, <dir>/sample.h5, for `figures` and Table 2.
-void write_summary(const System& s, const CaseConfig& c, const std::string& dir) {
-  analysis::SampleSummary sum = analysis::summarize_sample(s);
-  sum.sample = c.name;
-  sum.protocol = c.preparation.protocol;
-  sum.mu_1 = c.preparation.mu_1;
-  analysis::write_sample_summary((fs::path(dir) / "sample.h5").string(), sum);
 }
 
 void report_prepared(const System& s, const std::string& path, bool quiet) {
@@ -130,7 +116,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
   const auto rc = run_control(c, c.output, quiet, false);
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
-  write_summary(s, c, c.output);
+  write_sample_measures(s, c, c.output);
   report_prepared(s, path, quiet);
   if (!quiet) fmt::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
                          c.output, (fs::path(c.output) / c.preparation.protocol).string());
@@ -196,8 +182,8 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
   (void)read_prepared(from, info);  // refuse a bad checkpoint before starting anything
   const std::string root = out.empty() ? c.output : out;
   fs::create_directories(root);
-  const std::string self = fs::read_symlink("/proc/self/exe").string();
-  if (jobs <= 0) jobs = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const std::string self = self_executable();
+  if (jobs <= 0) jobs = usable_cores();
   const int per = threads > 0 ? threads : 1;
   struct Job {
     double csr;
@@ -210,19 +196,9 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
   std::size_t next = 0, running = 0;
   auto start = [&](Job& j) {
     fs::create_directories(j.dir);
-    const std::string log = (fs::path(j.dir) / "log.txt").string();
-    std::vector<std::string> args = {self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr),
-                                     "--out", j.dir, "--threads", std::to_string(per)};
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
-    const int rc = posix_spawn(&j.pid, self.c_str(), &fa, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    if (rc != 0) throw Error("sweep: cannot start " + self + ": " + std::strerror(rc));
+    j.pid = spawn_logged({self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr), "--out", j.dir,
+                          "--threads", std::to_string(per)},
+                         (fs::path(j.dir) / "log.txt").string(), false);
     if (!quiet) fmt::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
     ++running;
   };
@@ -233,7 +209,7 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
     if (pid < 0) break;
     for (auto& j : all)
       if (j.pid == pid) {
-        j.status = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+        j.status = exit_status(status);
         --running;
         if (!quiet) fmt::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr, j.status == 0 ? "finished" : fmt::format("FAILED with status {}", j.status), j.dir);
       }
@@ -246,6 +222,15 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
 
 }  // namespace
 
+// The prepared sample's measures, <dir>/sample.h5, for `figures` and Table 2.
+void write_sample_measures(const System& s, const CaseConfig& c, const std::string& dir) {
+  analysis::SampleSummary sum = analysis::summarize_sample(s);
+  sum.sample = c.name;
+  sum.protocol = c.preparation.protocol;
+  sum.mu_1 = c.preparation.mu_1;
+  analysis::write_sample_summary((fs::path(dir) / "sample.h5").string(), sum);
+}
+
 int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
   CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
@@ -255,6 +240,8 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   System s;
   read_checkpoint((fs::path(dir) / "checkpoint.h5").string(), s);
   if (prep.finished()) {
+    // A run killed between prepared.h5 and sample.h5 leaves the measures to write.
+    if (!fs::exists(fs::path(dir) / "sample.h5")) write_sample_measures(s, c, dir);
     if (!quiet) fmt::print("{}: the preparation has already finished\n", dir);
     return 0;
   }
@@ -262,7 +249,7 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   rc.parent_hash = info.parent_hash;
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
-  write_summary(s, c, dir);
+  write_sample_measures(s, c, dir);
   report_prepared(s, path, quiet);
   return 0;
 }

@@ -5,6 +5,8 @@
 #include <string>
 
 #include "checkpoint/checkpoint.hpp"
+#include "engine/system.hpp"
+#include "protocols/config.hpp"
 
 namespace qs {
 
@@ -13,5 +15,9 @@ void add_protocol_commands(CLI::App& app, int& exit_code);
 // Continue a preparation or shear run from <dir>/checkpoint.h5 (info read from it).
 int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
 int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
+
+// Writes <dir>/sample.h5: the measures of a prepared sample (e, D_r, z_m, fabric, ...)
+// with the case's name, protocol and mu_1, for `figures` and Table 2.
+void write_sample_measures(const System& s, const protocols::CaseConfig& c, const std::string& dir);
 
 }  // namespace qs

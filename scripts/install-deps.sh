@@ -9,6 +9,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libtoml11-dev libcli11-dev libfmt-dev
   liggghts
+  libopenmpi-dev openmpi-bin
   python3 python3-matplotlib python3-h5py python3-numpy
 )
 

@@ -69,3 +69,13 @@ set_tests_properties(resume_kill9 PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETU
 # The XDMF beside a checkpoint: datasets and shapes (h5dump), and ParaView's pvpython reads it (skipped without it).
 add_test(NAME xdmf_paraview COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_xdmf.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(xdmf_paraview PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETURN_CODE 77)
+
+# Campaigns (issue 8): serial vs `mpirun -n 3` bitwise, kill the process group and
+# continue, refusals. Not under the sanitizers (OpenMPI's own allocations).
+if(QS_MPI AND MPI_CXX_FOUND)
+  set(QS_TEST_MPI ON)
+else()
+  set(QS_TEST_MPI OFF)
+endif()
+add_test(NAME campaign COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign.sh $<TARGET_FILE:quicksand> ${QS_TEST_MPI})
+set_tests_properties(campaign PROPERTIES LABELS "campaign" TIMEOUT 900)

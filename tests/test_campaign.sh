@@ -1,0 +1,156 @@
+#!/usr/bin/env bash
+# Campaigns end to end on a tiny matrix (2 samples of 100 spheres x 2 CSRs):
+#  1. serial (one machine, 2 cases at once) with the report;
+#  2. `mpirun --oversubscribe -n 3`: the same manifest (times and hosts aside) and every
+#     output file bitwise the same as the serial campaign's;
+#  3. a campaign whose process group is killed (-9) mid-run, then run again: no
+#     finished case runs again, the interrupted one resumes from its checkpoint, and
+#     every output equals the uninterrupted campaign's;
+#  plus refusals of bad campaign files.
+# Usage: test_campaign.sh QUICKSAND_BINARY HAVE_MPI(ON|OFF)
+set -u
+qs="$1"
+have_mpi="${2:-OFF}"
+tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+cd "$tmp"
+fail=0; pass=0
+ok() { echo "ok   $1"; pass=$((pass + 1)); }
+bad() { echo "FAIL $1"; fail=$((fail + 1)); }
+expect() {  # expect NAME WANT_RC(0|nonzero) PATTERN -- command...
+  local name="$1" want="$2" pat="$3"; shift 4
+  local out rc
+  out=$("$@" 2>&1); rc=$?
+  if { [ "$want" = 0 ] && [ $rc -ne 0 ]; } || { [ "$want" != 0 ] && { [ $rc -eq 0 ] || [ $rc -ge 128 ]; }; } ||
+     ! grep -q -- "$pat" <<<"$out"; then
+    bad "$name (rc=$rc): $out"
+  else
+    ok "$name"
+  fi
+}
+# Every result file of campaign A equals campaign B's (logs, manifest, lock, report aside).
+same_outputs() {  # same_outputs NAME DIR_A DIR_B
+  local n=0 diffs=0 f
+  while IFS= read -r f; do
+    n=$((n + 1))
+    if ! cmp -s "$2/$f" "$3/$f"; then diffs=$((diffs + 1)); echo "  differs: $f"; fi
+  done < <(cd "$2" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | sort)
+  local m
+  m=$(cd "$3" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | wc -l)
+  if [ "$diffs" -eq 0 ] && [ "$n" -gt 20 ] && [ "$n" -eq "$m" ]; then ok "$1 ($n files bitwise equal)"
+  else bad "$1: $diffs of $n files differ ($m files in $3)"; fi
+}
+# The manifest without what differs by design (times, hosts, the file's path).
+manifest_core() { grep -v -E '^(started|ended|host|updated|file) =' "$1/manifest.toml"; }
+
+for seed in 5 6; do
+  cat > "s$seed.toml" <<TOML
+[case]
+name = "s$seed"
+[sample]
+count = 100
+seed = $seed
+[engine]
+dt = 1e-8
+[preparation]
+mu_1 = 0.2
+stage1_wall_velocity = 0.5
+[preparation.servo]
+max_strain_rate = 20.0
+tolerance = 0.1
+quiet_ratio = 5e-2
+hold_steps = 200
+[output]
+checkpoint_interval = 2000
+[shear]
+gamma_dot = 10.0
+record_interval = 100
+glue_thickness = 0.6
+max_cycles = 4
+TOML
+done
+cat > camp.toml <<'TOML'
+[campaign]
+name = "tiny"
+csr = [0.3, 0.45]
+
+[[sample]]
+name = "A"
+case = "s5.toml"
+
+[[sample]]
+name = "B"
+case = "s6.toml"
+TOML
+
+# 1. Serial, with the report.
+expect serial 0 "6 of 6 cases done, 0 failed" -- "$qs" campaign camp.toml --out serial -j 2 -t 1
+grep -q 'status = "done"' serial/manifest.toml && [ "$(grep -c 'status = "done"' serial/manifest.toml)" -eq 6 ] &&
+  ok "manifest: 6 cases done" || bad "manifest: $(grep status serial/manifest.toml | tr '\n' ' ')"
+h=$(grep -A6 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^checkpoint_hash = "\(.*\)"/\1/p')
+h2=$(grep -A6 'id = "A/csr-0.3"' serial/manifest.toml | sed -n 's/^checkpoint_hash = "\(.*\)"/\1/p')
+[ -n "$h" ] && [ "$h" = "$h2" ] && ok "shear cases record their sample's checkpoint hash" || bad "hashes '$h' '$h2'"
+[ -s serial/report/table2.md ] && [ -s serial/report/fig5_csr_vs_nil.png ] && ok "report written" || bad "no report in serial/report"
+expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report
+grep -c '^# quicksand campaign' serial/A/csr-0.3/log.txt | grep -qx 1 && ok "a second run starts nothing" || bad "a finished case ran again"
+
+# 2. MPI: 3 ranks, dynamic assignment.
+if [ "$have_mpi" = ON ] && command -v mpirun >/dev/null; then
+  export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1 OMPI_MCA_rmaps_base_oversubscribe=1
+  expect mpi 0 "on each of 3 MPI ranks" -- mpirun --oversubscribe -n 3 "$qs" campaign camp.toml --out mpi -t 1 --no-report
+  grep -q 'host = ".* rank [12]"' mpi/manifest.toml && ok "cases ran on other ranks" || bad "no case ran on rank 1 or 2"
+  if diff <(manifest_core serial) <(manifest_core mpi) >/dev/null; then ok "MPI manifest equals the serial one"
+  else bad "manifests differ"; diff <(manifest_core serial) <(manifest_core mpi) | head -10; fi
+  same_outputs "MPI outputs equal the serial ones" serial mpi
+else
+  echo "skip MPI: this build has no MPI (install libopenmpi-dev and openmpi-bin, then rebuild)"
+fi
+
+# 3. Kill the whole process group mid-run, then continue.
+setsid "$qs" campaign camp.toml --out killed -j 1 -t 1 --no-report > killed.log 2>&1 &
+pid=$!
+killed=0
+for _ in $(seq 1 1200); do
+  if grep -q 'id = "A/csr-0.45"' killed/manifest.toml 2>/dev/null &&
+     [ "$(grep -A5 'id = "A/csr-0.45"' killed/manifest.toml | grep -c 'status = "done"')" = 1 ] &&
+     [ -s killed/B/checkpoint.h5 ]; then
+    kill -KILL -- -"$pid" 2>/dev/null && killed=1
+    break
+  fi
+  kill -0 "$pid" 2>/dev/null || break
+  sleep 0.1
+done
+wait "$pid" 2>/dev/null
+if [ $killed = 1 ]; then ok "campaign killed during B/prepare"; else bad "the campaign ended before the kill"; fi
+grep -q 'status = "running"' killed/manifest.toml && ok "the manifest shows the interrupted case running" ||
+  bad "no running case in the manifest after the kill"
+stamp() { stat -c '%i %Y %s' killed/A/prepared.h5 killed/A/csr-0.3/shear_end.h5 killed/A/csr-0.45/series.h5; }
+before=$(stamp)
+out=$("$qs" campaign camp.toml --out killed -j 1 -t 1 --no-report 2>&1); rc=$?
+[ $rc -eq 0 ] && grep -q "6 of 6 cases done" <<<"$out" && ok "the campaign continues to the end" || bad "continue (rc=$rc): $out"
+grep -q "B/prepare resumes from its checkpoint" <<<"$out" && ok "the interrupted case resumes from its checkpoint" ||
+  bad "B/prepare did not resume: $out"
+if grep -q -E "A/(prepare|csr-0.3|csr-0.45) (started|resumes)" <<<"$out"; then bad "a finished case ran again: $out"
+else ok "no finished case runs again"; fi
+[ "$(stamp)" = "$before" ] && ok "finished cases' files untouched" || bad "finished cases' files changed"
+same_outputs "interrupted + continued campaign equals the uninterrupted one" serial killed
+
+# Refusals naming the culprit.
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncase = "nope.toml"\n' > bad1.toml
+expect missing-case nonzero "nope.toml" -- "$qs" campaign bad1.toml --dry-run
+printf '[campaign]\ncsr = [0.3, 3.0]\n[[sample]]\ncase = "s5.toml"\n' > bad2.toml
+expect csr-range nonzero "outside (0, 2]" -- "$qs" campaign bad2.toml --dry-run
+printf '[campaign]\nspeed = 1\n[[sample]]\ncase = "s5.toml"\ncsr = [0.3]\n' > bad3.toml
+expect unknown-key nonzero "unknown key 'campaign.speed'" -- "$qs" campaign bad3.toml --dry-run
+printf '[[sample]]\ncase = "s5.toml"\ncsr = [0.3]\n[[sample]]\ncase = "s5.toml"\ncsr = [0.3]\n' > bad4.toml
+expect duplicate-sample nonzero "names two samples" -- "$qs" campaign bad4.toml --dry-run
+printf '[[sample]]\ncase = "s5.toml"\n' > bad5.toml
+expect no-csr nonzero "no 'csr' list" -- "$qs" campaign bad5.toml --dry-run
+# A sample given as a prepared checkpoint (its case is read from the checkpoint).
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "C"\ncheckpoint = "serial/A/prepared.h5"\n' > ck.toml
+expect from-checkpoint 0 "2 cases" -- "$qs" campaign ck.toml --out fromck -t 1 --no-report
+cmp -s fromck/C/csr-0.3/series.csv serial/A/csr-0.3/series.csv && ok "a checkpoint sample gives the same shear bits" ||
+  bad "checkpoint sample's series differs"
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncheckpoint = "serial/A/PA_stage2.h5"\n' > ck2.toml
+expect stage-checkpoint nonzero "is not a prepared sample" -- "$qs" campaign ck2.toml --out x
+echo "$pass passed, $fail failed"
+[ $fail -eq 0 ]
