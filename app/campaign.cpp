@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -484,8 +485,11 @@ class Lock {
 
 // Rank 0 (or the only process): schedule, record, report.
 int coordinate(const Spec& spec, const Options& opt, Transport* t) {
-  fs::create_directories(spec.root);
-  Lock lock(spec.root);
+  std::optional<Lock> lock;
+  if (!opt.dry_run) {
+    fs::create_directories(spec.root);
+    lock.emplace(spec.root);
+  }
   std::vector<Case> cases = make_cases(spec);
   const auto old = read_manifest(spec);
   std::set<std::string> ids;
@@ -547,7 +551,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
                                      t != nullptr);
   const int ranks = t ? t->size() : 1;
   if (!opt.quiet)
-    fmt::print("campaign {}: {} samples, {} cases ({} done before) in {}; {} case(s) at once x {} thread(s){}\n",
+    fmt::print("campaign {}: {} sample(s), {} cases ({} done before) in {}; {} case(s) at once x {} thread(s){}\n",
                spec.name, spec.samples.size(), cases.size(), skipped, spec.root, jobs, threads,
                ranks > 1 ? fmt::format(" on each of {} MPI ranks", ranks) : "");
 

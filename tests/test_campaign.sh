@@ -134,6 +134,22 @@ else ok "no finished case runs again"; fi
 [ "$(stamp)" = "$before" ] && ok "finished cases' files untouched" || bad "finished cases' files changed"
 same_outputs "interrupted + continued campaign equals the uninterrupted one" serial killed
 
+# A failing sample: reported with its error, its shear cases blocked, not rerun unless asked.
+sed 's/^hold_steps = 200$/hold_steps = 200\nmax_steps = 1000/' s5.toml > s5fail.toml
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "F"\ncase = "s5fail.toml"\n[[sample]]\nname = "C"\ncheckpoint = "serial/B/prepared.h5"\n' > fail.toml
+expect failing 1 "1 failed, 1 blocked" -- "$qs" campaign fail.toml --out failed -t 1 --no-report
+grep -A12 'id = "F/prepare"' failed/manifest.toml | grep -q '^error = ".*max_steps' && ok "the manifest records the error" ||
+  bad "no error in the manifest: $(grep -A12 'id = "F/prepare"' failed/manifest.toml | grep error)"
+grep -A5 'id = "C/csr-0.3"' failed/manifest.toml | grep -q 'status = "done"' && ok "the other sample's cases still ran" ||
+  bad "C/csr-0.3 did not run"
+out=$("$qs" campaign fail.toml --out failed -t 1 --no-report 2>&1)
+grep -q "failed: F/prepare" <<<"$out" && ! grep -q "F/prepare started" <<<"$out" && ok "failed cases are listed, not rerun" ||
+  bad "second run: $out"
+out=$("$qs" campaign fail.toml --out failed -t 1 --no-report --retry-failed 2>&1)
+grep -q -E "F/prepare (started|resumes)" <<<"$out" && ok "--retry-failed runs them again" || bad "--retry-failed: $out"
+[ "$(grep -A12 'id = "F/prepare"' failed/manifest.toml | sed -n 's/^attempts = //p')" = 2 ] && ok "attempts counted" ||
+  bad "attempts: $(grep -A12 'id = "F/prepare"' failed/manifest.toml | grep attempts)"
+
 # Refusals naming the culprit.
 printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncase = "nope.toml"\n' > bad1.toml
 expect missing-case nonzero "nope.toml" -- "$qs" campaign bad1.toml --dry-run
