@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cmath>
 #include <ctime>
 #include <fcntl.h>
@@ -356,7 +357,7 @@ void adopt_checkpoint(const Case& c, const SampleSpec& x) {
 // ---------------------------------------------------------------------------------
 // Running cases: child processes on this machine; messages between ranks.
 
-enum Tag { kTask = 1, kDone = 2, kStop = 3 };
+enum Tag { kTask = 1, kDone = 2, kStop = 3, kSignal = 4 };
 
 // A task: the case id and the arguments after the executable ("--threads N" is added
 // by the rank that runs it, from its own cores).
@@ -418,6 +419,9 @@ class LocalSlots {
     return out;
   }
   int threads() const { return threads_; }
+  void signal_all(int sig) {
+    for (const auto& [pid, id] : running_) ::kill(pid, sig);
+  }
 
  private:
   int capacity_, threads_;
@@ -427,18 +431,50 @@ class LocalSlots {
 
 void nap() { std::this_thread::sleep_for(std::chrono::milliseconds(20)); }
 
+// SIGTERM/SIGINT to a campaign: no new cases; the running ones are passed the signal
+// (they write their checkpoint and exit), recorded as interrupted, and the campaign
+// exits with 128 + the signal. The next run resumes them.
+volatile std::sig_atomic_t g_signal = 0;
+void on_signal(int sig) { g_signal = sig; }
+class SignalCatcher {
+ public:
+  SignalCatcher() {
+    struct sigaction sa {};
+    sa.sa_handler = on_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, &old_term_);
+    sigaction(SIGINT, &sa, &old_int_);
+  }
+  ~SignalCatcher() {
+    sigaction(SIGTERM, &old_term_, nullptr);
+    sigaction(SIGINT, &old_int_, nullptr);
+  }
+  SignalCatcher(const SignalCatcher&) = delete;
+  SignalCatcher& operator=(const SignalCatcher&) = delete;
+
+ private:
+  struct sigaction old_term_ {}, old_int_ {};
+};
+
+// Exit statuses of a case stopped by a signal it could checkpoint on.
+bool interrupted_status(int st) { return st == 128 + SIGTERM || st == 128 + SIGINT; }
+
 // Ranks other than 0: run what rank 0 sends until it says stop.
 int worker(Transport& t, int jobs, int threads) {
   LocalSlots slots(jobs, threads);
+  const SignalCatcher catcher;
   const std::string where = fmt::format("{} rank {}", host_name(), t.rank());
   bool stop = false;
+  int forwarded = 0;
   while (!stop || slots.busy()) {
     bool idle = true;
     int from = 0, tag = 0;
     std::string msg;
+    if (g_signal && g_signal != forwarded) slots.signal_all(forwarded = g_signal);
     while (t.receive(from, tag, msg)) {
       idle = false;
       if (tag == kStop) stop = true;
+      else if (tag == kSignal) slots.signal_all(std::stoi(msg));
       else if (tag == kTask) {
         const auto f = unpack(msg);
         try {
@@ -598,6 +634,9 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
         c.status = "failed";
         c.error = std::string("outputs unreadable: ") + e.what();
       }
+    } else if (interrupted_status(status)) {
+      c.status = "interrupted";  // resumed by the next run
+      c.error.clear();
     } else {
       c.status = "failed";
       c.error = !why.empty() ? why : status == 0 ? "exited without its outputs" : log_error(c.dir, status);
@@ -607,16 +646,27 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
         fmt::print("campaign: {} done{} ({})\n", c.id,
                    c.kind == Kind::Shear ? (c.liquefied ? fmt::format(", N_IL = {:.4f}", c.n_il) : ", no liquefaction") : "",
                    where);
+      else if (c.status == "interrupted")
+        fmt::print("campaign: {} interrupted (the next run resumes it)\n", c.id);
       else
         fmt::print("campaign: {} FAILED: {} (log {}/log.txt)\n", c.id, c.error, c.dir);
     }
     write_manifest(spec, cases);
   };
 
+  const SignalCatcher catcher;
+  int forwarded = 0;
   for (;;) {
     bool event = false;
+    if (g_signal && g_signal != forwarded) {
+      forwarded = g_signal;
+      if (!opt.quiet) fmt::print("campaign: signal {}: stopping; the running cases write their checkpoints\n", forwarded);
+      local.signal_all(forwarded);
+      for (int r = 1; r < ranks; ++r) t->send(r, kSignal, std::to_string(forwarded));
+    }
     // Hand out every case whose sample is ready, in file order, to free slots.
     for (auto& c : cases) {
+      if (forwarded) break;
       if (c.status != "pending") continue;
       if (c.depends >= 0) {
         const auto& d = cases[static_cast<std::size_t>(c.depends)];
@@ -681,7 +731,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     if (running == 0) {
       bool more = false;
       for (const auto& c : cases) more |= c.status == "pending";
-      if (!more) break;
+      if (!more || forwarded) break;
     }
     if (!event) nap();
   }
@@ -696,6 +746,12 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     blocked += c.status == "blocked";
   }
   int rc = failed + blocked > 0 ? 1 : 0;
+  if (forwarded) {
+    if (!opt.quiet)
+      fmt::print("campaign {}: stopped by signal {}; {} of {} cases done; run the same command to continue\n", spec.name,
+                 forwarded, done, cases.size());
+    return 128 + forwarded;
+  }
   if (!opt.quiet) {
     fmt::print("campaign {}: {} of {} cases done, {} failed, {} blocked by a failed sample; manifest {}\n", spec.name, done,
                cases.size(), failed, blocked, manifest_path(spec));

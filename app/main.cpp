@@ -74,6 +74,9 @@ int main(int argc, char** argv) {
       if (!sc.system.dt_warning().empty()) fmt::print(stderr, "{}\n", sc.system.dt_warning());
       return 0;
     }
+  } catch (const qs::Interrupted& e) {
+    fmt::print(stderr, "quicksand: interrupted: {}\n", e.what());
+    return 128 + e.signal();
   } catch (const qs::Error& e) {
     fmt::print(stderr, "quicksand: error: {}\n", e.what());
     return 2;

@@ -1,6 +1,7 @@
 #include "protocol_cmd.hpp"
 
 #include <filesystem>
+#include <csignal>
 #include <sstream>
 #include <fmt/format.h>
 #include <omp.h>
@@ -14,6 +15,7 @@
 #include "engine/error.hpp"
 #include "protocols/measure.hpp"
 #include "protocols/preparation.hpp"
+#include "protocols/runner.hpp"
 #include "protocols/sample.hpp"
 #include "protocols/shear.hpp"
 
@@ -23,6 +25,34 @@ namespace fs = std::filesystem;
 using namespace protocols;
 
 namespace {
+
+// SIGTERM (a batch system's time limit, `kill`) and SIGINT (Ctrl-C) while a protocol
+// runs: the run writes checkpoint.h5 at its next control point and exits with 128 +
+// the signal, so `quicksand resume` continues it exactly. Repeated signals change
+// nothing (a campaign passes on the signal its cases also got from the terminal or the
+// batch system); kill -9 ends a run at once, and resume continues from the last
+// checkpoint.
+void on_stop_signal(int sig) { protocols::request_stop(sig); }
+
+class GracefulStop {
+ public:
+  GracefulStop() {
+    struct sigaction sa {};
+    sa.sa_handler = on_stop_signal;
+    sigemptyset(&sa.sa_mask);
+    sigaction(SIGTERM, &sa, &old_term_);
+    sigaction(SIGINT, &sa, &old_int_);
+  }
+  ~GracefulStop() {
+    sigaction(SIGTERM, &old_term_, nullptr);
+    sigaction(SIGINT, &old_int_, nullptr);
+  }
+  GracefulStop(const GracefulStop&) = delete;
+  GracefulStop& operator=(const GracefulStop&) = delete;
+
+ private:
+  struct sigaction old_term_ {}, old_int_ {};
+};
 
 std::string engine_version() { return std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")"; }
 
@@ -114,6 +144,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
     return 0;
   }
   const auto rc = run_control(c, c.output, quiet, false);
+  const GracefulStop graceful;
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
   write_sample_measures(s, c, c.output);
@@ -155,6 +186,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   rc.parent_hash = checkpoint_hash(from);
   if (!quiet) fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa\n", c.shear.csr, from, dir,
                          sh.height(), sh.p0() / 1e3);
+  const GracefulStop graceful;
   sh.run(s, rc);
   end_progress(quiet);
   return finish_shear(sh, s, dir, quiet);
@@ -247,6 +279,7 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   }
   auto rc = run_control(c, dir, quiet, false);
   rc.parent_hash = info.parent_hash;
+  const GracefulStop graceful;
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
   write_sample_measures(s, c, dir);
@@ -269,6 +302,7 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
     if (!quiet) fmt::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
     return 0;
   }
+  const GracefulStop graceful;
   sh.run(s, rc);
   end_progress(quiet);
   return finish_shear(sh, s, dir, quiet);

@@ -30,4 +30,16 @@ class InstabilityError : public Error {
   explicit InstabilityError(const std::string& what) : Error(what) {}
 };
 
+// A run stopped on request (SIGTERM or SIGINT): the protocol wrote checkpoint.h5
+// first, so `quicksand resume` continues it exactly. The front end exits with
+// 128 + the signal number.
+class Interrupted : public Error {
+ public:
+  Interrupted(const std::string& what, int signal) : Error(what), signal_(signal) {}
+  int signal() const { return signal_; }
+
+ private:
+  int signal_;
+};
+
 }  // namespace qs

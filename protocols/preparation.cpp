@@ -213,6 +213,11 @@ std::string Preparation::run(System& s, const RunControl& rc) {
   Cadence cad(rc, s.step);
   while (!finished()) {
     if (!started_) begin_stage(s);
+    if (const int sig = stop_requested()) {
+      write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
+      throw Interrupted(fmt::format("stopped by signal {} at step {}; {}/checkpoint.h5 written (`quicksand resume {}` "
+                                    "continues)", sig, s.step, rc.directory, rc.directory), sig);
+    }
     if (cad.checkpoint_due(s.step)) write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
     Progress pr;
     bool done;

@@ -1,6 +1,15 @@
 #include "runner.hpp"
 
+#include <csignal>
+
 namespace qs::protocols {
+
+namespace {
+volatile std::sig_atomic_t g_stop_signal = 0;
+}
+
+void request_stop(int signal) noexcept { g_stop_signal = signal; }
+int stop_requested() noexcept { return g_stop_signal; }
 
 Cadence::Cadence(const RunControl& rc, std::int64_t step)
     : rc_(rc), last_ck_step_(step), last_ck_(std::chrono::steady_clock::now()), last_progress_(last_ck_),

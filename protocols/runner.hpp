@@ -34,6 +34,12 @@ struct RunControl {
   std::function<bool(std::int64_t)> stop_after;
 };
 
+// Stopping on request: a signal handler (app/protocol_cmd.cpp) calls request_stop; the
+// running protocol writes checkpoint.h5 at its next control point and throws
+// qs::Interrupted. Both are async-signal-safe.
+void request_stop(int signal) noexcept;
+int stop_requested() noexcept;  // the signal number, 0 if none
+
 // Decides when the next resume checkpoint is due, and rate-limits progress reports.
 class Cadence {
  public:

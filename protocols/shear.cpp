@@ -104,6 +104,11 @@ bool Shear::run(System& s, const RunControl& rc) {
   fs::create_directories(rc.directory);
   Cadence cad(rc, s.step);
   while (stop_reason_.empty()) {
+    if (const int sig = stop_requested()) {
+      write_checkpoint_files(s, rc, "checkpoint.h5", "shear_running");
+      throw Interrupted(fmt::format("stopped by signal {} at step {}; {}/checkpoint.h5 written (`quicksand resume {}` "
+                                    "continues)", sig, s.step, rc.directory, rc.directory), sig);
+    }
     if (cad.checkpoint_due(s.step)) write_checkpoint_files(s, rc, "checkpoint.h5", "shear_running");
     const std::int64_t rel = s.step - start_;
     ShearRow r = measure(s);

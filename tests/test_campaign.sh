@@ -166,6 +166,26 @@ printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "C"\ncheckpoint = "serial/A/
 expect from-checkpoint 0 "2 cases" -- "$qs" campaign ck.toml --out fromck -t 1 --no-report
 cmp -s fromck/C/csr-0.3/series.csv serial/A/csr-0.3/series.csv && ok "a checkpoint sample gives the same shear bits" ||
   bad "checkpoint sample's series differs"
+# SIGTERM (a batch system's time limit): the running case writes its checkpoint, the
+# campaign exits with 143 and the next run resumes it to the same bits.
+setsid "$qs" campaign ck.toml --out term -t 1 --no-report > term.log 2>&1 &
+pid=$!
+for _ in $(seq 1 600); do [ -s term/C/csr-0.3/checkpoint.h5 ] && break; sleep 0.02; done
+kill -TERM -- -"$pid" 2>/dev/null
+wait "$pid"; rc=$?
+if [ $rc -eq 0 ]; then
+  echo "note: the case finished before SIGTERM arrived; the graceful stop was not exercised"
+else
+  [ $rc -eq 143 ] && grep -q "stopping; the running cases write their checkpoints" term.log && ok "SIGTERM stops the campaign (143)" ||
+    bad "SIGTERM: rc=$rc $(cat term.log)"
+  grep -q "interrupted: stopped by signal 15" term/C/csr-0.3/log.txt && ok "the case wrote its checkpoint on SIGTERM" ||
+    bad "case log: $(cat term/C/csr-0.3/log.txt)"
+  grep -A5 'id = "C/csr-0.3"' term/manifest.toml | grep -q 'status = "interrupted"' && ok "manifest: interrupted" ||
+    bad "manifest: $(grep -A5 'id = "C/csr-0.3"' term/manifest.toml | grep status)"
+  expect term-continue 0 "C/csr-0.3 resumes from its checkpoint" -- "$qs" campaign ck.toml --out term -t 1 --no-report
+  cmp -s term/C/csr-0.3/series.csv serial/A/csr-0.3/series.csv && ok "stopped by SIGTERM and resumed: same bits" ||
+    bad "SIGTERM-resumed series differs"
+fi
 printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncheckpoint = "serial/A/PA_stage2.h5"\n' > ck2.toml
 expect stage-checkpoint nonzero "is not a prepared sample" -- "$qs" campaign ck2.toml --out x
 echo "$pass passed, $fail failed"
