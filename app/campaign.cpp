@@ -436,33 +436,13 @@ void nap() { std::this_thread::sleep_for(std::chrono::milliseconds(20)); }
 // exits with 128 + the signal. The next run resumes them.
 volatile std::sig_atomic_t g_signal = 0;
 void on_signal(int sig) { g_signal = sig; }
-class SignalCatcher {
- public:
-  SignalCatcher() {
-    struct sigaction sa {};
-    sa.sa_handler = on_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGTERM, &sa, &old_term_);
-    sigaction(SIGINT, &sa, &old_int_);
-  }
-  ~SignalCatcher() {
-    sigaction(SIGTERM, &old_term_, nullptr);
-    sigaction(SIGINT, &old_int_, nullptr);
-  }
-  SignalCatcher(const SignalCatcher&) = delete;
-  SignalCatcher& operator=(const SignalCatcher&) = delete;
-
- private:
-  struct sigaction old_term_ {}, old_int_ {};
-};
-
 // Exit statuses of a case stopped by a signal it could checkpoint on.
 bool interrupted_status(int st) { return st == 128 + SIGTERM || st == 128 + SIGINT; }
 
 // Ranks other than 0: run what rank 0 sends until it says stop.
 int worker(Transport& t, int jobs, int threads) {
   LocalSlots slots(jobs, threads);
-  const SignalCatcher catcher;
+  const StopSignals catcher(on_signal);
   const std::string where = fmt::format("{} rank {}", host_name(), t.rank());
   bool stop = false;
   int forwarded = 0;
@@ -654,7 +634,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     write_manifest(spec, cases);
   };
 
-  const SignalCatcher catcher;
+  const StopSignals catcher(on_signal);
   int forwarded = 0;
   for (;;) {
     bool event = false;

@@ -1,7 +1,6 @@
 #include "protocol_cmd.hpp"
 
 #include <filesystem>
-#include <csignal>
 #include <sstream>
 #include <fmt/format.h>
 #include <omp.h>
@@ -33,26 +32,6 @@ namespace {
 // batch system); kill -9 ends a run at once, and resume continues from the last
 // checkpoint.
 void on_stop_signal(int sig) { protocols::request_stop(sig); }
-
-class GracefulStop {
- public:
-  GracefulStop() {
-    struct sigaction sa {};
-    sa.sa_handler = on_stop_signal;
-    sigemptyset(&sa.sa_mask);
-    sigaction(SIGTERM, &sa, &old_term_);
-    sigaction(SIGINT, &sa, &old_int_);
-  }
-  ~GracefulStop() {
-    sigaction(SIGTERM, &old_term_, nullptr);
-    sigaction(SIGINT, &old_int_, nullptr);
-  }
-  GracefulStop(const GracefulStop&) = delete;
-  GracefulStop& operator=(const GracefulStop&) = delete;
-
- private:
-  struct sigaction old_term_ {}, old_int_ {};
-};
 
 std::string engine_version() { return std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")"; }
 
@@ -144,7 +123,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
     return 0;
   }
   const auto rc = run_control(c, c.output, quiet, false);
-  const GracefulStop graceful;
+  const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
   write_sample_measures(s, c, c.output);
@@ -186,7 +165,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   rc.parent_hash = checkpoint_hash(from);
   if (!quiet) fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa\n", c.shear.csr, from, dir,
                          sh.height(), sh.p0() / 1e3);
-  const GracefulStop graceful;
+  const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
   end_progress(quiet);
   return finish_shear(sh, s, dir, quiet);
@@ -279,7 +258,7 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   }
   auto rc = run_control(c, dir, quiet, false);
   rc.parent_hash = info.parent_hash;
-  const GracefulStop graceful;
+  const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
   end_progress(quiet);
   write_sample_measures(s, c, dir);
@@ -302,7 +281,7 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
     if (!quiet) fmt::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
     return 0;
   }
-  const GracefulStop graceful;
+  const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
   end_progress(quiet);
   return finish_shear(sh, s, dir, quiet);

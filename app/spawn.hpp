@@ -1,7 +1,8 @@
-// Child processes of the front end (sweep and campaign run every case as its own
+// Child processes and stop signals of the front end (sweep and campaign run every case as its own
 // `quicksand` process, so a crashing case cannot take the others down and each case
 // is bitwise the same as the command run by hand).
 #pragma once
+#include <csignal>
 #include <string>
 #include <sys/types.h>
 #include <vector>
@@ -20,5 +21,18 @@ int exit_status(int wait_status);
 
 // CPUs this process may run on (sched_getaffinity; at least 1).
 int usable_cores();
+
+// Sends SIGTERM and SIGINT to handler while it lives; the previous handlers return
+// at its end.
+class StopSignals {
+ public:
+  explicit StopSignals(void (*handler)(int));
+  ~StopSignals();
+  StopSignals(const StopSignals&) = delete;
+  StopSignals& operator=(const StopSignals&) = delete;
+
+ private:
+  struct sigaction old_term_ {}, old_int_ {};
+};
 
 }  // namespace qs
