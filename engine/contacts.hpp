@@ -21,9 +21,11 @@ struct PairList {
   std::array<std::vector<double>, 3> roll;         // rolling torque history M_h
   std::array<std::vector<double>, 3> force;        // force on i, at index k
   std::array<std::vector<double>, 3> torque_i;     // torque on i, at index k
-  // The j-side outputs (force_j = -force, torque_j) of pair k are written at
-  // jslot[k]: the identity unless the engine groups them by particle j, so that its
-  // per-particle sums stream through memory (System::build_adjacency).
+  // The j-side outputs (force_j = -force, torque_j) of pair k, at slot jslot[k]. The
+  // engine keeps jslot the identity (System::build_adjacency): the kernels write both
+  // sides at k, contiguously, and the per-particle sums read a particle's j-side
+  // entries through an index. (Scattering them into per-particle groups cost more,
+  // at every step, than the indexed reads save: docs/performance.md "Scaling".)
   std::vector<std::uint32_t> jslot;
   std::array<std::vector<double>, 3> force_j, torque_j;
   std::vector<std::uint8_t> touching;              // in contact at the last evaluation

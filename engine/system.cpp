@@ -291,6 +291,29 @@ void System::restore_from_checkpoint(RestartState state) {
   x_at_build_ = std::move(state.x_at_build);
   wall_at_build_ = std::move(state.wall_at_build);
   periodic_change_ = state.periodic_change;
+  // Files written while the engine grouped the j-side outputs by particle hold them
+  // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).
+  const std::size_t np = pairs.size();
+  if (pairs.jslot.size() != np) bad("jslot has " + std::to_string(pairs.jslot.size()) + " rows for " +
+                                    std::to_string(np) + " pairs");
+  bool identity = true;
+  for (std::size_t k = 0; k < np; ++k) {
+    if (pairs.jslot[k] >= np) bad("pair " + std::to_string(k) + ": jslot out of range");
+    identity = identity && pairs.jslot[k] == k;
+  }
+  if (!identity) {
+    for (int a = 0; a < 3; ++a)
+      if (pairs.force_j[a].size() != np || pairs.torque_j[a].size() != np) bad("j-side outputs do not match the pairs");
+    for (int a = 0; a < 3; ++a) {
+      std::vector<double> f(np), t(np);
+      for (std::size_t k = 0; k < np; ++k) {
+        f[k] = pairs.force_j[a][pairs.jslot[k]];
+        t[k] = pairs.torque_j[a][pairs.jslot[k]];
+      }
+      pairs.force_j[a] = std::move(f);
+      pairs.torque_j[a] = std::move(t);
+    }
+  }
   refresh_integration_factors();
   build_adjacency();
   dt_warning_.clear();
@@ -315,9 +338,9 @@ KernelParams System::kernel_params(bool setup_pass) const {
 void System::build_adjacency() {
   // Per-particle ranges for the force sums. Pairs are listed by their first member in
   // memory order, so particle i's pairs as "i" are the contiguous range
-  // [istart_[i], istart_[i+1]). Its pairs as "j" get the slots [jstart_[i],
-  // jstart_[i+1]) of the j-side outputs, in increasing pair index (pairs.jslot).
-  // Wall contacts by particle: wadj_[wstart_[i] .. wstart_[i+1]).
+  // [istart_[i], istart_[i+1]). Its pairs as "j" are jadj_[jstart_[i] .. jstart_[i+1]),
+  // in increasing pair index; the kernels write their j-side outputs at the pair index
+  // (jslot is the identity). Wall contacts by particle: wadj_[wstart_[i] .. wstart_[i+1]).
   const std::size_t n = particles.size(), np = pairs.size(), nw = wall_contacts.size();
   istart_.assign(n + 1, 0);
   jstart_.assign(n + 1, 0);
@@ -334,10 +357,13 @@ void System::build_adjacency() {
     wstart_[i + 1] += wstart_[i];
   }
   std::vector<std::uint32_t> fill(jstart_.begin(), jstart_.end() - 1);
-  for (std::size_t k = 0; k < np; ++k) pairs.jslot[k] = fill[pairs.j[k]]++;
+  jadj_.resize(np);
+  for (std::size_t k = 0; k < np; ++k) jadj_[fill[pairs.j[k]]++] = static_cast<std::uint32_t>(k);
   fill.assign(wstart_.begin(), wstart_.end() - 1);
   wadj_.resize(nw);
   for (std::size_t k = 0; k < nw; ++k) wadj_[fill[wall_contacts.i[k]]++] = static_cast<std::uint32_t>(k);
+  pairs.jslot.resize(np);
+  for (std::size_t k = 0; k < np; ++k) pairs.jslot[k] = static_cast<std::uint32_t>(k);
 }
 
 namespace {
@@ -360,9 +386,9 @@ void System::compute_forces(bool setup_pass) {
   t0 = Clock::now();
 
   // Per-particle sums in a fixed order -- pairs as i (by index), pairs as j (by
-  // index), walls, gravity -- the same bits for any thread count. The kernels wrote
-  // the j-side outputs grouped by particle, so both pair sums stream through memory.
-  // Open contacts carry zeros, which leave a sum unchanged.
+  // index), walls, gravity -- the same bits for any thread count. The i-side outputs
+  // stream through memory; the j-side ones are read through jadj_ (pairs of nearby
+  // particles, near in memory). Open contacts carry zeros, which leave a sum unchanged.
   auto& f = particles.force;
   auto& t = particles.torque;
   const Vec3 g = settings.gravity;
@@ -371,6 +397,8 @@ void System::compute_forces(bool setup_pass) {
   const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
   const double *Gx = pairs.force_j[0].data(), *Gy = pairs.force_j[1].data(), *Gz = pairs.force_j[2].data();
   const double *Ux = pairs.torque_j[0].data(), *Uy = pairs.torque_j[1].data(), *Uz = pairs.torque_j[2].data();
+  const std::size_t nj = jadj_.size();
+  constexpr std::size_t kPrefetch = 16;
 #pragma omp parallel for schedule(static) if (n > settings.parallel_min)
   for (std::int64_t ii = 0; ii < n; ++ii) {
     const std::size_t i = static_cast<std::size_t>(ii);
@@ -384,12 +412,22 @@ void System::compute_forces(bool setup_pass) {
       tz += Tz[k];
     }
     for (std::uint32_t e = jstart_[i]; e < jstart_[i + 1]; ++e) {
-      fx += Gx[e];
-      fy += Gy[e];
-      fz += Gz[e];
-      tx += Ux[e];
-      ty += Uy[e];
-      tz += Uz[e];
+      const std::uint32_t k = jadj_[e];
+      if (e + kPrefetch < nj) {  // scattered reads: ask for them ahead (no effect on values)
+        const std::uint32_t q = jadj_[e + kPrefetch];
+        __builtin_prefetch(Gx + q);
+        __builtin_prefetch(Gy + q);
+        __builtin_prefetch(Gz + q);
+        __builtin_prefetch(Ux + q);
+        __builtin_prefetch(Uy + q);
+        __builtin_prefetch(Uz + q);
+      }
+      fx += Gx[k];
+      fy += Gy[k];
+      fz += Gz[k];
+      tx += Ux[k];
+      ty += Uy[k];
+      tz += Uz[k];
     }
     for (std::uint32_t e = wstart_[i]; e < wstart_[i + 1]; ++e) {
       const std::uint32_t k = wadj_[e];

@@ -157,7 +157,7 @@ class System {
   std::vector<double> dtfm_, dtirot_;  // zero for glued and frozen particles
   std::vector<std::uint32_t> glued_;  // indices of glued and frozen particles
   // Per-particle contact ranges for the fixed-order force sums (build_adjacency).
-  std::vector<std::uint32_t> istart_, jstart_, wstart_, wadj_;
+  std::vector<std::uint32_t> istart_, jstart_, jadj_, wstart_, wadj_;
   KernelFeatures features_;
   double factors_dt_ = -1.0;
   bool is_setup_ = false;

@@ -8,7 +8,8 @@
 namespace qs::detail {
 
 // One particle-pair contact k of the list: geometry, then hertz, tangential and
-// rolling in LIGGGHTS' order. Writes force and torques of contact k (zero when open).
+// rolling in LIGGGHTS' order. Writes force and torques of contact k, both sides at
+// index k (zero when open).
 template <RollingModel R, bool Friction, bool Damping>
 inline void pair_contact(const Particles& p, const double (&L)[3], const PairConstants* pc, std::size_t nt,
                          const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
@@ -27,8 +28,7 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     if (kp.lifetime == HistoryLifetime::Contact) {
       for (int a = 0; a < 3; ++a) pl.shear[a][k] = pl.roll[a][k] = 0.0;
     }
-    const std::uint32_t js = pl.jslot[k];
-    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.force_j[a][js] = pl.torque_j[a][js] = 0.0;
+    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.force_j[a][k] = pl.torque_j[a][k] = 0.0;
     return;
   }
   pl.touching[k] = 1;
@@ -88,8 +88,8 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
   for (int a = 0; a < 3; ++a) {
     pl.force[a][k] = F[a];
     pl.torque_i[a][k] = ti[a];
-    pl.force_j[a][pl.jslot[k]] = -F[a];
-    pl.torque_j[a][pl.jslot[k]] = tj[a];
+    pl.force_j[a][k] = -F[a];
+    pl.torque_j[a][k] = tj[a];
   }
 }
 

@@ -5,8 +5,8 @@
 // are loaded, particle state read from a packed per-particle copy (pack_particles,
 // refreshed once per pair evaluation; 128-byte records loaded whole and transposed
 // on AVX-512) and pair constants gathered, the model evaluated with
-// masks instead of branches (contact_model_simd.hpp), and force, torque, history and
-// touching flag written back contiguously at offset k. The last n % W contacts go
+// masks instead of branches (contact_model_simd.hpp), and forces and torques of both
+// sides, history and touching flag written back contiguously at offset k. The last n % W contacts go
 // through a scalar tail that is the reference per-contact code (copied below, calling
 // the same contact_model.hpp functions). Each lane performs the scalar kernel's IEEE
 // operations in its order, so results agree bit for bit (tests/test_simd_kernels.cpp).
@@ -130,18 +130,6 @@ inline void store3(std::array<std::vector<double>, 3>& a, std::size_t k, const V
   v.x.store_unaligned(a[0].data() + k);
   v.y.store_unaligned(a[1].data() + k);
   v.z.store_unaligned(a[2].data() + k);
-}
-// The j-side outputs go to jslot[k + l] (grouped by particle j in the engine).
-inline void scatter3(std::array<std::vector<double>, 3>& a, const std::uint32_t* slot, const V3& v) {
-  alignas(64) double buf[3][W];
-  v.x.store_aligned(buf[0]);
-  v.y.store_aligned(buf[1]);
-  v.z.store_aligned(buf[2]);
-  for (std::size_t l = 0; l < W; ++l) {
-    a[0][slot[l]] = buf[0][l];
-    a[1][slot[l]] = buf[1][l];
-    a[2][slot[l]] = buf[2][l];
-  }
 }
 // Lane-wise: closed ? v : open_value.
 inline V3 select3(const BB& closed, const V3& v, const V3& open_value) {
@@ -315,8 +303,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
     }
     store3(pl.force, k, zero3);
     store3(pl.torque_i, k, zero3);
-    scatter3(pl.force_j, pl.jslot.data() + k, zero3);
-    scatter3(pl.torque_j, pl.jslot.data() + k, zero3);
+    store3(pl.force_j, k, zero3);
+    store3(pl.torque_j, k, zero3);
     return;
   }
 
@@ -398,8 +386,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   }
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
-  scatter3(pl.force_j, pl.jslot.data() + k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3));
-  scatter3(pl.torque_j, pl.jslot.data() + k, select3(closed, tj, zero3));
+  store3(pl.force_j, k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3));
+  store3(pl.torque_j, k, select3(closed, tj, zero3));
   store_touching(pl.touching.data() + k, closed);
 }
 
