@@ -391,6 +391,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   store_touching(pl.touching.data() + k, closed);
 }
 
+constexpr std::int64_t kRecordPrefetch = 2;  // batches ahead
+
 template <RollingModel R, bool Friction, bool Damping>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                PairList& pl) {
@@ -403,8 +405,21 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const double* pk = pack_particles(p, kp.parallel_min);
   // Contacts are independent: any thread count gives the same bits.
 #pragma omp parallel for schedule(static) if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
-  for (std::int64_t b = 0; b < nb; ++b)
+  for (std::int64_t b = 0; b < nb; ++b) {
+    // The partners' records are scattered (neighbours in space, near but not next in
+    // memory): fetch those of the batch after next now, so that their loads do not
+    // stall. (-17% of the run time at N = 59319, none at 2197 where they are cached;
+    // the i records stream and the hardware prefetches them.) No effect on values.
+    if (b + kRecordPrefetch < nb) {
+      const std::uint32_t* jn = pl.j.data() + static_cast<std::size_t>(b + kRecordPrefetch) * W;
+      for (std::size_t l = 0; l < W; ++l) {
+        const double* r = pk + kPackStride * static_cast<std::size_t>(jn[l]);
+        __builtin_prefetch(r);
+        __builtin_prefetch(r + 8);
+      }
+    }
     pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+  }
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);
 }
