@@ -1,13 +1,15 @@
 // Benchmark driver for perf/vs-liggghts.sh and the scaling table.
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
 //   qs_bench time STATE.lmp STEPS THREADS REPS [scalar]   median steps/s (JSON line)
-//   qs_bench export STATE.lmp DIR STEPS                   LIGGGHTS input for the same run
+//   qs_bench export STATE.lmp DIR STEPS                   LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
+//                                                        inputs for the same run, one data file
 //   qs_bench scale STATE.lmp THREADS                     cost per particle-step and memory
 //                                                        per particle, N = n k^3 (periodic copies)
 //   qs_bench features STATE.lmp STEPS THREADS             what skipping model parts buys
 // Materials and time step are the paper's (Table 1): rho 2650, E 70 GPa, nu 0.25,
 // e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
 #include <fmt/format.h>
+#include <fmt/os.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -275,6 +277,110 @@ int features(const std::string& state, std::int64_t steps, int threads) {
   return 0;
 }
 
+// Tsuji's fit of the Hertz dashpot factor alpha(e) (eta_n = alpha sqrt(m* k_n)), as
+// LAMMPS' pair granular documents it for `damping tsuji`.
+double tsuji_alpha(double e) {
+  return 1.2728 - 4.2783 * e + 11.087 * e * e - 22.348 * std::pow(e, 3) + 27.467 * std::pow(e, 4) -
+         18.022 * std::pow(e, 5) + 4.8218 * std::pow(e, 6);
+}
+
+// The e to give LAMMPS' `damping tsuji` so that its normal dashpot equals LIGGGHTS':
+// gamma_n = -2 sqrt(5/6) beta sqrt(S_n m*) with S_n = 2 Y* a = (3/2) k_n is
+// sqrt(5) |beta| sqrt(k_n m*), so alpha(e_L) = sqrt(5) |beta(e)|. alpha falls
+// monotonically on (0, 1]; bisection.
+double tsuji_equivalent_restitution(double e) {
+  const double target = std::sqrt(5.0) * -qs::damping_beta(e);
+  double lo = 1e-3, hi = 1.0;
+  for (int it = 0; it < 200; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (tsuji_alpha(mid) > target ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) throw qs::Error("median of no values");
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+
+// LAMMPS (Debian 29 Sep 2021) input for the same run as write_liggghts' in.lmp, on the
+// same data file (LIGGGHTS' atom_style granular rows are LAMMPS' atom_style sphere rows:
+// id type diameter density x y z; velocities id vx vy vz wx wy wz). The model is
+// pair granular hertz/material + damping tsuji + tangential mindlin + rolling sds, mapped
+// to the LIGGGHTS parameters as follows (docs/performance.md, "LAMMPS"):
+// - hertz/material E, nu: the same Y* = E / (2 (1 - nu^2)) and k_n = 4/3 Y* a, a = sqrt(R* delta).
+// - damping tsuji with e_L such that alpha(e_L) = sqrt(5) |beta(e)|: the same normal dashpot.
+// - tangential mindlin NULL (k_t a = 8 G* a, LIGGGHTS' k_t), x_gamma_t = sqrt(k_t / S_n) =
+//   sqrt(4 G* / Y*): the same tangential dashpot; mu the same.
+// - rolling sds k_roll gamma_roll mu_r: constants per type pair, where EPSD3's stiffness
+//   K_r k_n mu_r^2 R*^2 and dashpot 2 eta_r sqrt(I_r k_r) vary per contact; LAMMPS' torque
+//   is R* x pseudo-force with v_roll = R* w, so the per-contact equivalents are
+//   k_roll = K_r mu_r^2 k_n and gamma_roll = 2 eta_r sqrt(I_r k_roll) / R*; the medians over
+//   the touching contacts of the exported state are used. The cap mu_r |F_n| R* is the same.
+// The restitution is a variable (e_tsuji) so a run can override it (-var e_tsuji 0.8).
+void write_lammps(const qs::System& s, const std::string& dir, std::int64_t steps, const std::string& data_file) {
+  if (s.materials.ntypes() != 1) throw qs::Error("LAMMPS export: the bench writes one material only");
+  if (!s.walls.empty()) throw qs::Error("LAMMPS export: the bench writes no walls");
+  if (s.settings.rolling != qs::RollingModel::Epsd3) throw qs::Error("LAMMPS export: the bench maps EPSD3 only");
+  const qs::Material& m = s.materials.material(0);
+  const qs::PairCoefficients& c = s.materials.pair(0, 0);
+  const double Y = qs::effective_youngs(m, m), G = qs::effective_shear(m, m);
+  const double e_l = tsuji_equivalent_restitution(c.restitution);
+  const double x_gamma_t = std::sqrt(4.0 * G / Y);
+  const double Kr = s.settings.rolling_stiffness;
+  const auto& p = s.particles;
+  std::vector<double> k_roll, gamma_roll, k_n_all;
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    const std::size_t i = s.pairs.i[k], j = s.pairs.j[k];
+    double r2 = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double d = p.x[a][i] - (p.x[a][j] + s.pairs.image[a][k] * s.domain.length(a));
+      r2 += d * d;
+    }
+    const double delta = p.radius[i] + p.radius[j] - std::sqrt(r2);
+    if (delta <= 0) continue;
+    const double R = p.radius[i] * p.radius[j] / (p.radius[i] + p.radius[j]);
+    const double kn = 4.0 / 3.0 * Y * std::sqrt(R * delta);
+    const double ii = p.mass[i] * p.radius[i] * p.radius[i], ij = p.mass[j] * p.radius[j] * p.radius[j];
+    const double Ir = 1.4 * ii * ij / (ii + ij);
+    const double kr = Kr * c.rolling_friction * c.rolling_friction * kn;
+    k_roll.push_back(kr);
+    gamma_roll.push_back(2.0 * c.rolling_damping * std::sqrt(Ir * kr) / R);
+    k_n_all.push_back(kn);
+  }
+  const double kroll = median(k_roll), groll = median(gamma_roll);
+  auto out = fmt::output_file((std::filesystem::path(dir) / "in.lammps").string());
+  out.print("# LAMMPS input written by qs_bench export: the same state ({}), dt, skin and steps as in.lmp.\n",
+            data_file);
+  out.print("# Model mapping (perf/qs_bench.cpp, write_lammps): LIGGGHTS e = {} -> tsuji e_L = {:.10g} (same normal\n"
+            "# dashpot); x_gamma_t = {:.10g} (same tangential dashpot); EPSD3 K_r = {}, mu_r = {}, eta_r = {} ->\n"
+            "# sds k_roll = {:.6g} N/m, gamma_roll = {:.6g} kg/s, the medians of the per-contact equivalents over\n"
+            "# {} touching contacts (k_roll from {:.4g} to {:.4g} N/m).\n",
+            c.restitution, e_l, x_gamma_t, Kr, c.rolling_friction, c.rolling_damping, kroll, groll, k_roll.size(),
+            *std::min_element(k_roll.begin(), k_roll.end()), *std::max_element(k_roll.begin(), k_roll.end()));
+  out.print("units si\natom_style sphere\n");
+  out.print("boundary {} {} {}\n", s.domain.periodic[0] ? "p" : "f", s.domain.periodic[1] ? "p" : "f",
+            s.domain.periodic[2] ? "p" : "f");
+  out.print("comm_modify vel yes\nprocessors * * *\n");
+  out.print("read_data {}\n", data_file);
+  out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", s.settings.skin);
+  out.print("variable e_tsuji index {:.17g}\n", e_l);
+  out.print("pair_style granular\n");
+  out.print("pair_coeff * * hertz/material {:.17g} ${{e_tsuji}} {:.17g} damping tsuji tangential mindlin NULL {:.17g} {:.17g} "
+            "rolling sds {:.17g} {:.17g} {:.17g}\n",
+            m.youngs_modulus, m.poisson_ratio, x_gamma_t, c.friction, kroll, groll, c.rolling_friction);
+  out.print("timestep {:.17g}\n", s.settings.dt);
+  out.print("fix integr all nve/sphere\n");
+  out.print("compute pv all pressure NULL virial\n");
+  out.print("thermo_style custom step atoms ke c_pv[1] c_pv[2] c_pv[3] c_pv[4] c_pv[5] c_pv[6] vol\n");
+  out.print("thermo_modify format float %.17g norm no lost error\n");
+  out.print("thermo {}\n", std::max<std::int64_t>(1, steps));
+  out.print("run {}\n", steps);
+  fmt::print("LAMMPS: e_L {:.10g}, x_gamma_t {:.10g}, k_roll {:.6g} N/m, gamma_roll {:.6g} kg/s ({} contacts)\n", e_l,
+             x_gamma_t, kroll, groll, k_roll.size());
+}
+
 int export_run(const std::string& state, const std::string& dir, std::int64_t steps) {
   qs::System s = load(state);
   s.setup();
@@ -284,7 +390,8 @@ int export_run(const std::string& state, const std::string& dir, std::int64_t st
   e.dump_every = 0;
   e.processors = "* * *";
   qs::write_liggghts(s, dir, e);
-  fmt::print("wrote {}/in.lmp and data.lmp ({} steps)\n", dir, steps);
+  write_lammps(s, dir, steps, e.data_file);
+  fmt::print("wrote {}/in.lmp, in.lammps and data.lmp ({} steps)\n", dir, steps);
   return 0;
 }
 
