@@ -19,7 +19,7 @@
 # the dashpot, and sds rolling is a spring-dashpot-slider with one stiffness and damping
 # for all contacts (the medians of EPSD3's per-contact values), not EPSD3. Its end mean
 # stress is therefore expected to differ slightly: the deviation from quicksand's is
-# recorded, and a deviation above LAMMPS_STRESS_BOUND (default 0.05) only warns. One
+# recorded, and a deviation above LAMMPS_STRESS_BOUND (default 0.02) only warns. One
 # extra untimed LAMMPS run with the nominal restitution (tsuji e = LIGGGHTS' e) shows how
 # much the damping choice alone moves it.
 set -euo pipefail
@@ -73,7 +73,7 @@ echo "LAMMPS, 1 rank, nominal restitution (untimed)..."
 e_nominal=$(sed -n 's/^# Model mapping.*LIGGGHTS e = \([0-9.eE+-]*\) .*/\1/p' "$work/in.lammps")
 (cd "$work" && mpirun --allow-run-as-root -np 1 lmp -in in.lammps -var e_tsuji "$e_nominal" -log lmplog.nominal > lmpscreen.nominal 2>&1)
 
-LAMMPS_STRESS_BOUND=${LAMMPS_STRESS_BOUND:-0.05} /usr/bin/python3 - "$work" "$steps" "$reps" "$lammps_version" "$e_nominal" "$load_start" <<'PY'
+LAMMPS_STRESS_BOUND=${LAMMPS_STRESS_BOUND:-0.02} /usr/bin/python3 - "$work" "$steps" "$reps" "$lammps_version" "$e_nominal" "$load_start" <<'PY'
 import json, re, statistics, sys, platform, os
 work, steps, reps, lmp_version, e_nominal = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], float(sys.argv[5])
 load = {"start": sys.argv[6], "end": " ".join(open("/proc/loadavg").read().split()[:3])}
