@@ -240,16 +240,7 @@ void System::rebuild() {
   periodic_change_ = 0.0;
 }
 
-bool System::needs_rebuild() const {
-  double maxd2 = 0.0;
-  const std::int64_t n = static_cast<std::int64_t>(particles.size());
-#pragma omp parallel for schedule(static) reduction(max : maxd2) if (n > settings.parallel_min)
-  for (std::int64_t i = 0; i < n; ++i) {
-    const double dx = particles.x[0][i] - x_at_build_[0][i];
-    const double dy = particles.x[1][i] - x_at_build_[1][i];
-    const double dz = particles.x[2][i] - x_at_build_[2][i];
-    maxd2 = std::max(maxd2, dx * dx + dy * dy + dz * dz);
-  }
+bool System::needs_rebuild(double maxd2) const {
   const double skin = settings.skin;
   // Pairs: each member may have moved sqrt(maxd2), a periodic image by the change of L.
   const double budget = skin - periodic_change_;
@@ -371,7 +362,7 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 }  // namespace
 
-void System::compute_forces(bool setup_pass) {
+void System::compute_forces(bool setup_pass, bool then_kick) {
   const KernelParams kp = kernel_params(setup_pass);
   auto t0 = Clock::now();
   if (settings.kernel == KernelFlavour::Simd) pair_forces_simd(particles, domain, materials, kp, pairs);
@@ -399,6 +390,12 @@ void System::compute_forces(bool setup_pass) {
   const double *Ux = pairs.torque_j[0].data(), *Uy = pairs.torque_j[1].data(), *Uz = pairs.torque_j[2].data();
   const std::size_t nj = jadj_.size();
   constexpr std::size_t kPrefetch = 16;
+  // With then_kick, the second half kick of advance() follows each particle's sum
+  // (the same operations as kick(false), on the values just stored).
+  const double* dtfm = dtfm_.data();
+  const double* dtir = dtirot_.data();
+  double *vx = particles.v[0].data(), *vy = particles.v[1].data(), *vz = particles.v[2].data();
+  double *wx = particles.omega[0].data(), *wy = particles.omega[1].data(), *wz = particles.omega[2].data();
 #pragma omp parallel for schedule(static) if (n > settings.parallel_min)
   for (std::int64_t ii = 0; ii < n; ++ii) {
     const std::size_t i = static_cast<std::size_t>(ii);
@@ -450,6 +447,14 @@ void System::compute_forces(bool setup_pass) {
     t[0][i] = tx;
     t[1][i] = ty;
     t[2][i] = tz;
+    if (then_kick) {
+      vx[i] += dtfm[i] * fx;
+      vy[i] += dtfm[i] * fy;
+      vz[i] += dtfm[i] * fz;
+      wx[i] += dtir[i] * tx;
+      wy[i] += dtir[i] * ty;
+      wz[i] += dtir[i] * tz;
+    }
   }
   // Wall forces: minus the wall contact forces, plus the contact force on the glued
   // layer (part of the wall), summed in a fixed order.
@@ -479,9 +484,11 @@ void System::impose_glued_motion() {
   }
 }
 
-void System::kick(bool drift) {
+double System::kick(bool drift) {
   // v += dt/2 f/m (and x += dt v); w += dt/2 tau / (0.4 m r^2): element-wise the same
-  // operations as nve/sphere, over contiguous arrays, in one parallel region.
+  // operations as nve/sphere, over contiguous arrays, in one parallel region. With the
+  // drift it also returns the largest squared displacement since the last neighbour
+  // build (for needs_rebuild).
   const double dt = settings.dt;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   const double* dtfm = dtfm_.data();
@@ -491,20 +498,35 @@ void System::kick(bool drift) {
   double *wx = particles.omega[0].data(), *wy = particles.omega[1].data(), *wz = particles.omega[2].data();
   const double *fx = particles.force[0].data(), *fy = particles.force[1].data(), *fz = particles.force[2].data();
   const double *tx = particles.torque[0].data(), *ty = particles.torque[1].data(), *tz = particles.torque[2].data();
+  if (!drift) {
 #pragma omp parallel for simd schedule(static) if (n > settings.parallel_min)
+    for (std::int64_t i = 0; i < n; ++i) {
+      vx[i] += dtfm[i] * fx[i];
+      vy[i] += dtfm[i] * fy[i];
+      vz[i] += dtfm[i] * fz[i];
+      wx[i] += dtir[i] * tx[i];
+      wy[i] += dtir[i] * ty[i];
+      wz[i] += dtir[i] * tz[i];
+    }
+    return 0.0;
+  }
+  const double *bx = x_at_build_[0].data(), *by = x_at_build_[1].data(), *bz = x_at_build_[2].data();
+  double maxd2 = 0.0;
+#pragma omp parallel for simd schedule(static) reduction(max : maxd2) if (n > settings.parallel_min)
   for (std::int64_t i = 0; i < n; ++i) {
     vx[i] += dtfm[i] * fx[i];
     vy[i] += dtfm[i] * fy[i];
     vz[i] += dtfm[i] * fz[i];
-    if (drift) {
-      xx[i] += dt * vx[i];
-      xy[i] += dt * vy[i];
-      xz[i] += dt * vz[i];
-    }
+    xx[i] += dt * vx[i];
+    xy[i] += dt * vy[i];
+    xz[i] += dt * vz[i];
     wx[i] += dtir[i] * tx[i];
     wy[i] += dtir[i] * ty[i];
     wz[i] += dtir[i] * tz[i];
+    const double dx = xx[i] - bx[i], dy = xy[i] - by[i], dz = xz[i] - bz[i];
+    maxd2 = std::max(maxd2, dx * dx + dy * dy + dz * dz);
   }
+  return maxd2;
 }
 
 void System::check_stability() const {
@@ -520,18 +542,17 @@ void System::advance() {
   guards::check_wall_speeds(*this, false);  // a servo may have changed them
   impose_glued_motion();
   // (1) first half kick and drift; (2) walls move, glued particles with them (drift)
-  kick(true);
+  const double maxd2 = kick(true);
   for (auto& w : walls) w.position += dt * w.velocity[w.axis];
   times.integrate += since(t0);
   // (3) neighbour lists
   t0 = Clock::now();
-  if (needs_rebuild()) rebuild();
+  if (needs_rebuild(maxd2)) rebuild();
   times.neighbor += since(t0);
-  // (4) forces at x(n+1), v(n+1/2)
-  compute_forces(false);
-  // (5) second half kick
+  // (4) forces at x(n+1), v(n+1/2), and (5) the second half kick, particle by
+  // particle right after its sum (timed as the gather)
+  compute_forces(false, true);
   t0 = Clock::now();
-  kick(false);
   ++step;
   time = static_cast<double>(step) * dt;
   times.integrate += since(t0);

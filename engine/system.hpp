@@ -140,11 +140,11 @@ class System {
   void restore_from_checkpoint(RestartState state);
 
  private:
-  void compute_forces(bool setup_pass);
+  void compute_forces(bool setup_pass, bool then_kick = false);
   void rebuild();
-  bool needs_rebuild() const;
+  bool needs_rebuild(double maxd2) const;
   void refresh_integration_factors();
-  void kick(bool drift);
+  double kick(bool drift);
   void impose_glued_motion();
   void check_glued_layout() const;
   void build_adjacency();
