@@ -49,7 +49,7 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
   const std::pair<const char*, double> rows[] = {{"neighbour build and sort", t.neighbor},
                                                  {"pair kernel", t.pair},
                                                  {"wall kernel", t.wall},
-                                                 {"force gather", t.gather},
+                                                 {"gather + second kick", t.gather},
                                                  {"integration", t.integrate},
                                                  {"stability guards", t.guards},
                                                  {"output (I/O)", io_seconds},

@@ -458,8 +458,18 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
       write3(g.loc, "force", pl.force);
       write3(g.loc, "torque_i", pl.torque_i);
       write1(g.loc, "jslot", pl.jslot);
-      write3(g.loc, "force_j", pl.force_j);
-      write3(g.loc, "torque_j", pl.torque_j);
+      // The j-side records are stored as the two Px3 datasets they hold.
+      std::array<std::vector<double>, 3> fj, tj;
+      for (int a = 0; a < 3; ++a) {
+        fj[a].resize(pl.size());
+        tj[a].resize(pl.size());
+        for (std::size_t k = 0; k < pl.size(); ++k) {
+          fj[a][k] = pl.force_j(a, k);
+          tj[a][k] = pl.torque_j(a, k);
+        }
+      }
+      write3(g.loc, "force_j", fj);
+      write3(g.loc, "torque_j", tj);
       write1(g.loc, "touching", pl.touching);
     }
     {
@@ -792,8 +802,14 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
       pl.force = read3<double>(g.loc, "force", np);
       pl.torque_i = read3<double>(g.loc, "torque_i", np);
       pl.jslot = read1<std::uint32_t>(g.loc, "jslot", np);
-      pl.force_j = read3<double>(g.loc, "force_j", np);
-      pl.torque_j = read3<double>(g.loc, "torque_j", np);
+      const auto fj = read3<double>(g.loc, "force_j", np);
+      const auto tj = read3<double>(g.loc, "torque_j", np);
+      pl.jside.assign(PairList::kJside * np, 0.0);
+      for (std::size_t k = 0; k < np; ++k)
+        for (std::size_t a = 0; a < 3; ++a) {
+          pl.jside[PairList::kJside * k + a] = fj[a][k];
+          pl.jside[PairList::kJside * k + 3 + a] = tj[a][k];
+        }
       pl.touching = read1<std::uint8_t>(g.loc, "touching", np);
     }
     {

@@ -6,15 +6,14 @@ void PairList::clear() {
   i.clear();
   j.clear();
   jslot.clear();
+  jside.clear();
   touching.clear();
   for (int a = 0; a < 3; ++a) {
     image[a].clear();
-    force_j[a].clear();
     shear[a].clear();
     roll[a].clear();
     force[a].clear();
     torque_i[a].clear();
-    torque_j[a].clear();
   }
 }
 
@@ -23,14 +22,13 @@ void PairList::push(std::uint32_t a, std::uint32_t b, std::array<std::int8_t, 3>
   i.push_back(a);
   j.push_back(b);
   touching.push_back(0);
+  jside.resize(jside.size() + kJside, 0.0);
   for (int c = 0; c < 3; ++c) {
     image[c].push_back(img[static_cast<std::size_t>(c)]);
     shear[c].push_back(0.0);
     roll[c].push_back(0.0);
     force[c].push_back(0.0);
     torque_i[c].push_back(0.0);
-    force_j[c].push_back(0.0);
-    torque_j[c].push_back(0.0);
   }
 }
 

@@ -3,10 +3,26 @@
 // same arrays, contiguous, and is carried across rebuilds by particle id.
 #pragma once
 #include <array>
+#include <cstddef>
+#include <new>
 #include <cstdint>
 #include <vector>
 
 namespace qs {
+
+// Allocator of cache-line-aligned storage (for arrays of 64-byte records).
+template <class T>
+struct LineAllocator {
+  using value_type = T;
+  static constexpr std::size_t kLine = 64;
+  LineAllocator() = default;
+  template <class U>
+  LineAllocator(const LineAllocator<U>&) {}
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{kLine})); }
+  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t{kLine}); }
+  template <class U>
+  bool operator==(const LineAllocator<U>&) const { return true; }
+};
 
 // When pair history is forgotten.
 //   Contact:  as soon as a contact opens (physically clean; default).
@@ -21,13 +37,17 @@ struct PairList {
   std::array<std::vector<double>, 3> roll;         // rolling torque history M_h
   std::array<std::vector<double>, 3> force;        // force on i, at index k
   std::array<std::vector<double>, 3> torque_i;     // torque on i, at index k
-  // The j-side outputs (force_j = -force, torque_j) of pair k, at slot jslot[k]. The
-  // engine keeps jslot the identity (System::build_adjacency): the kernels write both
-  // sides at k, contiguously, and the per-particle sums read a particle's j-side
-  // entries through an index. (Scattering them into per-particle groups cost more,
-  // at every step, than the indexed reads save: docs/performance.md "Scaling".)
+  // The j-side outputs of pair k (force_j = -force, torque_j) as one 64-byte record at
+  // jside[kJside * jslot[k]]: fx fy fz tx ty tz 0 0. The engine keeps jslot the
+  // identity (System::build_adjacency): the kernels write both sides at k, and the
+  // per-particle sums read a particle's j-side records through an index, one cache
+  // line per pair. (Scattering them into per-particle groups cost more, at every step,
+  // than the indexed reads save: docs/performance.md "Scaling".)
+  static constexpr std::size_t kJside = 8;
   std::vector<std::uint32_t> jslot;
-  std::array<std::vector<double>, 3> force_j, torque_j;
+  std::vector<double, LineAllocator<double>> jside;
+  double force_j(int a, std::size_t k) const { return jside[kJside * k + static_cast<std::size_t>(a)]; }
+  double torque_j(int a, std::size_t k) const { return jside[kJside * k + 3 + static_cast<std::size_t>(a)]; }
   std::vector<std::uint8_t> touching;              // in contact at the last evaluation
 
   std::size_t size() const { return i.size(); }

@@ -293,17 +293,12 @@ void System::restore_from_checkpoint(RestartState state) {
     identity = identity && pairs.jslot[k] == k;
   }
   if (!identity) {
-    for (int a = 0; a < 3; ++a)
-      if (pairs.force_j[a].size() != np || pairs.torque_j[a].size() != np) bad("j-side outputs do not match the pairs");
-    for (int a = 0; a < 3; ++a) {
-      std::vector<double> f(np), t(np);
-      for (std::size_t k = 0; k < np; ++k) {
-        f[k] = pairs.force_j[a][pairs.jslot[k]];
-        t[k] = pairs.torque_j[a][pairs.jslot[k]];
-      }
-      pairs.force_j[a] = std::move(f);
-      pairs.torque_j[a] = std::move(t);
-    }
+    if (pairs.jside.size() != PairList::kJside * np) bad("j-side outputs do not match the pairs");
+    decltype(pairs.jside) moved(pairs.jside.size());
+    for (std::size_t k = 0; k < np; ++k)
+      for (std::size_t q = 0; q < PairList::kJside; ++q)
+        moved[PairList::kJside * k + q] = pairs.jside[PairList::kJside * pairs.jslot[k] + q];
+    pairs.jside = std::move(moved);
   }
   refresh_integration_factors();
   build_adjacency();
@@ -386,8 +381,8 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   const double *Fx = pairs.force[0].data(), *Fy = pairs.force[1].data(), *Fz = pairs.force[2].data();
   const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
-  const double *Gx = pairs.force_j[0].data(), *Gy = pairs.force_j[1].data(), *Gz = pairs.force_j[2].data();
-  const double *Ux = pairs.torque_j[0].data(), *Uy = pairs.torque_j[1].data(), *Uz = pairs.torque_j[2].data();
+  const double* J = pairs.jside.data();
+  constexpr std::size_t kJ = PairList::kJside;
   const std::size_t nj = jadj_.size();
   constexpr std::size_t kPrefetch = 16;
   // With then_kick, the second half kick of advance() follows each particle's sum
@@ -410,21 +405,15 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
     }
     for (std::uint32_t e = jstart_[i]; e < jstart_[i + 1]; ++e) {
       const std::uint32_t k = jadj_[e];
-      if (e + kPrefetch < nj) {  // scattered reads: ask for them ahead (no effect on values)
-        const std::uint32_t q = jadj_[e + kPrefetch];
-        __builtin_prefetch(Gx + q);
-        __builtin_prefetch(Gy + q);
-        __builtin_prefetch(Gz + q);
-        __builtin_prefetch(Ux + q);
-        __builtin_prefetch(Uy + q);
-        __builtin_prefetch(Uz + q);
-      }
-      fx += Gx[k];
-      fy += Gy[k];
-      fz += Gz[k];
-      tx += Ux[k];
-      ty += Uy[k];
-      tz += Uz[k];
+      // Scattered reads, one cache line each: ask for them ahead (no effect on values).
+      if (e + kPrefetch < nj) __builtin_prefetch(J + kJ * jadj_[e + kPrefetch]);
+      const double* r = J + kJ * k;
+      fx += r[0];
+      fy += r[1];
+      fz += r[2];
+      tx += r[3];
+      ty += r[4];
+      tz += r[5];
     }
     for (std::uint32_t e = wstart_[i]; e < wstart_[i + 1]; ++e) {
       const std::uint32_t k = wadj_[e];

@@ -28,8 +28,8 @@ struct PhaseTimes {
   double neighbor = 0;   // rebuild checks, sorting, list building, history transfer
   double pair = 0;       // particle-pair kernel
   double wall = 0;       // particle-wall kernel
-  double gather = 0;     // per-particle sums of contact forces, gravity
-  double integrate = 0;  // velocity Verlet, wall and glued motion
+  double gather = 0;     // per-particle sums of contact forces, gravity, and the second half kick
+  double integrate = 0;  // first half kick and drift (with the displacement check), wall and glued motion
   double guards = 0;     // stability guards (engine/guards.hpp)
   double total() const { return neighbor + pair + wall + gather + integrate + guards; }
 };

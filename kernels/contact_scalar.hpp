@@ -28,7 +28,9 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     if (kp.lifetime == HistoryLifetime::Contact) {
       for (int a = 0; a < 3; ++a) pl.shear[a][k] = pl.roll[a][k] = 0.0;
     }
-    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.force_j[a][k] = pl.torque_j[a][k] = 0.0;
+    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = 0.0;
+    double* js = pl.jside.data() + PairList::kJside * k;
+    for (std::size_t q = 0; q < PairList::kJside; ++q) js[q] = 0.0;
     return;
   }
   pl.touching[k] = 1;
@@ -85,12 +87,14 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     ti = ti - M;
     tj = tj + M;
   }
+  double* js = pl.jside.data() + PairList::kJside * k;
   for (int a = 0; a < 3; ++a) {
     pl.force[a][k] = F[a];
     pl.torque_i[a][k] = ti[a];
-    pl.force_j[a][k] = -F[a];
-    pl.torque_j[a][k] = tj[a];
+    js[a] = -F[a];
+    js[3 + a] = tj[a];
   }
+  js[6] = js[7] = 0.0;
 }
 
 // Particle-wall contact of LIGGGHTS fix wall/gran (primitive planes): R* = r_i,

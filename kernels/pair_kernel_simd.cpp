@@ -200,6 +200,27 @@ inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
   col[7] = _mm512_maskz_shuffle_f64x2(0xFF, u[3], u[7], 0xEE);
 }
 #endif
+// The W lanes' j-side records (PairList::jside: fx fy fz tx ty tz 0 0 per pair) at
+// dst: on AVX-512 one 8x8 transpose and eight full-line stores.
+inline void store_jside(double* dst, const V3& f, const V3& t) {
+  static_assert(PairList::kJside == 8);
+#if XSIMD_WITH_AVX512F
+  const __m512d zero = _mm512_setzero_pd();
+  const __m512d row[8] = {f.x, f.y, f.z, t.x, t.y, t.z, zero, zero};
+  __m512d col[8];
+  transpose8(row, col);
+  for (std::size_t l = 0; l < 8; ++l) _mm512_storeu_pd(dst + 8 * l, col[l]);
+#else
+  alignas(kAlign) double buf[6][W];
+  f.x.store_aligned(buf[0]), f.y.store_aligned(buf[1]), f.z.store_aligned(buf[2]);
+  t.x.store_aligned(buf[3]), t.y.store_aligned(buf[4]), t.z.store_aligned(buf[5]);
+  for (std::size_t l = 0; l < W; ++l) {
+    for (std::size_t q = 0; q < 6; ++q) dst[8 * l + q] = buf[q][l];
+    dst[8 * l + 6] = dst[8 * l + 7] = 0.0;
+  }
+#endif
+}
+
 template <bool Omega>
 inline PackedState load_state(const double* pk, const Lanes& l) {
   PackedState s;
@@ -303,8 +324,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
     }
     store3(pl.force, k, zero3);
     store3(pl.torque_i, k, zero3);
-    store3(pl.force_j, k, zero3);
-    store3(pl.torque_j, k, zero3);
+    double* js = pl.jside.data() + PairList::kJside * k;
+    for (std::size_t q = 0; q < PairList::kJside * W; q += W) zero.store_unaligned(js + q);
     return;
   }
 
@@ -386,8 +407,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   }
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
-  store3(pl.force_j, k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3));
-  store3(pl.torque_j, k, select3(closed, tj, zero3));
+  store_jside(pl.jside.data() + PairList::kJside * k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3),
+              select3(closed, tj, zero3));
   store_touching(pl.touching.data() + k, closed);
 }
 

@@ -5,7 +5,8 @@
 # sample at p ~ 100 kPa with the paper's materials and dt = 2e-9 s, exports the same
 # state to LIGGGHTS (in.lmp) and LAMMPS (in.lammps, same data file), then times
 # quicksand with 1 and 2 threads, LIGGGHTS with 1 and 2 MPI ranks and LAMMPS with 1 and
-# 2 MPI ranks on the same steps, REPS runs each, and prints medians and ratios. Writes
+# 2 MPI ranks on the same steps, in REPS interleaved rounds (each configuration once per
+# round, so all sample the same spells of load), and prints medians and ratios. Writes
 # perf/results/vs-liggghts.json. quicksand and LIGGGHTS must end at the same mean stress
 # (1e-6 relative; the exit status says), so the speed is for the same work. Run it on a
 # quiet machine.
@@ -53,20 +54,25 @@ trap 'rm -rf "$work"' EXIT
 build/qs_bench export "$state" "$work" "$steps" > "$work/export.txt"
 
 load_start=$(cut -d' ' -f1-3 /proc/loadavg)
-for t in 1 2; do
-  echo "quicksand, $t thread(s), $reps runs of $steps steps..."
-  build/qs_bench time "$state" "$steps" "$t" "$reps" > "$work/qs_$t.json"
-done
-for r in 1 2; do
-  for k in $(seq "$reps"); do
-    echo "LIGGGHTS, $r rank(s), run $k of $reps..."
-    (cd "$work" && mpirun --allow-run-as-root --oversubscribe -np "$r" liggghts -in in.lmp -log "log.$r.$k" > "screen.$r.$k" 2>&1)
+# One MPI run of CODE (liggghts or lmp) on INPUT with R ranks; log in $work/LOG.
+time_mpi() {
+  local code=$1 input=$2 r=$3 log=$4
+  (cd "$work" && mpirun --allow-run-as-root --oversubscribe -np "$r" "$code" -in "$input" -log "$log" > "screen.$log" 2>&1)
+}
+# Interleaved rounds: every configuration runs once per round, so all of them sample
+# the same spells of load on this shared host (the medians compare like with like).
+for k in $(seq "$reps"); do
+  for t in 1 2; do
+    echo "round $k of $reps: quicksand, $t thread(s), $steps steps..."
+    build/qs_bench time "$state" "$steps" "$t" 1 > "$work/qs_$t.$k.json"
   done
-done
-for r in 1 2; do
-  for k in $(seq "$reps"); do
-    echo "LAMMPS, $r rank(s), run $k of $reps..."
-    (cd "$work" && mpirun --allow-run-as-root --oversubscribe -np "$r" lmp -in in.lammps -log "lmplog.$r.$k" > "lmpscreen.$r.$k" 2>&1)
+  for r in 1 2; do
+    echo "round $k of $reps: LIGGGHTS, $r rank(s)..."
+    time_mpi liggghts in.lmp "$r" "log.$r.$k"
+  done
+  for r in 1 2; do
+    echo "round $k of $reps: LAMMPS, $r rank(s)..."
+    time_mpi lmp in.lammps "$r" "lmplog.$r.$k"
   done
 done
 echo "LAMMPS, 1 rank, nominal restitution (untimed)..."
@@ -94,11 +100,16 @@ def parse(path):
     last = {k.removeprefix("c_"): v for k, v in zip(hdr, rows[-1])}
     return int(m.group(3)) / float(m.group(1)), (last["pv[1]"] + last["pv[2]"] + last["pv[3]"]) / 3
 
-qs = {t: json.load(open(f"{work}/qs_{t}.json")) for t in (1, 2)}
-lig, lig_p, lmp, lmp_p, lmp_runs = {}, {}, {}, {}, {}
+qs = {}
+for t in (1, 2):
+    runs = [json.load(open(f"{work}/qs_{t}.{k}.json")) for k in range(1, reps + 1)]
+    qs[t] = dict(runs[0], runs=[x["steps_per_s"] for x in runs],
+                 steps_per_s=statistics.median(x["steps_per_s"] for x in runs))
+    qs[t]["ns_per_contact"] = 1e9 * t / (qs[t]["steps_per_s"] * qs[t]["contacts_per_particle"] * qs[t]["particles"])
+lig, lig_p, lig_runs, lmp, lmp_p, lmp_runs = {}, {}, {}, {}, {}, {}
 for r in (1, 2):
     runs = [parse(f"{work}/log.{r}.{k}") for k in range(1, reps + 1)]
-    lig[r], lig_p[r] = statistics.median(x for x, _ in runs), runs[-1][1]
+    lig[r], lig_p[r], lig_runs[r] = statistics.median(x for x, _ in runs), runs[-1][1], [x for x, _ in runs]
     runs = [parse(f"{work}/lmplog.{r}.{k}") for k in range(1, reps + 1)]
     lmp[r], lmp_p[r], lmp_runs[r] = statistics.median(x for x, _ in runs), runs[-1][1], [x for x, _ in runs]
 _, lmp_p_nominal = parse(f"{work}/lmplog.nominal")
@@ -132,7 +143,9 @@ res = {
   "mean_stress_end_lammps_nominal_restitution": lmp_p_nominal,
   "lammps_nominal_restitution_relative_deviation": dev_lmp_nominal,
   "quicksand_runs_steps_per_s": {1: qs[1]["runs"], 2: qs[2]["runs"]},
+  "liggghts_runs_steps_per_s": lig_runs,
   "lammps_runs_steps_per_s": lmp_runs,
+  "timing_order": "interleaved rounds: quicksand 1t, 2t, LIGGGHTS 1r, 2r, LAMMPS 1r, 2r, repeated",
   "load_average_1_5_15_min": load,
   "lammps_version": lmp_version, "lammps_pair_granular_available": True,
   "lammps_pair_coeff": lmp_coeff, "lammps_mapping": mapping,

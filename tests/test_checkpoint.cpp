@@ -70,8 +70,8 @@ void run_to(qs::System& s, std::int64_t until) {
   }
 }
 
-template <class T>
-bool same(const std::vector<T>& a, const std::vector<T>& b) {
+template <class T, class A>
+bool same(const std::vector<T, A>& a, const std::vector<T, A>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 template <class T>
@@ -99,7 +99,7 @@ void expect_identical(const qs::System& a, const qs::System& b) {
   EXPECT_TRUE(same(l.shear, m.shear)) << "tangential history";
   EXPECT_TRUE(same(l.roll, m.roll)) << "rolling history";
   EXPECT_TRUE(same(l.force, m.force) && same(l.torque_i, m.torque_i)) << "pair forces";
-  EXPECT_TRUE(same(l.jslot, m.jslot) && same(l.force_j, m.force_j) && same(l.torque_j, m.torque_j)) << "j side";
+  EXPECT_TRUE(same(l.jslot, m.jslot) && same(l.jside, m.jside)) << "j side";
   EXPECT_TRUE(same(l.touching, m.touching));
   const qs::WallContactList &u = a.wall_contacts, &w = b.wall_contacts;
   EXPECT_TRUE(same(u.wall, w.wall) && same(u.i, w.i)) << "wall contact list";

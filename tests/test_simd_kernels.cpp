@@ -272,7 +272,8 @@ std::uint64_t ordered(double x) {
   return (u >> 63) ? ~u : (u | (1ull << 63));
 }
 
-void compare(const std::vector<double>& ref, const std::vector<double>& got, Diff& d) {
+template <class A>
+void compare(const std::vector<double, A>& ref, const std::vector<double, A>& got, Diff& d) {
   d.values += ref.size();
   for (std::size_t k = 0; k < ref.size(); ++k) {
     if (std::bit_cast<std::uint64_t>(ref[k]) == std::bit_cast<std::uint64_t>(got[k])) continue;
@@ -299,7 +300,7 @@ Diff compare_pairs(const PairList& ref, const PairList& got, std::size_t& touch)
   Diff d;
   compare(ref.force, got.force, d);
   compare(ref.torque_i, got.torque_i, d);
-  compare(ref.torque_j, got.torque_j, d);
+  compare(ref.jside, got.jside, d);  // force_j, torque_j (and the zero padding)
   compare(ref.shear, got.shear, d);
   compare(ref.roll, got.roll, d);
   touch = touching_mismatches(ref.touching, got.touching);
