@@ -144,6 +144,7 @@ res = {
   "lammps_nominal_restitution_relative_deviation": dev_lmp_nominal,
   "quicksand_runs_steps_per_s": {1: qs[1]["runs"], 2: qs[2]["runs"]},
   "liggghts_runs_steps_per_s": lig_runs,
+  "ratio_vs_liggghts_per_round": {t: [q / l for q, l in zip(qs[t]["runs"], lig_runs[t])] for t in (1, 2)},
   "lammps_runs_steps_per_s": lmp_runs,
   "timing_order": "interleaved rounds: quicksand 1t, 2t, LIGGGHTS 1r, 2r, LAMMPS 1r, 2r, repeated",
   "load_average_1_5_15_min": load,
@@ -172,6 +173,9 @@ print(f"{'LIGGGHTS steps/s':24}{lig[1]:>14.1f}{lig[2]:>14.1f}")
 print(f"{'LAMMPS steps/s':24}{lmp[1]:>14.1f}{lmp[2]:>14.1f}")
 print(f"{'ratio vs LIGGGHTS':24}{res['ratio_1t_vs_1r']:>14.2f}{res['ratio_2t_vs_2r']:>14.2f}")
 print(f"{'ratio vs LAMMPS':24}{res['ratio_1t_vs_lammps_1r']:>14.2f}{res['ratio_2t_vs_lammps_2r']:>14.2f}")
+for t in (1, 2):
+    rr = res["ratio_vs_liggghts_per_round"][t]
+    print(f"ratio vs LIGGGHTS round by round, {t} core(s): " + " ".join(f"{x:.2f}" for x in rr) + f" (median {statistics.median(rr):.2f})")
 print(f"contacts/particle {res['contacts_per_particle']:.3f}, {res['ns_per_contact_1t']:.1f} ns per contact-step (1 thread), SIMD {res['simd_architecture']}")
 print(f"end mean stress: quicksand {p_qs:.10g} Pa, LIGGGHTS {lig_p[1]:.10g} Pa, relative deviation {dev:.2e}")
 print(f"end mean stress: LAMMPS {lmp_p[1]:.10g} Pa ({dev_lmp:+.2e} relative to quicksand; 2 ranks {dev_lmp_2r:+.2e}; "

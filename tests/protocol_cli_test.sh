@@ -4,21 +4,9 @@
 # uninterrupted one, and refusals that name the culprit.
 # Usage: protocol_cli_test.sh QUICKSAND_BINARY
 set -u
+source "$(dirname "$0")/lib.sh"
 qs="$1"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-fail=0; pass=0
-ok() { echo "ok   $1"; pass=$((pass + 1)); }
-bad() { echo "FAIL $1"; fail=$((fail + 1)); }
-expect() {  # expect NAME WANT_RC(0|nonzero) PATTERN -- command...
-  local name="$1" want="$2" pat="$3"; shift 4
-  local out rc
-  out=$("$@" 2>&1); rc=$?
-  if { [ "$want" = 0 ] && [ $rc -ne 0 ]; } || { [ "$want" != 0 ] && [ $rc -eq 0 ]; } || ! grep -q -- "$pat" <<<"$out"; then
-    bad "$name (rc=$rc): $out"
-  else
-    ok "$name"
-  fi
-}
 cat > "$tmp/tiny.toml" <<'TOML'
 [case]
 name = "tiny"
@@ -75,5 +63,4 @@ expect csr-range nonzero "csr" -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep
 printf '[shear]\ncsr = 0.2\nspeed = 3\n' > "$tmp/bad.toml"
 expect unknown-key nonzero "unknown key 'shear.speed'" -- "$qs" prepare "$tmp/bad.toml"
 expect resume-nothing nonzero "checkpoint.h5" -- "$qs" resume "$tmp"
-echo "$pass passed, $fail failed"
-[ $fail -eq 0 ]
+finish

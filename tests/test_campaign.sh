@@ -9,24 +9,11 @@
 #  plus refusals of bad campaign files.
 # Usage: test_campaign.sh QUICKSAND_BINARY HAVE_MPI(ON|OFF)
 set -u
+source "$(dirname "$0")/lib.sh"
 qs="$1"
 have_mpi="${2:-OFF}"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 cd "$tmp"
-fail=0; pass=0
-ok() { echo "ok   $1"; pass=$((pass + 1)); }
-bad() { echo "FAIL $1"; fail=$((fail + 1)); }
-expect() {  # expect NAME WANT_RC(0|nonzero) PATTERN -- command...
-  local name="$1" want="$2" pat="$3"; shift 4
-  local out rc
-  out=$("$@" 2>&1); rc=$?
-  if { [ "$want" = 0 ] && [ $rc -ne 0 ]; } || { [ "$want" != 0 ] && { [ $rc -eq 0 ] || [ $rc -ge 128 ]; }; } ||
-     ! grep -q -- "$pat" <<<"$out"; then
-    bad "$name (rc=$rc): $out"
-  else
-    ok "$name"
-  fi
-}
 # Every result file of campaign A equals campaign B's (logs, manifest, lock, report aside).
 same_outputs() {  # same_outputs NAME DIR_A DIR_B
   local n=0 diffs=0 f
@@ -188,5 +175,4 @@ else
 fi
 printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncheckpoint = "serial/A/PA_stage2.h5"\n' > ck2.toml
 expect stage-checkpoint nonzero "is not a prepared sample" -- "$qs" campaign ck2.toml --out x
-echo "$pass passed, $fail failed"
-[ $fail -eq 0 ]
+finish

@@ -7,6 +7,7 @@
 # STEPS (default 40000, the scene's) shortens the run for slow (sanitizer) builds;
 # checkpoints are then every STEPS/20 steps.
 set -u
+source "$(dirname "$0")/lib.sh"
 qs="$1"; src="$2"; steps="${3:-40000}"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 cd "$tmp" || exit 1
@@ -16,20 +17,6 @@ if ! "$qs" --help 2>&1 | grep -q "^  resume"; then
 fi
 sed "s/^steps = 40000/steps = $steps/; s/^checkpoint_every = 2000/checkpoint_every = $((steps / 20))/" \
   "$src/tests/scenes/resume.toml" > scene.toml
-fail=0; pass=0
-ok() { echo "ok   $1"; pass=$((pass + 1)); }
-bad() { echo "FAIL $1"; fail=$((fail + 1)); }
-expect() {  # expect NAME WANT_RC(0|nonzero: an error exit, not a signal) PATTERN -- command...
-  local name="$1" want="$2" pat="$3"; shift 4
-  local out rc
-  out=$("$@" 2>&1); rc=$?
-  if { [ "$want" = 0 ] && [ $rc -ne 0 ]; } || { [ "$want" != 0 ] && { [ $rc -eq 0 ] || [ $rc -ge 128 ]; }; } ||
-     ! grep -q -- "$pat" <<<"$out"; then
-    bad "$name (rc=$rc): $out"
-  else
-    ok "$name"
-  fi
-}
 same() {  # same NAME FILE_A FILE_B
   if cmp -s "$2" "$3"; then ok "$1"; else bad "$1: $2 and $3 differ"; diff <(head -c 2000 "$2") <(head -c 2000 "$3") | head -5; fi
 }
@@ -144,5 +131,4 @@ sed 's/^checkpoint_every = .*/checkpoint_every = 0/' scene.toml > at_end.toml
 expect checkpoint-at-end-only 0 "checkpoint.h5)" -- "$qs" run at_end.toml --out at_end --steps 300
 expect checkpoint-at-end-info 0 "step 300," -- "$qs" info at_end/checkpoint.h5
 
-echo "$pass passed, $fail failed"
-[ $fail -eq 0 ]
+finish
