@@ -4,8 +4,8 @@
 #pragma once
 #include <array>
 #include <cstddef>
-#include <new>
 #include <cstdint>
+#include <new>
 #include <vector>
 
 namespace qs {

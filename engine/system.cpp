@@ -385,8 +385,8 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
   constexpr std::size_t kJ = PairList::kJside;
   const std::size_t nj = jadj_.size();
   constexpr std::size_t kPrefetch = 16;
-  // With then_kick, the second half kick of advance() follows each particle's sum
-  // (the same operations as kick(false), on the values just stored).
+  // With then_kick, the second half kick of advance() follows each particle's sum:
+  // v += dt/2 f/m, w += dt/2 tau / (0.4 m r^2), as in kick_and_drift.
   const double* dtfm = dtfm_.data();
   const double* dtir = dtirot_.data();
   double *vx = particles.v[0].data(), *vy = particles.v[1].data(), *vz = particles.v[2].data();
@@ -473,11 +473,11 @@ void System::impose_glued_motion() {
   }
 }
 
-double System::kick(bool drift) {
-  // v += dt/2 f/m (and x += dt v); w += dt/2 tau / (0.4 m r^2): element-wise the same
-  // operations as nve/sphere, over contiguous arrays, in one parallel region. With the
-  // drift it also returns the largest squared displacement since the last neighbour
-  // build (for needs_rebuild).
+double System::kick_and_drift() {
+  // v += dt/2 f/m, x += dt v; w += dt/2 tau / (0.4 m r^2): element-wise the same
+  // operations as nve/sphere, over contiguous arrays, in one parallel region. Returns
+  // the largest squared displacement since the last neighbour build (for
+  // needs_rebuild). The second half kick is done in compute_forces.
   const double dt = settings.dt;
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   const double* dtfm = dtfm_.data();
@@ -487,18 +487,6 @@ double System::kick(bool drift) {
   double *wx = particles.omega[0].data(), *wy = particles.omega[1].data(), *wz = particles.omega[2].data();
   const double *fx = particles.force[0].data(), *fy = particles.force[1].data(), *fz = particles.force[2].data();
   const double *tx = particles.torque[0].data(), *ty = particles.torque[1].data(), *tz = particles.torque[2].data();
-  if (!drift) {
-#pragma omp parallel for simd schedule(static) if (n > settings.parallel_min)
-    for (std::int64_t i = 0; i < n; ++i) {
-      vx[i] += dtfm[i] * fx[i];
-      vy[i] += dtfm[i] * fy[i];
-      vz[i] += dtfm[i] * fz[i];
-      wx[i] += dtir[i] * tx[i];
-      wy[i] += dtir[i] * ty[i];
-      wz[i] += dtir[i] * tz[i];
-    }
-    return 0.0;
-  }
   const double *bx = x_at_build_[0].data(), *by = x_at_build_[1].data(), *bz = x_at_build_[2].data();
   double maxd2 = 0.0;
 #pragma omp parallel for simd schedule(static) reduction(max : maxd2) if (n > settings.parallel_min)
@@ -531,7 +519,7 @@ void System::advance() {
   guards::check_wall_speeds(*this, false);  // a servo may have changed them
   impose_glued_motion();
   // (1) first half kick and drift; (2) walls move, glued particles with them (drift)
-  const double maxd2 = kick(true);
+  const double maxd2 = kick_and_drift();
   for (auto& w : walls) w.position += dt * w.velocity[w.axis];
   times.integrate += since(t0);
   // (3) neighbour lists

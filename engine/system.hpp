@@ -144,7 +144,7 @@ class System {
   void rebuild();
   bool needs_rebuild(double maxd2) const;
   void refresh_integration_factors();
-  double kick(bool drift);
+  double kick_and_drift();
   void impose_glued_motion();
   void check_glued_layout() const;
   void build_adjacency();
