@@ -529,10 +529,8 @@ void System::advance() {
   // (4) forces at x(n+1), v(n+1/2), and (5) the second half kick, particle by
   // particle right after its sum (timed as the gather)
   compute_forces(false, true);
-  t0 = Clock::now();
   ++step;
   time = static_cast<double>(step) * dt;
-  times.integrate += since(t0);
   if (settings.guard_every > 0 && step % settings.guard_every == 0) {
     t0 = Clock::now();
     guards::check_step(*this, guard_prev_ke_);
