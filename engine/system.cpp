@@ -318,6 +318,7 @@ KernelParams System::kernel_params(bool setup_pass) const {
   kp.friction = features_.friction || !light;
   kp.damping = features_.damping || !light;
   kp.parallel_min = settings.parallel_min;
+  kp.stream_jside = static_cast<std::int64_t>(pairs.size()) >= settings.stream_min_pairs;
   return kp;
 }
 

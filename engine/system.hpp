@@ -64,6 +64,9 @@ struct Settings {
   bool light_kernels = true;
   // Loops shorter than this stay on one thread (see KernelParams::parallel_min).
   std::int64_t parallel_min = 8192;
+  // Pair lists at least this long get their j-side records written past the cache
+  // (see KernelParams::stream_jside; 0 = always). No effect on values.
+  std::int64_t stream_min_pairs = 32768;
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;

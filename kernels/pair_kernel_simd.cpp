@@ -201,16 +201,21 @@ inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
 }
 #endif
 // The W lanes' j-side records (PairList::jside: fx fy fz tx ty tz 0 0 per pair) at
-// dst: on AVX-512 one 8x8 transpose and eight full-line stores.
-inline void store_jside(double* dst, const V3& f, const V3& t) {
+// dst (line-aligned): on AVX-512 one 8x8 transpose and eight full-line stores,
+// non-temporal with `stream` (KernelParams::stream_jside; the loop ends in a fence).
+inline void store_jside(double* dst, const V3& f, const V3& t, bool stream) {
   static_assert(PairList::kJside == 8);
 #if XSIMD_WITH_AVX512F
   const __m512d zero = _mm512_setzero_pd();
   const __m512d row[8] = {f.x, f.y, f.z, t.x, t.y, t.z, zero, zero};
   __m512d col[8];
   transpose8(row, col);
-  for (std::size_t l = 0; l < 8; ++l) _mm512_storeu_pd(dst + 8 * l, col[l]);
+  if (stream)
+    for (std::size_t l = 0; l < 8; ++l) _mm512_stream_pd(dst + 8 * l, col[l]);
+  else
+    for (std::size_t l = 0; l < 8; ++l) _mm512_store_pd(dst + 8 * l, col[l]);
 #else
+  (void)stream;
   alignas(kAlign) double buf[6][W];
   f.x.store_aligned(buf[0]), f.y.store_aligned(buf[1]), f.z.store_aligned(buf[2]);
   t.x.store_aligned(buf[3]), t.y.store_aligned(buf[4]), t.z.store_aligned(buf[5]);
@@ -408,7 +413,7 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
   store_jside(pl.jside.data() + PairList::kJside * k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3),
-              select3(closed, tj, zero3));
+              select3(closed, tj, zero3), kp.stream_jside);
   store_touching(pl.touching.data() + k, closed);
 }
 
@@ -425,7 +430,9 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
   const double* pk = pack_particles(p, kp.parallel_min);
   // Contacts are independent: any thread count gives the same bits.
-#pragma omp parallel for schedule(static) if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
+#pragma omp parallel if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
+  {
+#pragma omp for schedule(static) nowait
   for (std::int64_t b = 0; b < nb; ++b) {
     // The partners' records are scattered (neighbours in space, near but not next in
     // memory): fetch those of the batch after next now, so that their loads do not
@@ -440,6 +447,12 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
       }
     }
     pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+  }
+#if XSIMD_WITH_AVX512F
+  // Non-temporal stores are weakly ordered: make this thread's visible before the
+  // region's closing barrier (the force sums read them).
+  if (kp.stream_jside) _mm_sfence();
+#endif
   }
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);

@@ -200,41 +200,67 @@ qs::System replicate(const qs::System& base, int k) {
     for (int cy = 0; cy < k; ++cy)
       for (int cx = 0; cx < k; ++cx)
         for (std::size_t i = 0; i < p.size(); ++i)
+        {
           s.particles.add(id++, 0, p.radius[i], 2650,
                           {p.x[0][i] + cx * L[0], p.x[1][i] + cy * L[1], p.x[2][i] + cz * L[2]});
+          const std::size_t q = s.particles.size() - 1;
+          for (int a = 0; a < 3; ++a) {
+            s.particles.v[static_cast<std::size_t>(a)][q] = p.v[static_cast<std::size_t>(a)][i];
+            s.particles.omega[static_cast<std::size_t>(a)][q] = p.omega[static_cast<std::size_t>(a)][i];
+          }
+        }
   return s;
 }
 
 int scale(const std::string& state, int threads) {
   omp_set_num_threads(threads);
   const qs::System base = load(state);
-  fmt::print("| N | steps | ns per particle-step | relative to smallest | memory per particle (bytes) | contacts per particle |\n");
-  fmt::print("|---|---|---|---|---|---|\n");
+  // Every size times the same window -- steps 3 to 2 + kWindow of its replicated
+  // sample, from a copy of the same state each repetition -- so each size measures
+  // the same contact state per particle (periodic copies of one sample move alike).
+  // Timing the small sizes over many more steps instead lets them relax away from the
+  // loaded state (fewer contacts) while the large ones do not.
+  constexpr std::int64_t kWindow = 20;
+  fmt::print("| N | timed steps | ns per particle-step | relative to smallest | memory per particle (bytes) | "
+             "contacts per particle | pair / gather / integrate / neighbour ns |\n");
+  fmt::print("|---|---|---|---|---|---|---|\n");
   std::string json = "[";
   double first = 0;
   for (int k : {1, 2, 3, 4, 6, 8}) {
     const double rss0 = rss_bytes();
-    qs::System s = replicate(base, k);
-    s.setup();
-    const double mem = (rss_bytes() - rss0) / static_cast<double>(s.particles.size());
-    const double n = static_cast<double>(s.particles.size());
-    const std::int64_t steps = std::max<std::int64_t>(20, static_cast<std::int64_t>(2e7 / n));
-    s.run(2);  // warm caches
+    qs::System warm = replicate(base, k);
+    warm.setup();
+    const double mem = (rss_bytes() - rss0) / static_cast<double>(warm.particles.size());
+    const double n = static_cast<double>(warm.particles.size());
+    warm.run(2);
+    // Repetitions of the window: at least 3, and at least 2e7 particle-steps in all.
+    const int reps = std::max(3, static_cast<int>(std::ceil(2e7 / (n * kWindow))));
     std::vector<double> ns;
-    for (int r = 0; r < 3; ++r) {
+    qs::PhaseTimes sum;
+    double z = 0;
+    for (int r = 0; r < reps; ++r) {
+      qs::System s = warm;
+      s.times = {};
       const auto t0 = std::chrono::steady_clock::now();
-      s.run(steps);
+      s.run(kWindow);
       ns.push_back(1e9 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() /
-                   (n * static_cast<double>(steps)));
+                   (n * static_cast<double>(kWindow)));
+      sum.pair += s.times.pair, sum.gather += s.times.gather, sum.integrate += s.times.integrate,
+          sum.neighbor += s.times.neighbor;
+      z = static_cast<double>(s.contact_count()) / n;
     }
     std::sort(ns.begin(), ns.end());
-    const double med = ns[1];
+    const double med = ns[ns.size() / 2];
     if (first == 0) first = med;
-    const double z = static_cast<double>(s.contact_count()) / n;
-    fmt::print("| {} | {} | {:.2f} | {:.2f} | {:.0f} | {:.3f} |\n", s.particles.size(), steps, med, med / first, mem, z);
-    json += fmt::format("{}{{\"particles\": {}, \"steps\": {}, \"ns_per_particle_step\": {:.4g}, \"relative\": {:.4g}, "
-                        "\"bytes_per_particle\": {:.0f}, \"contacts_per_particle\": {:.4f}}}",
-                        json.size() > 1 ? ", " : "", s.particles.size(), steps, med, med / first, mem, z);
+    const double per = 1e9 / (static_cast<double>(reps) * n * static_cast<double>(kWindow));  // s -> ns per particle-step
+    fmt::print("| {} | {} x {} | {:.2f} | {:.2f} | {:.0f} | {:.3f} | {:.1f} / {:.1f} / {:.1f} / {:.1f} |\n",
+               warm.particles.size(), reps, kWindow, med, med / first, mem, z, sum.pair * per, sum.gather * per,
+               sum.integrate * per, sum.neighbor * per);
+    json += fmt::format("{}{{\"particles\": {}, \"steps\": {}, \"repetitions\": {}, \"ns_per_particle_step\": {:.4g}, "
+                        "\"relative\": {:.4g}, \"bytes_per_particle\": {:.0f}, \"contacts_per_particle\": {:.4f}, "
+                        "\"pair_ns\": {:.4g}, \"gather_ns\": {:.4g}, \"integrate_ns\": {:.4g}, \"neighbor_ns\": {:.4g}}}",
+                        json.size() > 1 ? ", " : "", warm.particles.size(), kWindow, reps, med, med / first, mem, z,
+                        sum.pair * per, sum.gather * per, sum.integrate * per, sum.neighbor * per);
   }
   json += "]";
   fmt::print("JSON {}\n", json);

@@ -415,8 +415,9 @@ Coverage wall_coverage(const WallScene& sc, const KernelParams& kp) {
 
 std::string describe(const KernelParams& kp) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s", to_string(kp.rolling), kp.friction,
-                kp.damping, kp.update_history, kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts");
+  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s stream=%d", to_string(kp.rolling),
+                kp.friction, kp.damping, kp.update_history,
+                kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts", kp.stream_jside);
   return buf;
 }
 
@@ -435,6 +436,7 @@ std::vector<KernelParams> all_flag_combinations() {
             kp.damping = damping;
             kp.update_history = update;
             kp.lifetime = life;
+            kp.stream_jside = out.size() % 2 == 1;  // half the cases: non-temporal j-side stores
             out.push_back(kp);
           }
   return out;
