@@ -1,6 +1,17 @@
 // Strength-curve fits (measures.hpp): straight lines in log space by least squares.
+// GCC 12 reports false -Wmaybe-uninitialized warnings inside Eigen's AVX-512 packet
+// code (in the sanitizer build). They are attributed to Eigen's lines, so silencing
+// them while its headers are parsed is enough (as kernels/contact_model_simd.hpp does
+// for the intrinsics headers).
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 #include <Eigen/Cholesky>
 #include <Eigen/LU>
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
 #include <cmath>
 
 #include "engine/error.hpp"
