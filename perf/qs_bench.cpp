@@ -1,10 +1,12 @@
 // Benchmark driver for perf/vs-liggghts.sh and the scaling table.
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
 //   qs_bench time STATE.lmp STEPS THREADS REPS [scalar]   median steps/s (JSON line)
-//   qs_bench export STATE.lmp DIR STEPS                   LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
+//   qs_bench export STATE.lmp DIR STEPS [K]               LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
 //                                                        inputs for the same run, one data file
-//   qs_bench scale STATE.lmp THREADS                     cost per particle-step and memory
-//                                                        per particle, N = n k^3 (periodic copies)
+//                                                        (of K x K x K periodic copies, as in scale)
+//   qs_bench scale STATE.lmp THREADS [K...]              cost per particle-step and memory
+//                                                        per particle, N = n K^3 (periodic copies;
+//                                                        K = 1 2 3 4 6 8 unless given)
 //   qs_bench features STATE.lmp STEPS THREADS             what skipping model parts buys
 // Materials and time step are the paper's (Table 1): rho 2650, E 70 GPa, nu 0.25,
 // e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
@@ -212,7 +214,8 @@ qs::System replicate(const qs::System& base, int k) {
   return s;
 }
 
-int scale(const std::string& state, int threads) {
+int scale(const std::string& state, int threads, std::vector<int> copies) {
+  if (copies.empty()) copies = {1, 2, 3, 4, 6, 8};
   omp_set_num_threads(threads);
   const qs::System base = load(state);
   // Every size times the same window -- steps 3 to 2 + kWindow of its replicated
@@ -221,12 +224,13 @@ int scale(const std::string& state, int threads) {
   // Timing the small sizes over many more steps instead lets them relax away from the
   // loaded state (fewer contacts) while the large ones do not.
   constexpr std::int64_t kWindow = 20;
-  fmt::print("| N | timed steps | ns per particle-step | relative to smallest | memory per particle (bytes) | "
+  fmt::print("| N | timed steps | ns per particle-step | relative to the first row | memory per particle (bytes) | "
              "contacts per particle | pair / gather / integrate / neighbour ns |\n");
   fmt::print("|---|---|---|---|---|---|---|\n");
   std::string json = "[";
   double first = 0;
-  for (int k : {1, 2, 3, 4, 6, 8}) {
+  for (int k : copies) {
+    if (k < 1) throw qs::Error(fmt::format("scale: K = {} copies per axis (must be >= 1)", k));
     const double rss0 = rss_bytes();
     qs::System warm = replicate(base, k);
     warm.setup();
@@ -407,8 +411,9 @@ void write_lammps(const qs::System& s, const std::string& dir, std::int64_t step
              x_gamma_t, kroll, groll, k_roll.size());
 }
 
-int export_run(const std::string& state, const std::string& dir, std::int64_t steps) {
-  qs::System s = load(state);
+int export_run(const std::string& state, const std::string& dir, std::int64_t steps, int copies) {
+  if (copies < 1) throw qs::Error(fmt::format("export: K = {} copies per axis (must be >= 1)", copies));
+  qs::System s = copies == 1 ? load(state) : replicate(load(state), copies);
   s.setup();
   qs::LiggghtsExport e;
   e.steps = steps;
@@ -429,11 +434,16 @@ int main(int argc, char** argv) {
     if (a.size() >= 3 && a[0] == "prepare") return prepare(std::stoul(a[1]), a[2]);
     if (a.size() >= 5 && a[0] == "time")
       return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), a.size() > 5 && a[5] == "scalar");
-    if (a.size() >= 4 && a[0] == "export") return export_run(a[1], a[2], std::stoll(a[3]));
-    if (a.size() >= 3 && a[0] == "scale") return scale(a[1], std::stoi(a[2]));
+    if (a.size() >= 4 && a[0] == "export")
+      return export_run(a[1], a[2], std::stoll(a[3]), a.size() > 4 ? std::stoi(a[4]) : 1);
+    if (a.size() >= 3 && a[0] == "scale") {
+      std::vector<int> copies;
+      for (std::size_t q = 3; q < a.size(); ++q) copies.push_back(std::stoi(a[q]));
+      return scale(a[1], std::stoi(a[2]), copies);
+    }
     if (a.size() >= 4 && a[0] == "features") return features(a[1], std::stoll(a[2]), std::stoi(a[3]));
-    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS | "
-               "scale STATE THREADS | features STATE STEPS THREADS\n");
+    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS [K] | "
+               "scale STATE THREADS [K...] | features STATE STEPS THREADS\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "qs_bench: {}\n", e.what());
