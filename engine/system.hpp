@@ -66,7 +66,7 @@ struct Settings {
   std::int64_t parallel_min = 8192;
   // Pair lists at least this long get their j-side records written past the cache
   // (see KernelParams::stream_jside; 0 = always). No effect on values.
-  std::int64_t stream_min_pairs = 32768;
+  std::int64_t stream_min_pairs = 131072;
 };
 
 using Mat3 = std::array<std::array<double, 3>, 3>;

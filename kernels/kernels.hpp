@@ -32,13 +32,13 @@ struct KernelParams {
   // it (every loop is deterministic for any thread count).
   std::int64_t parallel_min = 8192;
   // Write the pairs' j-side records (PairList::jside) with non-temporal full-line
-  // stores (AVX-512 builds; elsewhere ignored). A record is read back only by the force
-  // sums after the whole pair loop, so once the step's data outgrow the cache it is
-  // gone from it by then: streaming saves reading each line in before it is
-  // overwritten. For short lists, where it would still be cached, it costs. No effect
-  // on values. Scaling, docs/performance.md: 145-163 -> 117-132 ns per particle-step
-  // from 59319 to 1.1e6 spheres, 82-87 -> 95 at 2197 (hence System's
-  // stream_min_pairs).
+  // stores (AVX-512 builds; elsewhere ignored; a template flag of the pair loop). A
+  // record is read back only by the force sums after the whole pair loop, so once the
+  // step's data outgrow the cache it is gone from it by then: streaming saves reading
+  // each line in before it is overwritten. For short lists, where it would still be
+  // cached, it costs. No effect on values. docs/performance.md "Scaling": 145-163 ->
+  // 117-132 ns per particle-step from 59319 to 1.1e6 spheres, 82-87 -> 95 at 2197
+  // (hence System's stream_min_pairs).
   bool stream_jside = false;
 };
 

@@ -202,20 +202,20 @@ inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
 #endif
 // The W lanes' j-side records (PairList::jside: fx fy fz tx ty tz 0 0 per pair) at
 // dst (line-aligned): on AVX-512 one 8x8 transpose and eight full-line stores,
-// non-temporal with `stream` (KernelParams::stream_jside; the loop ends in a fence).
-inline void store_jside(double* dst, const V3& f, const V3& t, bool stream) {
+// non-temporal with Stream (KernelParams::stream_jside; the loop ends in a fence).
+template <bool Stream>
+inline void store_jside(double* dst, const V3& f, const V3& t) {
   static_assert(PairList::kJside == 8);
 #if XSIMD_WITH_AVX512F
   const __m512d zero = _mm512_setzero_pd();
   const __m512d row[8] = {f.x, f.y, f.z, t.x, t.y, t.z, zero, zero};
   __m512d col[8];
   transpose8(row, col);
-  if (stream)
+  if constexpr (Stream)
     for (std::size_t l = 0; l < 8; ++l) _mm512_stream_pd(dst + 8 * l, col[l]);
   else
     for (std::size_t l = 0; l < 8; ++l) _mm512_store_pd(dst + 8 * l, col[l]);
 #else
-  (void)stream;
   alignas(kAlign) double buf[6][W];
   f.x.store_aligned(buf[0]), f.y.store_aligned(buf[1]), f.z.store_aligned(buf[2]);
   t.x.store_aligned(buf[3]), t.y.store_aligned(buf[4]), t.z.store_aligned(buf[5]);
@@ -292,7 +292,7 @@ const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
 
 // Contacts k .. k+W-1: pair_contact lane-wise. Per lane ~ 200 flops, 7 sqrt and 9
 // divisions (5 of them skipped in batches where no lane slides or caps its rolling).
-template <RollingModel R, bool Friction, bool Damping>
+template <RollingModel R, bool Friction, bool Damping, bool Stream>
 inline void pair_batch(const double* pk, const double (&L)[3], const PairConstants* pc, std::size_t nt,
                        const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
   const double dt = kp.dt;
@@ -412,14 +412,15 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   }
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
-  store_jside(pl.jside.data() + PairList::kJside * k, select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3),
-              select3(closed, tj, zero3), kp.stream_jside);
+  store_jside<Stream>(pl.jside.data() + PairList::kJside * k,
+                      select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3),
+                      select3(closed, tj, zero3));
   store_touching(pl.touching.data() + k, closed);
 }
 
 constexpr std::int64_t kRecordPrefetch = 2;  // batches ahead
 
-template <RollingModel R, bool Friction, bool Damping>
+template <RollingModel R, bool Friction, bool Damping, bool Stream>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
@@ -446,12 +447,12 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
         __builtin_prefetch(r + 8);
       }
     }
-    pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+    pair_batch<R, Friction, Damping, Stream>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
   }
 #if XSIMD_WITH_AVX512F
   // Non-temporal stores are weakly ordered: make this thread's visible before the
   // region's closing barrier (the force sums read them).
-  if (kp.stream_jside) _mm_sfence();
+  if constexpr (Stream) _mm_sfence();
 #endif
   }
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
@@ -574,7 +575,10 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
 
 void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                       PairList& pl) {
-  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { pair_loop<R, Fr, Da>(p, dom, mt, kp, pl); });
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() {
+    if (kp.stream_jside) pair_loop<R, Fr, Da, true>(p, dom, mt, kp, pl);
+    else pair_loop<R, Fr, Da, false>(p, dom, mt, kp, pl);
+  });
 }
 
 void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
