@@ -201,8 +201,7 @@ qs::System replicate(const qs::System& base, int k) {
   for (int cz = 0; cz < k; ++cz)
     for (int cy = 0; cy < k; ++cy)
       for (int cx = 0; cx < k; ++cx)
-        for (std::size_t i = 0; i < p.size(); ++i)
-        {
+        for (std::size_t i = 0; i < p.size(); ++i) {
           s.particles.add(id++, 0, p.radius[i], 2650,
                           {p.x[0][i] + cx * L[0], p.x[1][i] + cy * L[1], p.x[2][i] + cz * L[2]});
           const std::size_t q = s.particles.size() - 1;

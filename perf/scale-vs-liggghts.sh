@@ -12,17 +12,11 @@
 # Writes perf/results/scaling-vs-liggghts.json and prints a table. A few minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source perf/lib.sh
 steps=${1:-100}
 reps=${2:-3}
 bash scripts/install-deps.sh >/dev/null
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build --target qs_bench >/dev/null
-mkdir -p perf/results
-state=perf/results/dense2197.lmp
-if [ ! -f "$state" ]; then
-  echo "preparing the dense 2197-sphere sample (once; under a minute)..."
-  build/qs_bench prepare 2197 "$state" >/dev/null
-fi
+bench_build_and_sample 2197  # sets $state
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 

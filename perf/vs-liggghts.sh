@@ -25,6 +25,7 @@
 # much the damping choice alone moves it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source perf/lib.sh
 steps=${1:-5000}
 reps=${2:-3}
 bash scripts/install-deps.sh >/dev/null
@@ -41,14 +42,7 @@ if ! grep -qE '(^|[[:space:]])granular([[:space:]]|$)' <<< "$lmp_help"; then
   exit 1
 fi
 lammps_version=$(sed -n 's/^Large-scale Atomic\/Molecular Massively Parallel Simulator - //p' <<< "$lmp_help")
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-cmake --build build --target qs_bench >/dev/null
-mkdir -p perf/results
-state=perf/results/dense15625.lmp
-if [ ! -f "$state" ]; then
-  echo "preparing the dense sample (once; a few minutes)..."
-  build/qs_bench prepare 15625 "$state"
-fi
+bench_build_and_sample 15625  # sets $state
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 build/qs_bench export "$state" "$work" "$steps" > "$work/export.txt"
