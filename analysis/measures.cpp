@@ -2,6 +2,7 @@
 #include "measures.hpp"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -212,6 +213,61 @@ std::vector<Vec3> contact_normals(const System& sys) {
 
 Fabric fabric(const System& sys) { return fabric(contact_normals(sys)); }
 
+// ---- core -----------------------------------------------------------------------------
+
+double sphere_slab_volume(double z, double r, double a, double b) {
+  const double lo = std::clamp(a - z, -r, r), hi = std::clamp(b - z, -r, r);
+  if (!(hi > lo)) return 0.0;
+  auto cap = [r](double t) { return std::numbers::pi * (r * r * t - t * t * t / 3.0); };  // volume below height t
+  return cap(hi) - cap(lo);
+}
+
+CoreMeasures core_measures(const System& sys, double margin) {
+  CoreMeasures c;
+  c.margin = margin;
+  const auto& d = sys.domain;
+  double zlo = kNaN, zhi = kNaN;
+  for (const auto& w : sys.walls)
+    if (w.axis == 2) (w.upper ? zhi : zlo) = w.position;
+  const auto& p = sys.particles;
+  if (!d.periodic[0] || !d.periodic[1] || d.periodic[2] || !std::isfinite(zlo) || !std::isfinite(zhi) || p.size() == 0)
+    return c;
+  double dsum = 0.0;
+  for (double r : p.radius) dsum += 2.0 * r;
+  const double dmean = dsum / static_cast<double>(p.size());
+  c.lo = zlo + margin * dmean;
+  c.hi = zhi - margin * dmean;
+  if (!(c.hi > c.lo)) throw Error("core measures: the margin of " + num(margin) + " mean diameters leaves no core");
+  c.volume = d.length(0) * d.length(1) * (c.hi - c.lo);
+  double vs = 0.0;
+  for (std::size_t i = 0; i < p.size(); ++i) vs += sphere_slab_volume(p.x[2][i], p.radius[i], c.lo, c.hi);
+  c.solid_volume = vs;
+  c.e = c.volume / vs - 1.0;
+  auto inside = [&](double z) { return z >= c.lo && z <= c.hi; };
+  std::vector<int> per(p.size(), 0);
+  std::vector<Vec3> normals;
+  for (std::size_t k = 0; k < sys.pairs.size(); ++k) {
+    if (!counted_pair(sys, k)) continue;
+    ++per[sys.pairs.i[k]];
+    ++per[sys.pairs.j[k]];
+    const Vec3 b = sys.pair_branch(k);  // x_i - image(x_j): the midpoint is x_i - b / 2
+    if (inside(p.x[2][sys.pairs.i[k]] - 0.5 * b.z) && norm(b) > 0.0) normals.push_back(b);
+  }
+  std::size_t ends = 0;
+  for (std::size_t i = 0; i < p.size(); ++i) {
+    if (p.glue[i] != kFree || !inside(p.x[2][i])) continue;
+    ++c.n_particles;
+    ends += static_cast<std::size_t>(per[i]);
+    if (per[i] == 0) ++c.n_p0;
+    if (per[i] == 1) ++c.n_p1;
+  }
+  const std::size_t den = c.n_particles - c.n_p0 - c.n_p1;
+  if (den > 0) c.z_m = (static_cast<double>(ends) - static_cast<double>(c.n_p1)) / static_cast<double>(den);
+  c.a_c = fabric(normals).a_c;
+  c.defined = true;
+  return c;
+}
+
 // ---- sample summary --------------------------------------------------------------------
 
 SampleSummary summarize_sample(const System& sys, double e_max, double e_min) {
@@ -241,6 +297,14 @@ SampleSummary summarize_sample(const System& sys, double e_max, double e_min) {
   s.p = st.p;
   s.q = st.q;
   s.tau = st.tau;
+  const CoreMeasures core = core_measures(sys);
+  if (core.defined) {
+    s.core_margin = core.margin;
+    s.e_core = core.e;
+    s.d_r_core = relative_density(core.e, e_max, e_min);
+    s.z_m_core = core.z_m;
+    s.a_c_core = core.a_c;
+  }
   return s;
 }
 
@@ -286,6 +350,11 @@ void write_sample_summary(const std::string& path, const SampleSummary& s) {
     r.attr("q", s.q);
     r.attr("tau", s.tau);
     r.attr("sigma", flat(s.sigma), {3, 3});
+    r.attr("core_margin", s.core_margin);
+    r.attr("e_core", s.e_core);
+    r.attr("d_r_core", s.d_r_core);
+    r.attr("z_m_core", s.z_m_core);
+    r.attr("a_c_core", s.a_c_core);
   });
 }
 
@@ -320,6 +389,12 @@ SampleSummary read_sample_summary(const std::string& path) {
   s.q = r.attr_double("q");
   s.tau = r.attr_double("tau");
   s.sigma = unflat(r.attr_doubles("sigma", 9));
+  auto optional = [&](const char* k) { return r.has_attr(k) ? r.attr_double(k) : kNaN; };
+  s.core_margin = optional("core_margin");
+  s.e_core = optional("e_core");
+  s.d_r_core = optional("d_r_core");
+  s.z_m_core = optional("z_m_core");
+  s.a_c_core = optional("a_c_core");
   return s;
 }
 

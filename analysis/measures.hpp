@@ -60,6 +60,32 @@ double void_ratio(const System& sys, double volume = 0.0);
 // D_r = (e_max - e) / (e_max - e_min), as a fraction (not percent).
 double relative_density(double e, double e_max = kEMax, double e_min = kEMin);
 
+// ---- the core of a wall-bounded specimen ---------------------------------------------
+//
+// The layers next to a flat wall are looser than the bulk (spheres cannot fill the
+// space against it). The core leaves `margin` mean diameters (number mean of all
+// particles) at each z wall: the slab [z_lo + m d, z_hi - m d] over the whole
+// periodic cross-section. Its void ratio uses exact sphere-slab volumes (spheres cut
+// by the slab's planes count with their part inside); z_m counts the free particles
+// whose centre lies in the slab, each with all its counted contacts (with any free
+// particle); a_c the counted contacts whose branch midpoint lies in the slab.
+// Defined for specimens whose z axis has two walls and whose x and y are periodic;
+// otherwise `defined` is false and the values are NaN.
+inline constexpr double kCoreMargin = 2.0;  // mean diameters at each wall
+struct CoreMeasures {
+  bool defined = false;
+  double margin = kNaN;          // mean diameters
+  double lo = kNaN, hi = kNaN;   // z bounds of the slab (m)
+  double volume = kNaN, solid_volume = kNaN, e = kNaN;
+  std::size_t n_particles = 0;   // counted particles with their centre in the slab
+  std::size_t n_p0 = 0, n_p1 = 0;
+  double z_m = kNaN;
+  double a_c = kNaN;
+};
+CoreMeasures core_measures(const System& sys, double margin = kCoreMargin);
+// Volume of the part of a sphere (centre height z, radius r) between heights a <= b.
+double sphere_slab_volume(double z, double r, double a, double b);
+
 // ---- coordination (Thornton; paper eq. 1) ----------------------------------------
 
 // Counted: free particles (glue == kFree) and the touching particle-particle contacts
@@ -240,6 +266,9 @@ struct SampleSummary {
   Mat3 fabric_directions{};  // row k = direction of principal value k
   double p = kNaN, q = kNaN, tau = kNaN;
   Mat3 sigma{};
+  // The core away from the z walls (CoreMeasures; NaN where not defined). Files written
+  // before these existed read back as NaN.
+  double core_margin = kNaN, e_core = kNaN, d_r_core = kNaN, z_m_core = kNaN, a_c_core = kNaN;
 };
 SampleSummary summarize_sample(const System& sys, double e_max = kEMax, double e_min = kEMin);
 // HDF5, attributes on the root only (docs/analysis.md), atomic.

@@ -50,11 +50,13 @@ void print_sample(const an::SampleSummary& s, bool json, const std::string& sour
     fmt::print(
         "{{\"source\":{},\"sample\":{},\"protocol\":{},\"step\":{},\"time\":{},\"e\":{},\"d_r\":{},\"e_max\":{},"
         "\"e_min\":{},\"z_m\":{},\"z\":{},\"n_particles\":{},\"n_contacts\":{},\"n_rattlers\":{},\"n_excluded\":{},"
-        "\"a_c\":{},\"fabric_principal\":[{},{},{}],\"p\":{},\"q\":{},\"tau\":{},\"sigma\":{}}}\n",
+        "\"a_c\":{},\"fabric_principal\":[{},{},{}],\"p\":{},\"q\":{},\"tau\":{},\"sigma\":{},\"core_margin\":{},"
+        "\"e_core\":{},\"d_r_core\":{},\"z_m_core\":{},\"a_c_core\":{}}}\n",
         jstr(source), jstr(s.sample), jstr(s.protocol), s.step, jnum(s.time), jnum(s.e), jnum(s.d_r), jnum(s.e_max),
         jnum(s.e_min), jnum(s.z_m), jnum(s.z), s.n_particles, s.n_contacts, s.n_rattlers, s.n_excluded, jnum(s.a_c),
         jnum(s.fabric_principal[0]), jnum(s.fabric_principal[1]), jnum(s.fabric_principal[2]), jnum(s.p), jnum(s.q),
-        jnum(s.tau), jmat(s.sigma));
+        jnum(s.tau), jmat(s.sigma), jnum(s.core_margin), jnum(s.e_core), jnum(s.d_r_core), jnum(s.z_m_core),
+        jnum(s.a_c_core));
     return;
   }
   fmt::print("{}: step {}, t = {:.6g} s\n", source, s.step, s.time);
@@ -64,6 +66,9 @@ void print_sample(const an::SampleSummary& s, bool json, const std::string& sour
              s.z_m, s.z, s.n_particles, s.n_contacts, s.n_rattlers, s.n_excluded);
   fmt::print("  fabric a_c = {:.4f}; principal values of a: {:.4f} {:.4f} {:.4f}\n", s.a_c, s.fabric_principal[0],
              s.fabric_principal[1], s.fabric_principal[2]);
+  if (std::isfinite(s.e_core))
+    fmt::print("  core (leaving {:g} mean diameters at each z wall): e = {:.4f}, D_r = {:.1f}%, z_m = {:.3f}, a_c = {:.4f}\n",
+               s.core_margin, s.e_core, 100 * s.d_r_core, s.z_m_core, s.a_c_core);
   fmt::print("  p = {:.6g} Pa, q = {:.6g} Pa, tau = -sigma_xz = {:.6g} Pa\n", s.p, s.q, s.tau);
   fmt::print("  sigma (Pa, compression positive, row i = branch component i):\n");
   for (const auto& r : s.sigma) fmt::print("    {:14.6g} {:14.6g} {:14.6g}\n", r[0], r[1], r[2]);

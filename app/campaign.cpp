@@ -1,6 +1,7 @@
 #include "app/campaign.hpp"
 
 #include <sys/file.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -59,7 +60,6 @@ std::vector<double> csr_list(cfg::Reader& r, const std::string& k) {
         throw Error(cfg::where(e) + ": key '" + r.key(k) + "': CSR " + fmt::format("{:g}", v) + " is listed twice");
     out.push_back(v);
   }
-  if (out.empty()) r.fail(k, "is empty");
   return out;
 }
 
@@ -82,7 +82,7 @@ Spec load_spec(const std::string& path) {
   const fs::path base = fs::path(s.file).parent_path();
   s.name = fs::path(path).stem().string();
   cfg::Reader top(root, "");
-  std::vector<double> default_csr;
+  std::optional<std::vector<double>> default_csr;  // an empty list: samples are only prepared
   std::string output;
   if (auto r = top.table("campaign")) {
     s.name = r->string("name", s.name);
@@ -119,8 +119,10 @@ Spec load_spec(const std::string& path) {
     if (!valid_folder_name(x.name))
       r.fail("name", "'" + x.name + "' is not a folder name (letters, digits, '-', '_', '.'; not 'report')");
     if (!names.insert(x.name).second) r.fail("name", "'" + x.name + "' names two samples");
-    x.csr = r.has("csr") ? csr_list(r, "csr") : default_csr;
-    if (x.csr.empty()) throw Error(r.context() + ": sample '" + x.name + "' has no 'csr' list and [campaign] has none");
+    if (!r.has("csr") && !default_csr)
+      throw Error(r.context() + ": sample '" + x.name + "' has no 'csr' list and [campaign] has none (csr = [] "
+                  "prepares the sample only)");
+    x.csr = r.has("csr") ? csr_list(r, "csr") : *default_csr;
     r.finish();
     s.samples.push_back(std::move(x));
   }
@@ -150,6 +152,7 @@ struct Case {
   std::string status = "pending";  // pending, running, done, failed, blocked
   std::string started, ended, host, error, checkpoint_hash, result_hash;
   int attempts = 0;
+  double cpu_seconds = 0;  // user + system time of the case's processes, summed over its attempts
   bool liquefied = false;
   double n_il = std::nan(""), cycles = std::nan("");
 };
@@ -202,6 +205,7 @@ void write_manifest(const Spec& s, const std::vector<Case>& cases) {
       o << "cycles = " << toml_number(c.cycles) << "\n";
     }
     o << "attempts = " << c.attempts << "\n";
+    o << "cpu_seconds = " << fmt::format("{:.3f}", c.cpu_seconds) << "\n";  // always a TOML float
     o << "started = " << toml_string(c.started) << "\n";
     o << "ended = " << toml_string(c.ended) << "\n";
     o << "host = " << toml_string(c.host) << "\n";
@@ -234,6 +238,7 @@ std::map<std::string, Case> read_manifest(const Spec& s) {
     c.id = toml::find_or<std::string>(t, "id", "");
     c.status = toml::find_or<std::string>(t, "status", "pending");
     c.attempts = static_cast<int>(toml::find_or<std::int64_t>(t, "attempts", 0));
+    c.cpu_seconds = toml::find_or<double>(t, "cpu_seconds", 0.0);
     c.error = toml::find_or<std::string>(t, "error", "");
     c.started = toml::find_or<std::string>(t, "started", "");
     c.ended = toml::find_or<std::string>(t, "ended", "");
@@ -403,14 +408,22 @@ class LocalSlots {
     const pid_t pid = spawn_logged(args, fields[1], true);
     running_[pid] = fields[0];
   }
-  // Finished children: (id, exit status).
-  std::vector<std::pair<std::string, int>> reap() {
-    std::vector<std::pair<std::string, int>> out;
+  // Finished children: (id, exit status, CPU seconds of the child and its descendants).
+  struct Reaped {
+    std::string id;
+    int status;
+    double cpu_seconds;
+  };
+  std::vector<Reaped> reap() {
+    std::vector<Reaped> out;
     for (auto it = running_.begin(); it != running_.end();) {
       int st = 0;
-      const pid_t r = ::waitpid(it->first, &st, WNOHANG);
+      struct rusage ru{};
+      const pid_t r = ::wait4(it->first, &st, WNOHANG, &ru);
       if (r == it->first) {
-        out.emplace_back(it->second, exit_status(st));
+        const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+                           1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+        out.push_back({it->second, exit_status(st), cpu});
         it = running_.erase(it);
       } else {
         ++it;
@@ -464,9 +477,9 @@ int worker(Transport& t, int jobs, int threads) {
         }
       }
     }
-    for (const auto& [id, st] : slots.reap()) {
+    for (const auto& [id, st, cpu] : slots.reap()) {
       idle = false;
-      t.send(0, kDone, pack({id, std::to_string(st), where, ""}));
+      t.send(0, kDone, pack({id, std::to_string(st), where, "", fmt::format("{}", cpu)}));
     }
     if (idle) nap();
   }
@@ -522,6 +535,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     if (auto it = old.find(c.id); it != old.end()) {
       c.status = it->second.status;
       c.attempts = it->second.attempts;
+      c.cpu_seconds = it->second.cpu_seconds;
       c.error = it->second.error;
       c.started = it->second.started;
       c.ended = it->second.ended;
@@ -600,9 +614,11 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
   std::map<std::string, std::size_t> index;
   for (std::size_t i = 0; i < cases.size(); ++i) index[cases[i].id] = i;
 
-  auto finish = [&](const std::string& id, int status, const std::string& where, const std::string& why) {
+  auto finish = [&](const std::string& id, int status, const std::string& where, const std::string& why,
+                    double cpu_seconds) {
     Case& c = cases[index.at(id)];
     --running;
+    c.cpu_seconds += cpu_seconds;
     c.ended = now_utc();
     c.host = where;
     if (status == 0 && finished_outputs(c)) {
@@ -683,7 +699,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
           local.launch(f);
         } catch (const std::exception& e) {
           write_manifest(spec, cases);
-          finish(c.id, 127, here, e.what());
+          finish(c.id, 127, here, e.what(), 0.0);
           continue;
         }
       } else {
@@ -693,9 +709,9 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
       }
       write_manifest(spec, cases);
     }
-    for (const auto& [id, st] : local.reap()) {
+    for (const auto& [id, st, cpu] : local.reap()) {
       event = true;
-      finish(id, st, here, "");
+      finish(id, st, here, "", cpu);
     }
     if (t) {
       int from = 0, tag = 0;
@@ -705,7 +721,7 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
         if (tag != kDone) continue;
         const auto f = unpack(msg);
         ++remote_free[static_cast<std::size_t>(from)];
-        finish(f.at(0), std::stoi(f.at(1)), f.at(2), f.at(3));
+        finish(f.at(0), std::stoi(f.at(1)), f.at(2), f.at(3), f.size() > 4 ? std::stod(f.at(4)) : 0.0);
       }
     }
     if (running == 0) {

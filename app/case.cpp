@@ -1,5 +1,7 @@
 #include "case.hpp"
 
+#include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
@@ -41,6 +43,8 @@ std::int64_t positive_int(Reader& r, const std::string& k, std::int64_t def) {
 
 void read_servo(Reader& s, protocols::ServoConfig& c) {
   c.max_strain_rate = s.positive("max_strain_rate", c.max_strain_rate);
+  c.free_rate = s.nonnegative("free_rate", c.free_rate);
+  c.free_below = in_range(s, "free_below", c.free_below, 0.0, 1.0);
   c.gain = s.positive("gain", c.gain);
   c.fast_below = in_range(s, "fast_below", c.fast_below, 0.0, 1.0);
   c.interval = positive_int(s, "interval", c.interval);
@@ -52,21 +56,37 @@ void read_servo(Reader& s, protocols::ServoConfig& c) {
   s.finish();
 }
 
+// The paper's interval between PC's velocity injections, 1e5 steps of its 2e-9 s
+// (0.2 ms), in steps of dt, rounded to a multiple of the servo interval: a case with
+// another time step injects as often in time as the paper did.
+std::int64_t paper_kick_interval_steps(double dt, std::int64_t interval) {
+  const double steps = 1e5 * 2e-9 / dt;
+  const auto k = std::max<std::int64_t>(1, std::llround(steps / static_cast<double>(interval)));
+  return k * interval;
+}
+
 // Named accelerations ([case] preset; docs/user-guide.md "Presets", measured by
-// perf/accuracy.py, perf/results/accuracy.json): defaults that the case file's own
-// keys override. Only time steps and the shear rate: mass scaling with the servo's
-// rates held fixed did not converge at 100x and 1000x in the study.
+// perf/accuracy.py and perf/preparation.py, perf/results/accuracy.json and
+// preparation.json): defaults that the case file's own keys override. Time steps, the
+// shear rate, and the preparation's open choices that only set how fast it runs:
+// the stage-1 wall speed, the compaction rate of the granular gas before it jams and
+// the servo gain. Mass scaling with the servo's rates held fixed did not converge at
+// 100x and 1000x in the study.
 struct Preset {
   const char* name;
   double prep_dt;          // s, [engine] dt (the preparation's)
   double shear_dt;         // s, [shear] dt (0 = the preparation's)
   double shear_gamma_dot;  // 1/s
   double dt_fraction;      // the time-step check's bound that the preset needs
+  // Preparation (0: the default of protocols/config.hpp).
+  double stage1_wall_velocity;  // m/s
+  double free_rate;             // 1/s, [preparation.servo] free_rate
+  double gain;                  // 1/s, [preparation.servo] gain
 };
 constexpr Preset kPresets[] = {
-    {"reference", 0, 0, 0, 0},            // the paper's settings: the defaults, untouched
-    {"fast", 1e-8, 1.6e-8, 1.0, 0.5},     // prep 5x dt; shear 8x dt
-    {"fastest", 1e-8, 3.2e-8, 3.0, 0.5},  // prep 5x dt; shear 16x dt, 3x rate
+    {"reference", 0, 0, 0, 0, 0, 0, 0},            // the paper's settings: the defaults, untouched
+    {"fast", 1e-8, 1.6e-8, 1.0, 0.5, 0, 0, 0},     // prep 5x dt; shear 8x dt
+    {"fastest", 1e-8, 3.2e-8, 3.0, 0.5, 0, 0, 0},  // prep 5x dt; shear 16x dt, 3x rate
 };
 
 void apply_preset(Reader& r, CaseConfig& c) {
@@ -81,6 +101,9 @@ void apply_preset(Reader& r, CaseConfig& c) {
     c.engine.dt_fraction = p.dt_fraction;
     c.shear.dt = p.shear_dt;
     c.shear.gamma_dot = p.shear_gamma_dot;
+    if (p.stage1_wall_velocity > 0) c.preparation.stage1_wall_velocity = p.stage1_wall_velocity;
+    if (p.free_rate > 0) c.preparation.servo.free_rate = p.free_rate;
+    if (p.gain > 0) c.preparation.servo.gain = p.gain;
   }
 }
 
@@ -161,9 +184,11 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   }
   if (auto r = top.table("preparation")) {
     auto& p = c.preparation;
+    bool n_stage_given = false;
     p.protocol = r->choice("protocol", {"PA", "PB", "PC"}, p.protocol);
     p.p0 = r->positive("p0", p.p0);
     p.mu_1 = r->nonnegative("mu_1", p.mu_1);
+    if (r->has("mu_r_1")) p.mu_r_1 = r->nonnegative("mu_r_1", 0.0);
     p.stage1_void_ratio = r->positive("stage1_void_ratio", p.stage1_void_ratio);
     p.stage1_wall_velocity = r->positive("stage1_wall_velocity", p.stage1_wall_velocity);
     p.stage2_ratio = r->positive("stage2_ratio", p.stage2_ratio);
@@ -180,12 +205,16 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     if (auto q = r->table("pc")) {
       if (p.protocol != "PC") q->fail("v1", "[preparation.pc] is only for protocol = \"PC\"");
       p.pc_v1 = q->nonnegative("v1", p.pc_v1);
-      p.pc_n_stage = positive_int(*q, "n_stage", p.pc_n_stage);
+      if (q->has("n_stage")) {
+        p.pc_n_stage = positive_int(*q, "n_stage", p.pc_n_stage);
+        n_stage_given = true;
+      }
       p.pc_kicks = q->integer("kicks", p.pc_kicks);
       if (p.pc_kicks < 0) q->fail("kicks", "must be >= 0");
       q->finish();
     }
     if (auto s = r->table("servo")) read_servo(*s, p.servo);
+    if (p.protocol == "PC" && !n_stage_given) p.pc_n_stage = paper_kick_interval_steps(c.engine.dt, p.servo.interval);
     if (p.protocol == "PC" && p.pc_n_stage % p.servo.interval != 0)
       r->fail("protocol", "PC needs pc.n_stage to be a multiple of servo.interval");
     r->finish();

@@ -43,6 +43,7 @@ struct EngineConfig {
 // Servo law (the same for walls and periodic lengths): every `interval` steps the
 // stress sigma_a on each controlled axis is measured and the axis is strained at the
 // compressive rate
+//   rate_a = free_rate                                         if sigma_a < free_below * target_a
 //   rate_a = max_strain_rate                                   if sigma_a < fast_below * target_a
 //   rate_a = clamp(gain * (target_a - sigma_a) / target_a, -max_strain_rate, max_strain_rate) otherwise;
 // a wall pair moves each wall at rate_a L_a / 2 towards the other, a periodic length
@@ -52,6 +53,10 @@ struct EngineConfig {
 // or the servo rings: gain ~ 1 /s suits samples of a few mm at 10-100 kPa.
 struct ServoConfig {
   double max_strain_rate = 10.0;  // 1/s
+  // While an axis carries almost no stress (a granular gas, before the packing jams)
+  // it may close faster: nothing that forms the packing happens there. 0 = max_strain_rate.
+  double free_rate = 0.0;         // 1/s
+  double free_below = 0.01;       // fraction of the target below which the rate is free_rate
   double gain = 1.0;              // 1/s
   double fast_below = 0.5;        // fraction of the target below which the rate is max_strain_rate
   std::int64_t interval = 10;     // steps between stress evaluations
@@ -65,6 +70,7 @@ struct PreparationConfig {
   std::string protocol = "PA";  // PA, PB, PC
   double p0 = 100e3;            // Pa
   double mu_1 = 0.1;            // friction of stages 1-3
+  double mu_r_1 = -1.0;         // rolling friction of stages 1-3; < 0: the material's (mu_r in every stage)
   double stage1_void_ratio = 1.2;
   double stage1_wall_velocity = 0.25;  // m/s, each wall, towards the centre
   double stage2_ratio = 0.1, stage3_ratio = 0.2;  // p / p0
@@ -75,7 +81,8 @@ struct PreparationConfig {
   double pb_v1 = 0.02;          // m/s
   // PC stage 2
   double pc_v1 = 0.13;          // m/s
-  std::int64_t pc_n_stage = 100000;
+  std::int64_t pc_n_stage = 100000;  // steps between injections (case files: default 0.2 ms, the paper's
+                                     // 1e5 steps of 2e-9 s, in steps of the case's dt)
   std::int64_t pc_kicks = 10;   // velocity injections before stage 2 may end
   ServoConfig servo;
 };

@@ -111,12 +111,12 @@ void Preparation::begin_stage(System& s) {
   for (auto& w : s.walls) w.velocity = Vec3{};
   if (stage_ == 1) {
     if (s.walls.size() != 6) throw Error("preparation stage 1 needs the six walls of the initial state");
-    set_grain_friction(s, p.mu_1);
+    set_grain_friction(s, p.mu_1, p.mu_r_1 >= 0.0 ? p.mu_r_1 : c_.material.rolling_friction);
     for (auto& w : s.walls) w.velocity[w.axis] = w.upper ? -p.stage1_wall_velocity : p.stage1_wall_velocity;
   } else if (stage_ == 3) {
     lateral_walls_to_periodic(s);
   } else if (stage_ == 4) {
-    set_grain_friction(s, c_.material.friction);
+    set_grain_friction(s, c_.material.friction, c_.material.rolling_friction);
   } else if (stage_ == 5) {
     expand(s, p.lambda);
     random_velocities(s, rng_, p.pb_v1);
@@ -154,8 +154,9 @@ bool Preparation::control(System& s, Progress& pr) {
       const double t = tg[static_cast<std::size_t>(a)], sig = pr.stress[static_cast<std::size_t>(a)];
       const double err = (t - sig) / t;
       in_tol = in_tol && std::abs(err) <= sv.tolerance;
-      const double rate = sig < sv.fast_below * t ? sv.max_strain_rate
-                                                  : std::clamp(sv.gain * err, -sv.max_strain_rate, sv.max_strain_rate);
+      const double rate = sig < sv.free_below * t && sv.free_rate > 0.0 ? sv.free_rate
+                          : sig < sv.fast_below * t ? sv.max_strain_rate
+                                                    : std::clamp(sv.gain * err, -sv.max_strain_rate, sv.max_strain_rate);
       const double L = specimen_length(s, a);
       const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
       if (lo >= 0 && hi >= 0) {

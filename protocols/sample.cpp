@@ -38,9 +38,10 @@ MaterialTable case_materials(const MaterialConfig& m, double mu, double density_
   return t;
 }
 
-void set_grain_friction(System& s, double mu) {
+void set_grain_friction(System& s, double mu, double mu_r) {
   PairCoefficients c = s.materials.pair(kGrain, kGrain);
   c.friction = mu;
+  c.rolling_friction = mu_r;
   s.materials.set_pair(kGrain, kGrain, c);
 }
 

@@ -22,8 +22,8 @@ std::vector<std::int64_t> draw_sites(std::mt19937_64& rng, std::int64_t sites, s
 // The materials of a case: grain (type 0) and wall (type 1, same elastic constants),
 // grain-grain friction `mu`, wall pairs with the wall friction.
 MaterialTable case_materials(const MaterialConfig& m, double mu, double density_scale);
-// Sets the grain-grain friction (other coefficients unchanged).
-void set_grain_friction(System& s, double mu);
+// Sets the grain-grain friction and rolling friction (other coefficients unchanged).
+void set_grain_friction(System& s, double mu, double mu_r);
 // Rescales the grain density (mass scaling) to base * factor and recomputes the masses
 // with the same expression as Particles::add.
 void set_density_scale(System& s, const MaterialConfig& m, double factor);

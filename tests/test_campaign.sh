@@ -27,7 +27,7 @@ same_outputs() {  # same_outputs NAME DIR_A DIR_B
   else bad "$1: $diffs of $n files differ ($m files in $3)"; fi
 }
 # The manifest without what differs by design (times, hosts, the file's path).
-manifest_core() { grep -v -E '^(started|ended|host|updated|file) =' "$1/manifest.toml"; }
+manifest_core() { grep -v -E '^(started|ended|host|updated|file|cpu_seconds) =' "$1/manifest.toml"; }
 
 for seed in 5 6; do
   cat > "s$seed.toml" <<TOML
@@ -77,6 +77,8 @@ h=$(grep -A6 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^checkpoint_has
 h2=$(grep -A6 'id = "A/csr-0.3"' serial/manifest.toml | sed -n 's/^checkpoint_hash = "\(.*\)"/\1/p')
 [ -n "$h" ] && [ "$h" = "$h2" ] && ok "shear cases record their sample's checkpoint hash" || bad "hashes '$h' '$h2'"
 [ -s serial/report/table2.md ] && [ -s serial/report/fig5_csr_vs_nil.png ] && ok "report written" || bad "no report in serial/report"
+cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds = //p')
+awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report
 grep -c '^# quicksand campaign' serial/A/csr-0.3/log.txt | grep -qx 1 && ok "a second run starts nothing" || bad "a finished case ran again"
 
@@ -148,6 +150,9 @@ printf '[[sample]]\ncase = "s5.toml"\ncsr = [0.3]\n[[sample]]\ncase = "s5.toml"\
 expect duplicate-sample nonzero "names two samples" -- "$qs" campaign bad4.toml --dry-run
 printf '[[sample]]\ncase = "s5.toml"\n' > bad5.toml
 expect no-csr nonzero "no 'csr' list" -- "$qs" campaign bad5.toml --dry-run
+# csr = [] prepares the samples only (a campaign of preparations).
+printf '[campaign]\ncsr = []\n[[sample]]\nname = "P"\ncheckpoint = "serial/A/prepared.h5"\n' > prep-only.toml
+expect prep-only 0 "1 of 1 cases done" -- "$qs" campaign prep-only.toml --out preponly -t 1 --no-report
 # A sample given as a prepared checkpoint (its case is read from the checkpoint).
 printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "C"\ncheckpoint = "serial/A/prepared.h5"\n' > ck.toml
 expect from-checkpoint 0 "2 cases" -- "$qs" campaign ck.toml --out fromck -t 1 --no-report

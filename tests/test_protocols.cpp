@@ -266,6 +266,40 @@ TEST(Protocols, CaseFilesAreValidated) {
   EXPECT_EQ(c.preset, "reference");
 }
 
+TEST(Protocols, PcInjectsAsOftenInTimeAsThePaperAtAnyTimeStep) {
+  // The paper: n_stage = 1e5 steps of 2e-9 s. Without n_stage a PC case injects every
+  // 0.2 ms in steps of its own dt (a multiple of the servo interval); n_stage wins.
+  auto n_stage = [](const std::string& extra) {
+    return qs::parse_case("[preparation]\nprotocol = \"PC\"\n" + extra, "pc.toml").preparation.pc_n_stage;
+  };
+  EXPECT_EQ(n_stage(""), 100000);
+  EXPECT_EQ(qs::parse_case("[engine]\ndt = 1e-8\n[preparation]\nprotocol = \"PC\"\n", "pc.toml").preparation.pc_n_stage,
+            20000);
+  EXPECT_EQ(qs::parse_case("[engine]\ndt = 3.2e-8\ndt_fraction = 0.5\n[preparation]\nprotocol = \"PC\"\n", "pc.toml")
+                .preparation.pc_n_stage,
+            6250);
+  EXPECT_EQ(n_stage("[preparation.pc]\nn_stage = 3000\n"), 3000);
+  EXPECT_EQ(n_stage("[preparation.servo]\ninterval = 7\n"), 100002);  // 1e5 / 7 rounded, times 7
+}
+
+TEST(Protocols, LowFrictionStagesMayDropRollingResistance) {
+  // mu_r_1 (rolling friction of stages 1-3) defaults to the material's mu_r; stage 4
+  // restores both coefficients of the material.
+  std::string text = kSmall;
+  text.replace(text.find("mu_1 = 0.1\n"), 11, "mu_1 = 0.1\nmu_r_1 = 0.0\n");
+  pr::CaseConfig c = qs::parse_case(text, "small.toml");
+  ASSERT_EQ(c.preparation.mu_r_1, 0.0);
+  EXPECT_LT(small_case().preparation.mu_r_1, 0.0);
+  pr::Preparation prep(c);
+  qs::System s = prep.initial_state();
+  pr::RunControl rc = control(tmpdir("mur1"));
+  rc.stop_after = [](std::int64_t step) { return step >= 20; };
+  prep.run(s, rc);
+  EXPECT_EQ(s.materials.pair(pr::kGrain, pr::kGrain).rolling_friction, 0.0);
+  EXPECT_EQ(s.materials.pair(pr::kGrain, pr::kGrain).friction, 0.1);
+  fs::remove_all(rc.directory);
+}
+
 TEST(Protocols, PresetsSetDefaultsThatKeysOverride) {
   const pr::CaseConfig f = qs::parse_case("[case]\npreset = \"fast\"\n", "fast.toml");
   EXPECT_EQ(f.preset, "fast");
