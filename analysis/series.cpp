@@ -57,6 +57,7 @@ void write_series(const std::string& path, const ShearSeries& s) {
     root.attr("csr", s.csr());
     root.attr("gamma_dot", s.gamma_dot);
     root.attr("height", s.height);
+    root.attr("stress_volume", s.stress_volume);
     const h5::Node g = root.create_group("series");
     const hsize_t n = s.size();
     g.write("step", s.step);
@@ -90,6 +91,7 @@ ShearSeries read_series(const std::string& path) {
   s.tau_amp = root.attr_double("tau_amp");
   s.gamma_dot = root.attr_double("gamma_dot");
   s.height = root.attr_double("height");
+  s.stress_volume = root.has_attr("stress_volume") ? root.attr_double("stress_volume") : 0.0;
   const h5::Node g = root.open_group("series");
   s.step = g.read_ints("step");
   const std::size_t n = s.step.size();

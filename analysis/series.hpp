@@ -17,6 +17,7 @@ inline constexpr std::int64_t kSeriesFormatVersion = 1;
 struct ShearSeries {
   std::string sample;  // e.g. "PA-D"
   double p0 = 0, tau_amp = 0, gamma_dot = 0, height = 0;  // Pa, Pa, 1/s, m (h = wall gap)
+  double stress_volume = 0;  // m^3 of the stress rows (0: not recorded; older series)
   std::vector<std::int64_t> step;
   std::vector<double> time, gamma, tau, p, q, r_u, cycle, z_m;  // s, -, Pa, Pa, Pa, -, cycles, -
   std::vector<std::array<double, 9>> sigma;  // full stress tensor, row-major, Pa

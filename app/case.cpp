@@ -85,8 +85,10 @@ struct Preset {
 };
 constexpr Preset kPresets[] = {
     {"reference", 0, 0, 0, 0, 0, 0, 0},            // the paper's settings: the defaults, untouched
-    {"fast", 1e-8, 1.6e-8, 1.0, 0.5, 0, 0, 0},     // prep 5x dt; shear 8x dt
-    {"fastest", 1e-8, 3.2e-8, 3.0, 0.5, 0, 0, 0},  // prep 5x dt; shear 16x dt, 3x rate
+    // prep 16x dt, walls 4x faster in stage 1, the gas closing at 50 /s, gain 3 /s; shear 8x dt
+    {"fast", 3.2e-8, 1.6e-8, 1.0, 0.5, 1.0, 50.0, 3.0},
+    // the same preparation; shear 16x dt, 3x rate
+    {"fastest", 3.2e-8, 3.2e-8, 3.0, 0.5, 1.0, 50.0, 3.0},
 };
 
 void apply_preset(Reader& r, CaseConfig& c) {
@@ -224,7 +226,8 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     s.csr = in_range(*r, "csr", s.csr, 0.0, 2.0, true);
     s.gamma_dot = r->positive("gamma_dot", s.gamma_dot);
     s.glue_thickness = in_range(*r, "glue_thickness", s.glue_thickness, 0.0, 20.0, true);
-    s.p0_source = r->choice("p0_source", {"measured", "nominal"}, s.p0_source);
+    s.p0_source = r->choice("p0_source", {"nominal", "measured"}, s.p0_source);
+    s.stress_volume = r->choice("stress_volume", {"between_layers", "wall_gap"}, s.stress_volume);
     s.density_scale = in_range(*r, "density_scale", s.density_scale, 1.0, 1e8);
     s.dt = r->nonnegative("dt", s.dt);
     s.skin = r->nonnegative("skin", s.skin);

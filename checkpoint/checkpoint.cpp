@@ -491,6 +491,8 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write3(g.loc, "x_at_build", st.x_at_build);
     write1(g.loc, "wall_at_build", st.wall_at_build);
     write_attr(g.loc, "periodic_change", st.periodic_change);
+    write_attr(g.loc, "time_origin", st.time_origin);
+    write_attr(g.loc, "step_origin", st.step_origin);
     write_attr(g.loc, "builds", std::int64_t{sys.neighbor_stats.builds});
   }
   hook("/neighbor");
@@ -831,6 +833,10 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     st.x_at_build = read3<double>(g.loc, "x_at_build", n);
     st.wall_at_build = read1<double>(g.loc, "wall_at_build", s.walls.size());
     st.periodic_change = read_attr<double>(g.loc, "periodic_change");
+    if (H5Aexists(g.loc.id, "time_origin") > 0) {  // older files: the clock's origin was step 0
+      st.time_origin = read_attr<double>(g.loc, "time_origin");
+      st.step_origin = read_attr<std::int64_t>(g.loc, "step_origin");
+    }
     s.neighbor_stats.builds = read_attr<std::int64_t>(g.loc, "builds");
   }
   {

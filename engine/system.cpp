@@ -258,7 +258,7 @@ void System::set_periodic_length(int axis, double length) {
 }
 
 System::RestartState System::restart_state() const {
-  return RestartState{x_at_build_, wall_at_build_, periodic_change_};
+  return RestartState{x_at_build_, wall_at_build_, periodic_change_, time_origin_, step_origin_};
 }
 
 void System::restore_from_checkpoint(RestartState state) {
@@ -282,6 +282,9 @@ void System::restore_from_checkpoint(RestartState state) {
   x_at_build_ = std::move(state.x_at_build);
   wall_at_build_ = std::move(state.wall_at_build);
   periodic_change_ = state.periodic_change;
+  time_origin_ = state.time_origin;
+  step_origin_ = state.step_origin;
+  clock_dt_ = settings.dt;
   // Files written while the engine grouped the j-side outputs by particle hold them
   // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).
   const std::size_t np = pairs.size();
@@ -530,8 +533,15 @@ void System::advance() {
   // (4) forces at x(n+1), v(n+1/2), and (5) the second half kick, particle by
   // particle right after its sum (timed as the gather)
   compute_forces(false, true);
+  if (dt != clock_dt_) {
+    if (clock_dt_ > 0.0) {
+      time_origin_ = time;
+      step_origin_ = step;
+    }
+    clock_dt_ = dt;
+  }
   ++step;
-  time = static_cast<double>(step) * dt;
+  time = time_origin_ + static_cast<double>(step - step_origin_) * dt;
   if (settings.guard_every > 0 && step % settings.guard_every == 0) {
     t0 = Clock::now();
     guards::check_step(*this, guard_prev_ke_);

@@ -128,11 +128,16 @@ class System {
 
   // The private state an exact restart needs beyond the public members: the
   // positions and wall positions at the last neighbour build and the periodic length
-  // change since then (they decide when the next rebuild happens).
+  // change since then (they decide when the next rebuild happens), and the origin of
+  // the clock (time = time_origin + (step - step_origin) dt; it moves to the current
+  // step when dt changes, so the time of a run whose dt changed stays the sum of its
+  // steps).
   struct RestartState {
     std::array<std::vector<double>, 3> x_at_build;
     std::vector<double> wall_at_build;
     double periodic_change = 0.0;
+    double time_origin = 0.0;
+    std::int64_t step_origin = 0;
   };
   RestartState restart_state() const;
   // Restores a checkpointed state: the public members (particles, lists in memory
@@ -157,6 +162,9 @@ class System {
   std::array<std::vector<double>, 3> x_at_build_;
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
+  double time_origin_ = 0.0;      // the clock (RestartState)
+  std::int64_t step_origin_ = 0;
+  double clock_dt_ = -1.0;        // dt of the last step (< 0: none since construction or restore)
   std::vector<double> dtfm_, dtirot_;  // zero for glued and frozen particles
   std::vector<std::uint32_t> glued_;  // indices of glued and frozen particles
   // Per-particle contact ranges for the fixed-order force sums (build_adjacency).

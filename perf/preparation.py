@@ -37,12 +37,24 @@ from accuracy import add_elapsed, analyze, run  # noqa: E402  (one copy of the r
 # Every variant names its preset explicitly, so a later change of a preset's values
 # does not silently change what an old point measured: the case text is in point.json.
 VARIANTS = {
-    "fast": {"case": ['preset = "fast"'], "engine": ["dt = 1e-8"]},
-    "dt32": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"]},
+    # The fast preset as it was before this study, every key it set written out.
+    "fast": {"case": ['preset = "fast"'], "engine": ["dt = 1e-8"], "preparation": ["stage1_wall_velocity = 0.25"],
+             "servo": ["gain = 1.0", "free_rate = 0.0"]},
+    "dt32": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"], "preparation": ["stage1_wall_velocity = 0.25"],
+             "servo": ["gain = 1.0", "free_rate = 0.0"]},
     "dt32-v1": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                "preparation": ["stage1_wall_velocity = 1.0"]},
+                "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 1.0", "free_rate = 0.0"]},
     "dt32-v1-g3": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                   "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 3.0"]},
+                   "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 3.0", "free_rate = 0.0"]},
+    "dt32-v1-g3-f50": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
+                       "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 3.0", "free_rate = 50.0"]},
+    # Open choices of the paper (fidelity, not speed), on the candidate default:
+    "cand-mur0": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
+                  "preparation": ["stage1_wall_velocity = 1.0", "mu_r_1 = 0.0"],
+                  "servo": ["gain = 3.0", "free_rate = 50.0"]},
+    "cand-r3": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
+                "preparation": ["stage1_wall_velocity = 1.0"],
+                "servo": ["gain = 3.0", "free_rate = 50.0", "max_strain_rate = 3.0"]},
 }
 
 TEMPLATE = """# perf/preparation.py point {name}: case {case} at {count} spheres, seed {seed}

@@ -91,7 +91,14 @@ struct ShearConfig {
   double csr = 0.2;             // tau_amp / p0
   double gamma_dot = 1.0;       // 1/s
   double glue_thickness = 1.0;  // x d_max: particles whose centre is this close to a wall are glued
-  std::string p0_source = "measured";  // "measured" (p at the start of shear) or "nominal" (preparation p0)
+  std::string p0_source = "nominal";   // "nominal" (preparation p0, the paper's CSR = tau_amp / p0) or
+                                       // "measured" (the specimen's p at the start of shear)
+  // Volume of the specimen's stress (paper eq. 5): "between_layers" = Lx Ly h_eff, h_eff
+  // the distance between the glued layers' planes of action (each layer's centre heights
+  // weighted by the normal force it exerts on free particles at the start), so the sum
+  // over the free particles' contacts is the free specimen's mean stress; "wall_gap" =
+  // Lx Ly h (it holds the glued layers, whose contacts are not in the sum: p reads low).
+  std::string stress_volume = "between_layers";
   double density_scale = 1.0;
   double dt = 0.0;              // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
   double skin = 0.0;            // m; neighbour-list skin of the shear test, 0 = the prepared sample's

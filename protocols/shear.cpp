@@ -19,6 +19,30 @@ namespace qs::protocols {
 
 namespace fs = std::filesystem;
 
+double between_layers_height(const System& s) {
+  const auto& P = s.particles;
+  double wsum[2] = {0, 0}, zsum[2] = {0, 0};
+  for (std::size_t k = 0; k < s.pairs.size(); ++k) {
+    if (!s.pairs.touching[k]) continue;
+    const auto i = s.pairs.i[k], j = s.pairs.j[k];
+    const bool gi = P.glue[i] != kFree, gj = P.glue[j] != kFree;
+    if (gi == gj) continue;
+    const auto g = gi ? i : j;
+    if (P.glue[g] != 0 && P.glue[g] != 1) continue;  // frozen, not a layer
+    const int layer = P.glue[g];
+    // Force on the free particle: pairs.force acts on i.
+    const double fz_free = gi ? -s.pairs.force[2][k] : s.pairs.force[2][k];
+    const double w = layer == 0 ? fz_free : -fz_free;  // compressive: up from below, down from above
+    wsum[layer] += w;
+    zsum[layer] += w * P.x[2][g];
+  }
+  for (int l = 0; l < 2; ++l)
+    if (!(wsum[l] > 0.0))
+      throw Error(fmt::format("the glued layer at the {} wall exerts no compressive force on the free particles: "
+                              "not a prepared sample under stress", l == 0 ? "lower" : "upper"));
+  return zsum[1] / wsum[1] - zsum[0] / wsum[0];
+}
+
 Shear::Shear(const CaseConfig& c) : c_(c) {
   const auto& sh = c_.shear;
   if (sh.record_interval % sh.control_interval != 0)
@@ -54,7 +78,9 @@ void Shear::begin(System& s, double nominal_p0) {
   if (sh.skin > 0) s.settings.skin = sh.skin;
   s.setup();
   h_ = specimen_length(s, 2);
-  const Mat3 sig = analysis::specimen_stress(s);
+  volume_ = analysis::specimen_volume(s);
+  if (sh.stress_volume == "between_layers") volume_ *= between_layers_height(s) / h_;
+  const Mat3 sig = s.contact_stress(volume_);
   const double p_meas = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
   p0_ = sh.p0_source == "nominal" ? nominal_p0 : p_meas;
   if (!(p0_ > 0)) throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
@@ -74,7 +100,7 @@ ShearRow Shear::measure(const System& s) const {
   r.step = s.step;
   r.time = s.time;
   r.gamma = x_wall_ / h_;
-  const Mat3 sig = analysis::specimen_stress(s);
+  const Mat3 sig = s.contact_stress(volume_ > 0.0 ? volume_ : analysis::specimen_volume(s));
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b) r.sigma[static_cast<std::size_t>(3 * a + b)] = sig[a][b];
   const analysis::StressSummary st = analysis::stress_summary(sig);
@@ -173,6 +199,7 @@ StateMap Shear::save_state() const {
   put(m, "shear.p0", p0_);
   put(m, "shear.tau_amp", tau_amp_);
   put(m, "shear.h", h_);
+  put(m, "shear.volume", volume_);
   put(m, "shear.x_wall", x_wall_);
   put(m, "shear.prev_gamma", prev_gamma_);
   put(m, "shear.dir", std::int64_t{dir_});
@@ -192,6 +219,8 @@ void Shear::load_state(const StateMap& m) {
   p0_ = get_double(m, "shear.p0");
   tau_amp_ = get_double(m, "shear.tau_amp");
   h_ = get_double(m, "shear.h");
+  // Checkpoints written before the stress volume was stored used the wall gap.
+  volume_ = m.count("shear.volume") ? get_double(m, "shear.volume") : 0.0;
   x_wall_ = get_double(m, "shear.x_wall");
   prev_gamma_ = get_double(m, "shear.prev_gamma");
   dir_ = static_cast<int>(get_int(m, "shear.dir"));
@@ -215,6 +244,7 @@ analysis::ShearSeries Shear::series() const {
   out.tau_amp = tau_amp_;
   out.gamma_dot = c_.shear.gamma_dot;
   out.height = h_;
+  out.stress_volume = volume_;
   std::vector<double> gamma;
   std::vector<std::int8_t> dir;
   for (const auto& r : rows_) {

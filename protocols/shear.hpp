@@ -29,9 +29,20 @@ struct ShearRow {
   double coordination = 0;        // z_m (analysis::coordination)
 };
 
-// The stress is analysis::specimen_stress: sum l (x) f over the listed contacts (the
-// engine lists no glued-glued pair and no glued-wall contact) over V = Lx Ly h; p, q
-// and tau (> 0 while the top wall drags the specimen in +x) from analysis::stress_summary.
+// The stress is sum l (x) f over the listed contacts (the engine lists no glued-glued
+// pair and no glued-wall contact, so these are the contacts of the free particles) over
+// the specimen volume: shear.stress_volume "between_layers" (Lx Ly h_eff, see
+// between_layers_height) or "wall_gap" (Lx Ly h); p, q and tau (> 0 while the top wall
+// drags the specimen in +x) from analysis::stress_summary.
+
+// Distance between the planes on which the glued layers act on the free particles: for
+// each layer the mean centre height of its particles in touching contacts with free
+// particles, weighted by the normal (z) force that contact exerts on the free particle.
+// In equilibrium sum l_z f_z over the free particles' contacts is exactly F (z_top -
+// z_bottom), F the force the layers carry, so sigma_zz over Lx Ly h_eff is F / (Lx Ly).
+// Needs the glued state with its contacts listed (after setup()); throws qs::Error if a
+// layer exerts no compressive force.
+double between_layers_height(const System& s);
 
 class Shear {
  public:
@@ -54,6 +65,7 @@ class Shear {
   double p0() const { return p0_; }
   double tau_amp() const { return tau_amp_; }
   double height() const { return h_; }
+  double stress_volume() const { return volume_; }
   bool liquefied() const { return liq_step_ >= 0; }
   std::int64_t liquefaction_step() const { return liq_step_; }
   const std::string& stop_reason() const { return stop_reason_; }
@@ -65,6 +77,7 @@ class Shear {
 
   CaseConfig c_;
   double p0_ = 0, tau_amp_ = 0, h_ = 0, x_wall_ = 0, prev_gamma_ = 0;
+  double volume_ = 0;  // of the stress, fixed at the start (the test keeps its volume)
   int dir_ = 1;
   std::int64_t start_ = 0, quarters_ = 0, liq_step_ = -1, liq_quarters_ = 0, limit_reversals_ = 0;
   std::string stop_reason_;

@@ -272,6 +272,31 @@ std::string copy_of(const std::string& src, const std::string& name) {
   return dst;
 }
 
+TEST(Checkpoint, TimeIsTheSumOfTheStepsAcrossADtChangeAndARestart) {
+  // A shear test runs at another dt than the preparation it starts from: the clock
+  // continues from the time reached, and a checkpoint carries its origin.
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  run_to(s, 200);
+  const double t1 = s.time;
+  EXPECT_TRUE(same_bits(t1, 200 * 5e-7));  // from step 0: step * dt, as before
+  s.settings.dt = 2.5e-7;
+  run_to(s, 300);
+  EXPECT_NEAR(s.time, t1 + 100 * 2.5e-7, 1e-15);
+  const std::string path = tmp_path("clock.h5");
+  qs::CheckpointInfo info;
+  info.stage = "clock";
+  qs::write_checkpoint(s, path, info);
+  qs::System back;
+  qs::read_checkpoint(path, back);
+  run_to(s, 400);
+  run_to(back, 400);
+  EXPECT_NEAR(back.time, t1 + 200 * 2.5e-7, 1e-15);
+  EXPECT_TRUE(same_bits(s.time, back.time));
+  fs::remove(path);
+  fs::remove(qs::xdmf_path(path));
+}
+
 TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
   const std::string good = good_checkpoint("good.h5");
   {

@@ -211,6 +211,37 @@ TEST(Protocols, ShearReversesAtTauAmpAtConstantVolume) {
   EXPECT_TRUE(fs::exists(fs::path(dir) / "series.h5"));
 }
 
+TEST(Protocols, ShearStartsAtThePreparedStress) {
+  // The free specimen's stress over the volume between the glued layers is the
+  // prepared sample's; over the whole wall gap it reads low by the glued layers' share.
+  pr::CaseConfig c = small_case();
+  qs::System s;
+  qs::read_checkpoint(prepared_path(), s);
+  const double p_prepared = qs::analysis::stress_summary(qs::analysis::specimen_stress(s)).p;
+  qs::System t = s, u = s;
+  pr::Shear between(c);
+  between.begin(s, c.preparation.p0);
+  c.shear.stress_volume = "wall_gap";
+  pr::Shear gap(c);
+  gap.begin(t, c.preparation.p0);
+  const qs::Mat3 sig_prepared = qs::analysis::specimen_stress(u), sig_between = s.contact_stress(between.stress_volume());
+  const double p_between = qs::analysis::stress_summary(sig_between).p;
+  std::printf("sigma prepared %.1f %.1f %.1f, between %.1f %.1f %.1f Pa\n", sig_prepared[0][0], sig_prepared[1][1],
+              sig_prepared[2][2], sig_between[0][0], sig_between[1][1], sig_between[2][2]);
+  const double p_gap = qs::analysis::stress_summary(t.contact_stress(gap.stress_volume())).p;
+  std::printf("p prepared %.1f Pa, between the layers %.1f Pa, over the wall gap %.1f Pa\n", p_prepared, p_between, p_gap);
+  // sigma_zz is the force the layers carry over the cross-section (exact in equilibrium;
+  // the prepared sample is quiet, so within 0.1%); the lateral stresses are the free
+  // specimen's, which differ from the whole box's by the wall zones' share (5% on these
+  // 216 spheres, 1% on 4096), hence p within 4%.
+  EXPECT_NEAR(sig_between[2][2] / sig_prepared[2][2], 1.0, 1e-3);
+  EXPECT_NEAR(p_between / p_prepared, 1.0, 0.04);
+  EXPECT_LT(p_gap / p_prepared, 0.9);
+  EXPECT_EQ(gap.stress_volume(), qs::analysis::specimen_volume(t));
+  EXPECT_LT(between.stress_volume(), gap.stress_volume());
+  EXPECT_EQ(between.p0(), c.preparation.p0);  // nominal p0: CSR = tau_amp / p0 as in the paper
+}
+
 TEST(Protocols, PreparationResumesBitwise) {
   pr::CaseConfig c = small_case();
   c.shear.checkpoint_interval = 5000;
@@ -303,14 +334,17 @@ TEST(Protocols, LowFrictionStagesMayDropRollingResistance) {
 TEST(Protocols, PresetsSetDefaultsThatKeysOverride) {
   const pr::CaseConfig f = qs::parse_case("[case]\npreset = \"fast\"\n", "fast.toml");
   EXPECT_EQ(f.preset, "fast");
-  EXPECT_EQ(f.engine.dt, 1e-8);
+  EXPECT_EQ(f.engine.dt, 3.2e-8);
   EXPECT_EQ(f.shear.dt, 1.6e-8);
+  EXPECT_EQ(f.preparation.stage1_wall_velocity, 1.0);
+  EXPECT_EQ(f.preparation.servo.free_rate, 50.0);
+  EXPECT_EQ(f.preparation.servo.gain, 3.0);
   EXPECT_EQ(f.shear.gamma_dot, 1.0);
   EXPECT_EQ(f.engine.dt_fraction, 0.5);
   // The case's own keys win over the preset, wherever they stand in the file.
   const pr::CaseConfig o = qs::parse_case("[shear]\ndt = 4e-9\n[case]\npreset = \"fastest\"\n", "o.toml");
   EXPECT_EQ(o.shear.dt, 4e-9);
-  EXPECT_EQ(o.engine.dt, 1e-8);
+  EXPECT_EQ(o.engine.dt, 3.2e-8);
   try {
     qs::parse_case("[case]\npreset = \"ludicrous\"\n", "bad.toml");
     ADD_FAILURE() << "unknown preset accepted";
