@@ -189,6 +189,43 @@ TEST(Fabric, SimpleCubicLattice) {
               6 / kPi - 1);
 }
 
+TEST(Core, SimpleCubicLatticeBetweenWallsIsTheBulk) {
+  // 12 layers of a 4 x 4 simple cubic lattice (periodic x, y), with empty gaps of 0.25
+  // and 0.75 spacings at the z walls. A core leaving 2.5 spacings at each wall is 8
+  // spacings thick: it holds 8 whole periods of the lattice, so its exact sphere-slab
+  // volumes give the simple cubic packing's e, 8 layers of 6-contact particles, and as
+  // many z contacts as x and y ones (a_c = 0); the box counts the gaps.
+  const int m = 4, n = 12;
+  const double r = 1e-3, d = 2 * r * (1 - 1e-4), g1 = 0.25 * d, g2 = 0.75 * d, H = n * d + g1 + g2;
+  qs::System s = empty_system({true, true, false}, {0, 0, -0.001}, {m * d, m * d, H + 0.001});
+  s.walls.push_back(qs::Wall{2, false, 0.0, {}, 0, "bottom"});
+  s.walls.push_back(qs::Wall{2, true, H, {}, 0, "top"});
+  std::int64_t id = 0;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j)
+      for (int k = 0; k < n; ++k)
+        s.particles.add(id++, 0, r, 2650, Vec3{(i + 0.5) * d, (j + 0.5) * d, g1 + (k + 0.5) * d});
+  s.setup();
+  const double e_sc = std::pow(d / (2 * r), 3) * 6 / kPi - 1;
+  const an::CoreMeasures c = an::core_measures(s, 2.5 * d / (2 * r));
+  ASSERT_TRUE(c.defined);
+  EXPECT_TRUE(near_rel(c.hi - c.lo, 8 * d, 1e-12));
+  EXPECT_TRUE(near_rel(c.e, e_sc, 1e-12)) << c.e << " vs " << e_sc;
+  EXPECT_EQ(c.n_particles, static_cast<std::size_t>(8 * m * m));
+  EXPECT_DOUBLE_EQ(c.z_m, 6.0);
+  EXPECT_NEAR(c.a_c, 0.0, 1e-12);
+  EXPECT_TRUE(near_rel(an::void_ratio(s), H / (n * d) * (e_sc + 1) - 1, 1e-12));  // the box: looser
+  // A sphere cut by the slab's planes counts with its part inside.
+  EXPECT_TRUE(near_rel(an::sphere_slab_volume(0.0, r, 0.0, 1.0), 2.0 / 3.0 * kPi * r * r * r, 1e-14));
+  EXPECT_TRUE(near_rel(an::sphere_slab_volume(0.0, r, -1.0, 1.0), 4.0 / 3.0 * kPi * r * r * r, 1e-14));
+  EXPECT_EQ(an::sphere_slab_volume(0.0, r, 2 * r, 1.0), 0.0);
+  // Not a prepared specimen (z periodic, or lateral walls): not defined.
+  qs::System p = empty_system({true, true, true}, {0, 0, 0}, {m * d, m * d, m * d});
+  p.particles.add(1, 0, r, 2650, Vec3{d, d, d});
+  EXPECT_FALSE(an::core_measures(p).defined);
+  EXPECT_TRUE(std::isnan(an::core_measures(p).e));
+}
+
 TEST(Fabric, KnownNormals) {
   // All along z: phi = diag(0, 0, 1), a = diag(-5/2, -5/2, 5), a_c = sqrt(3/2 * 37.5) = 7.5.
   const auto f = an::fabric(std::vector<Vec3>{{0, 0, 1}, {0, 0, -2}, {0, 0, 0.5}});
@@ -655,6 +692,20 @@ TEST(Files, SampleSummaryFromCheckpoint) {
   EXPECT_EQ(c.sigma, b.sigma);
   EXPECT_EQ(c.fabric_directions, b.fabric_directions);
   EXPECT_EQ(c.n_contacts, 81);
+  // A fully periodic box has no core: NaN written, NaN read.
+  EXPECT_TRUE(std::isnan(c.e_core) && std::isnan(c.z_m_core) && std::isnan(c.core_margin));
+  b.core_margin = 2.0;
+  b.e_core = 0.5861;
+  b.d_r_core = 0.5;
+  b.z_m_core = 5.1;
+  b.a_c_core = 0.12;
+  an::write_sample_summary(path, b);
+  const an::SampleSummary k = an::read_sample_summary(path);
+  EXPECT_EQ(k.core_margin, 2.0);
+  EXPECT_EQ(k.e_core, 0.5861);
+  EXPECT_EQ(k.d_r_core, 0.5);
+  EXPECT_EQ(k.z_m_core, 5.1);
+  EXPECT_EQ(k.a_c_core, 0.12);
 }
 
 // ---- 4. figures on a tiny generated campaign ------------------------------------------
