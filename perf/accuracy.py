@@ -134,6 +134,29 @@ def add_elapsed(folder, times):
     return now["wall"], now["cpu"]
 
 
+def run_preparation(qs, case, folder):
+    """Prepares `case` into folder/out, or resumes an interrupted preparation there; returns (status,
+    wall seconds, CPU seconds, both summed over the attempts, log path)."""
+    out = os.path.join(folder, "out")
+    log = os.path.join(folder, "log.txt")
+    if os.path.exists(os.path.join(out, "checkpoint.h5")) and not os.path.exists(os.path.join(out, "prepared.h5")):
+        rc, el = run([qs, "resume", out, "--threads", "1"], log)
+    else:
+        rc, el = run([qs, "prepare", case, "--out", out, "--threads", "1", "--quiet"], log)
+    wall, cpu = add_elapsed(folder, el)
+    return rc, wall, cpu, log
+
+
+def wait_points(futures):
+    """Prints each point as it finishes; a failed point does not stop the others."""
+    for f in cf.as_completed(futures):
+        try:
+            r = f.result()
+            print(f"done: {r['name']} ({r['cpu_seconds']:.0f} s CPU, status {r.get('status', 0)})", flush=True)
+        except Exception as e:
+            print(f"point failed: {e}", flush=True)
+
+
 def analyze(qs, target):
     out = subprocess.run([qs, "analyze", target, "--json"], capture_output=True, text=True)
     if out.returncode != 0:
@@ -154,12 +177,7 @@ def prepare(args, folder, seed, density, prep_dt):
     write_case(case, seed=seed, count=args.count, prep_dt=f"{prep_dt:.6g}", density=f"{density:g}", csr=args.csr,
                gamma_dot=1.0, dt=0, skin=0, record=500, servo_extra=extra)
     out = os.path.join(folder, "out")
-    log = os.path.join(folder, "log.txt")
-    if os.path.exists(os.path.join(out, "checkpoint.h5")) and not os.path.exists(os.path.join(out, "prepared.h5")):
-        rc, el = run([args.quicksand, "resume", out, "--threads", "1"], log)
-    else:
-        rc, el = run([args.quicksand, "prepare", case, "--out", out, "--threads", "1", "--quiet"], log)
-    wall, cpu = add_elapsed(folder, el)
+    rc, wall, cpu, log = run_preparation(args.quicksand, case, folder)
     if rc != 0:
         last = open(log).read().strip().splitlines()[-1] if os.path.exists(log) else ""
         if os.path.basename(folder).startswith("sample-"):
@@ -441,12 +459,7 @@ def main():
                     preps = preps[-1:]
             for name, rho, dt in preps:
                 futs.append(pool.submit(prepare, args, os.path.join(args.work, name), 1, rho, dt))
-            for f in cf.as_completed(futs):
-                try:
-                    r = f.result()
-                    print(f"done: {r['name']} ({r['cpu_seconds']:.0f} s CPU)", flush=True)
-                except Exception as e:  # a failed point does not stop the others
-                    print(f"point failed: {e}", flush=True)
+            wait_points(futs)
     report(args, collect("preparation"), collect("shear"))
 
 

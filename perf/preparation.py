@@ -30,7 +30,7 @@ import sys
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
-from accuracy import add_elapsed, analyze, run  # noqa: E402  (one copy of the run helpers)
+from accuracy import analyze, run_preparation, wait_points  # noqa: E402  (one copy of the run helpers)
 
 # Variants: extra lines per section of the case file. "fast" is the preset before this
 # study (dt 1e-8 s, the servo defaults); the others are named after what they change.
@@ -120,12 +120,7 @@ def prepare(args, variant, case, seed):
     cpath = os.path.join(folder, "case.toml")
     open(cpath, "w").write(text)
     out = os.path.join(folder, "out")
-    log = os.path.join(folder, "log.txt")
-    if os.path.exists(os.path.join(out, "checkpoint.h5")) and not os.path.exists(os.path.join(out, "prepared.h5")):
-        rc, el = run([args.quicksand, "resume", out, "--threads", "1"], log)
-    else:
-        rc, el = run([args.quicksand, "prepare", cpath, "--out", out, "--threads", "1", "--quiet"], log)
-    wall, cpu = add_elapsed(folder, el)
+    rc, wall, cpu, log = run_preparation(args.quicksand, cpath, folder)
     rec = {"name": name, "variant": variant, "case": case, "seed": seed, "count": args.count,
            "wall_seconds": wall, "cpu_seconds": cpu, "status": rc, "case_text": text}
     if rc != 0:
@@ -237,13 +232,7 @@ def main():
         pts = [(v, c, int(s)) for s in args.seeds.split(",") for c in args.cases.split(",")
                for v in args.variants.split(",")]
         with cf.ThreadPoolExecutor(max_workers=args.jobs) as pool:
-            futs = [pool.submit(prepare, args, v, c, s) for v, c, s in pts]
-            for f in cf.as_completed(futs):
-                try:
-                    r = f.result()
-                    print(f"done: {r['name']} ({r['cpu_seconds']:.0f} s CPU, status {r['status']})", flush=True)
-                except Exception as e:  # a failed point does not stop the others
-                    print(f"point failed: {e}", flush=True)
+            wait_points([pool.submit(prepare, args, v, c, s) for v, c, s in pts])
     report(args)
 
 
