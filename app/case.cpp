@@ -46,6 +46,7 @@ void read_servo(Reader& s, protocols::ServoConfig& c) {
   c.free_rate = s.nonnegative("free_rate", c.free_rate);
   c.free_below = in_range(s, "free_below", c.free_below, 0.0, 1.0);
   c.gain = s.positive("gain", c.gain);
+  c.loaded_gain = s.nonnegative("loaded_gain", c.loaded_gain);
   c.fast_below = in_range(s, "fast_below", c.fast_below, 0.0, 1.0);
   c.interval = positive_int(s, "interval", c.interval);
   c.tolerance = in_range(s, "tolerance", c.tolerance, 0.0, 0.5, true);
@@ -68,9 +69,9 @@ std::int64_t paper_kick_interval_steps(double dt, std::int64_t interval) {
 // Named accelerations ([case] preset; docs/user-guide.md "Presets", measured by
 // perf/accuracy.py and perf/preparation.py, perf/results/accuracy.json and
 // preparation.json): defaults that the case file's own keys override. Time steps, the
-// shear rate, and the preparation's open choices that only set how fast it runs:
-// the stage-1 wall speed, the compaction rate of the granular gas before it jams and
-// the servo gain. Mass scaling with the servo's rates held fixed did not converge at
+// shear rate, and the preparation's open choices that only set how fast it runs: the
+// stage-1 wall speed and the servo gain of the loaded stages 3-5 (stage 2, where the
+// packing jams and settles, keeps the reference's servo). Mass scaling with the servo's rates held fixed did not converge at
 // 100x and 1000x in the study.
 struct Preset {
   const char* name;
@@ -80,15 +81,14 @@ struct Preset {
   double dt_fraction;      // the time-step check's bound that the preset needs
   // Preparation (0: the default of protocols/config.hpp).
   double stage1_wall_velocity;  // m/s
-  double free_rate;             // 1/s, [preparation.servo] free_rate
-  double gain;                  // 1/s, [preparation.servo] gain
+  double loaded_gain;           // 1/s, [preparation.servo] loaded_gain
 };
 constexpr Preset kPresets[] = {
-    {"reference", 0, 0, 0, 0, 0, 0, 0},            // the paper's settings: the defaults, untouched
-    // prep 16x dt, walls 4x faster in stage 1, the gas closing at 50 /s, gain 3 /s; shear 8x dt
-    {"fast", 3.2e-8, 1.6e-8, 1.0, 0.5, 1.0, 50.0, 3.0},
+    {"reference", 0, 0, 0, 0, 0, 0},  // the paper's settings: the defaults, untouched
+    // prep 16x dt, stage-1 walls 4x faster, gain 3 /s in stages 3-5; shear 8x dt
+    {"fast", 3.2e-8, 1.6e-8, 1.0, 0.5, 1.0, 3.0},
     // the same preparation; shear 16x dt, 3x rate
-    {"fastest", 3.2e-8, 3.2e-8, 3.0, 0.5, 1.0, 50.0, 3.0},
+    {"fastest", 3.2e-8, 3.2e-8, 3.0, 0.5, 1.0, 3.0},
 };
 
 void apply_preset(Reader& r, CaseConfig& c) {
@@ -104,8 +104,7 @@ void apply_preset(Reader& r, CaseConfig& c) {
     c.shear.dt = p.shear_dt;
     c.shear.gamma_dot = p.shear_gamma_dot;
     if (p.stage1_wall_velocity > 0) c.preparation.stage1_wall_velocity = p.stage1_wall_velocity;
-    if (p.free_rate > 0) c.preparation.servo.free_rate = p.free_rate;
-    if (p.gain > 0) c.preparation.servo.gain = p.gain;
+    if (p.loaded_gain > 0) c.preparation.servo.loaded_gain = p.loaded_gain;
   }
 }
 

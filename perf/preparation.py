@@ -32,29 +32,30 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 from accuracy import analyze, run_preparation, wait_points  # noqa: E402  (one copy of the run helpers)
 
-# Variants: extra lines per section of the case file. "fast" is the preset before this
-# study (dt 1e-8 s, the servo defaults); the others are named after what they change.
-# Every variant names its preset explicitly, so a later change of a preset's values
-# does not silently change what an old point measured: the case text is in point.json.
+# Variants: lines per section of the case file. Every key a variant depends on is
+# written out (no preset), so a later change of a preset's values does not change what
+# a variant measures; the case text of every point is in its point.json.
+
+
+def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=()):
+    return {"engine": [f"dt = {dt:g}", "dt_fraction = 0.5"],
+            "preparation": [f"stage1_wall_velocity = {stage1_velocity:g}"] + list(preparation),
+            "servo": [f"gain = {gain:g}", f"loaded_gain = {loaded_gain:g}", f"free_rate = {free_rate:g}"] + list(servo)}
+
+
 VARIANTS = {
-    # The fast preset as it was before this study, every key it set written out.
-    "fast": {"case": ['preset = "fast"'], "engine": ["dt = 1e-8"], "preparation": ["stage1_wall_velocity = 0.25"],
-             "servo": ["gain = 1.0", "free_rate = 0.0"]},
-    "dt32": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"], "preparation": ["stage1_wall_velocity = 0.25"],
-             "servo": ["gain = 1.0", "free_rate = 0.0"]},
-    "dt32-v1": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 1.0", "free_rate = 0.0"]},
-    "dt32-v1-g3": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                   "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 3.0", "free_rate = 0.0"]},
-    "dt32-v1-g3-f50": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                       "preparation": ["stage1_wall_velocity = 1.0"], "servo": ["gain = 3.0", "free_rate = 50.0"]},
-    # Open choices of the paper (fidelity, not speed), on the candidate default:
-    "cand-mur0": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                  "preparation": ["stage1_wall_velocity = 1.0", "mu_r_1 = 0.0"],
-                  "servo": ["gain = 3.0", "free_rate = 50.0"]},
-    "cand-r3": {"case": ['preset = "fast"'], "engine": ["dt = 3.2e-8"],
-                "preparation": ["stage1_wall_velocity = 1.0"],
-                "servo": ["gain = 3.0", "free_rate = 50.0", "max_strain_rate = 3.0"]},
+    # The fast preset's preparation before this study: dt 1e-8 s and the servo defaults.
+    "fast": variant(1e-8, 0.25, 1.0),
+    "dt32": variant(3.2e-8, 0.25, 1.0),
+    "dt32-v1": variant(3.2e-8, 1.0, 1.0),
+    "dt32-v1-g3": variant(3.2e-8, 1.0, 3.0),
+    "dt32-v1-g3-f50": variant(3.2e-8, 1.0, 3.0, free_rate=50.0),
+    # Stage 2 as before (gain 1, no gas rate), the loaded stages 3-5 at gain 3: the fast
+    # and fastest presets' preparation since this study.
+    "dt32-v1-lg3": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0),
+    # Open choices of the paper (fidelity, not speed), on dt32-v1-g3-f50:
+    "cand-mur0": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, preparation=["mu_r_1 = 0.0"]),
+    "cand-r3": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, servo=["max_strain_rate = 3.0"]),
 }
 
 TEMPLATE = """# perf/preparation.py point {name}: case {case} at {count} spheres, seed {seed}

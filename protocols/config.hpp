@@ -58,6 +58,9 @@ struct ServoConfig {
   double free_rate = 0.0;         // 1/s
   double free_below = 0.01;       // fraction of the target below which the rate is free_rate
   double gain = 1.0;              // 1/s
+  // Gain of stages 3-5, where the packing is formed and only brought to its targets
+  // (0 = gain): stage 2's gain decides how the packing settles after it jams.
+  double loaded_gain = 0.0;       // 1/s
   double fast_below = 0.5;        // fraction of the target below which the rate is max_strain_rate
   std::int64_t interval = 10;     // steps between stress evaluations
   double tolerance = 0.01;        // |sigma - target| / target for every axis

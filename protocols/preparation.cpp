@@ -149,6 +149,7 @@ bool Preparation::control(System& s, Progress& pr) {
   } else {
     const auto tg = targets(stage_);
     pr.target = tg;
+    const double gain = stage_ >= 3 && sv.loaded_gain > 0.0 ? sv.loaded_gain : sv.gain;
     bool in_tol = true;
     for (int a = 0; a < 3; ++a) {
       const double t = tg[static_cast<std::size_t>(a)], sig = pr.stress[static_cast<std::size_t>(a)];
@@ -156,7 +157,7 @@ bool Preparation::control(System& s, Progress& pr) {
       in_tol = in_tol && std::abs(err) <= sv.tolerance;
       const double rate = sig < sv.free_below * t && sv.free_rate > 0.0 ? sv.free_rate
                           : sig < sv.fast_below * t ? sv.max_strain_rate
-                                                    : std::clamp(sv.gain * err, -sv.max_strain_rate, sv.max_strain_rate);
+                                                    : std::clamp(gain * err, -sv.max_strain_rate, sv.max_strain_rate);
       const double L = specimen_length(s, a);
       const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
       if (lo >= 0 && hi >= 0) {

@@ -289,6 +289,9 @@ TEST(Protocols, CaseFilesAreValidated) {
   refused("[material]\npoisson_ratio = 0.6\n", {"'material.poisson_ratio'"});
   refused("[sample]\ngradation = \"classes\"\ndiameters = [1e-4, 2e-4]\nfractions = [1.0]\n", {"'sample.fractions'"});
   refused("[sample\n", {"cannot parse bad.toml"});
+  refused("[preparation.servo]\nloaded_gain = -1.0\n", {"'preparation.servo.loaded_gain'"});
+  refused("[preparation.servo]\nfree_below = 1.5\n", {"'preparation.servo.free_below'"});
+  refused("[preparation]\nmu_r_1 = -0.1\n", {"'preparation.mu_r_1'"});
   // A valid minimal case takes every default.
   const pr::CaseConfig c = qs::parse_case("[case]\nname = \"x\"\n", "ok.toml");
   EXPECT_EQ(c.sample.count, 15625);
@@ -337,8 +340,9 @@ TEST(Protocols, PresetsSetDefaultsThatKeysOverride) {
   EXPECT_EQ(f.engine.dt, 3.2e-8);
   EXPECT_EQ(f.shear.dt, 1.6e-8);
   EXPECT_EQ(f.preparation.stage1_wall_velocity, 1.0);
-  EXPECT_EQ(f.preparation.servo.free_rate, 50.0);
-  EXPECT_EQ(f.preparation.servo.gain, 3.0);
+  EXPECT_EQ(f.preparation.servo.free_rate, 0.0);
+  EXPECT_EQ(f.preparation.servo.gain, 1.0);
+  EXPECT_EQ(f.preparation.servo.loaded_gain, 3.0);
   EXPECT_EQ(f.shear.gamma_dot, 1.0);
   EXPECT_EQ(f.engine.dt_fraction, 0.5);
   // The case's own keys win over the preset, wherever they stand in the file.
