@@ -71,8 +71,8 @@ std::int64_t paper_kick_interval_steps(double dt, std::int64_t interval) {
 // preparation.json): defaults that the case file's own keys override. Time steps, the
 // shear rate, and the preparation's open choices that only set how fast it runs: the
 // stage-1 wall speed and the servo gain of the loaded stages 3-5 (stage 2, where the
-// packing jams and settles, keeps the reference's servo). Mass scaling with the servo's rates held fixed did not converge at
-// 100x and 1000x in the study.
+// packing jams and settles, keeps the reference's servo). Mass scaling with the
+// servo's rates held fixed did not converge at 100x and 1000x in the study.
 struct Preset {
   const char* name;
   double prep_dt;          // s, [engine] dt (the preparation's)

@@ -163,8 +163,11 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   sh.begin(s, c.preparation.p0);
   auto rc = run_control(c, dir, quiet, true);
   rc.parent_hash = checkpoint_hash(from);
-  if (!quiet) fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa\n", c.shear.csr, from, dir,
-                         sh.height(), sh.p0() / 1e3);
+  if (!quiet)
+    fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
+               "volume: {})\n",
+               c.shear.csr, from, dir, sh.height(), sh.p0() / 1e3, c.shear.p0_source, sh.p_start() / 1e3,
+               c.shear.stress_volume == "wall_gap" ? "the wall gap" : "between the glued layers");
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
   end_progress(quiet);

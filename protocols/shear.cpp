@@ -82,6 +82,7 @@ void Shear::begin(System& s, double nominal_p0) {
   if (sh.stress_volume == "between_layers") volume_ *= between_layers_height(s) / h_;
   const Mat3 sig = s.contact_stress(volume_);
   const double p_meas = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
+  p_start_ = p_meas;
   p0_ = sh.p0_source == "nominal" ? nominal_p0 : p_meas;
   if (!(p0_ > 0)) throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
   tau_amp_ = sh.csr * p0_;

@@ -66,6 +66,7 @@ class Shear {
   double tau_amp() const { return tau_amp_; }
   double height() const { return h_; }
   double stress_volume() const { return volume_; }
+  double p_start() const { return p_start_; }  // the specimen's p when begin() glued it (not restored by load_state)
   bool liquefied() const { return liq_step_ >= 0; }
   std::int64_t liquefaction_step() const { return liq_step_; }
   const std::string& stop_reason() const { return stop_reason_; }
@@ -78,6 +79,7 @@ class Shear {
   CaseConfig c_;
   double p0_ = 0, tau_amp_ = 0, h_ = 0, x_wall_ = 0, prev_gamma_ = 0;
   double volume_ = 0;  // of the stress, fixed at the start (the test keeps its volume)
+  double p_start_ = 0;
   int dir_ = 1;
   std::int64_t start_ = 0, quarters_ = 0, liq_step_ = -1, liq_quarters_ = 0, limit_reversals_ = 0;
   std::string stop_reason_;
