@@ -37,8 +37,8 @@ from accuracy import analyze, run_preparation, wait_points  # noqa: E402  (one c
 # a variant measures; the case text of every point is in its point.json.
 
 
-def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=()):
-    return {"engine": [f"dt = {dt:g}", "dt_fraction = 0.5"],
+def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=(), material=()):
+    return {"material": list(material), "engine": [f"dt = {dt:g}", "dt_fraction = 0.5"],
             "preparation": [f"stage1_wall_velocity = {stage1_velocity:g}"] + list(preparation),
             "servo": [f"gain = {gain:g}", f"loaded_gain = {loaded_gain:g}", f"free_rate = {free_rate:g}"] + list(servo)}
 
@@ -53,7 +53,11 @@ VARIANTS = {
     # Stage 2 as before (gain 1, no gas rate), the loaded stages 3-5 at gain 3: the fast
     # and fastest presets' preparation since this study.
     "dt32-v1-lg3": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0),
-    # Open choices of the paper (fidelity, not speed), on dt32-v1-g3-f50:
+    # Open choices of the paper (fidelity, not speed), on the fast presets' preparation:
+    "lg3-mur0": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, preparation=["mu_r_1 = 0.0"]),
+    "lg3-kr5": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, material=["rolling_stiffness = 5.0"]),
+    "lg3-eta0": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, material=["rolling_damping = 0.0"]),
+    # ... and on dt32-v1-g3-f50:
     "cand-mur0": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, preparation=["mu_r_1 = 0.0"]),
     "cand-r3": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, servo=["max_strain_rate = 3.0"]),
 }
@@ -62,6 +66,8 @@ TEMPLATE = """# perf/preparation.py point {name}: case {case} at {count} spheres
 [case]
 name = "{name}"
 {case_lines}
+[material]
+{material_lines}
 [sample]
 count = {count}
 seed = {seed}
@@ -94,7 +100,7 @@ def case_text(variant, case, count, seed, name):
     protocol, mu_1, pkeys = CASES[case]
     lines = lambda k: "".join(x + "\n" for x in v.get(k, []))
     text = TEMPLATE.format(name=name, case=case, count=count, seed=seed, protocol=protocol, mu_1=mu_1,
-                           case_lines=lines("case"), engine_lines=lines("engine"),
+                           case_lines=lines("case"), material_lines=lines("material"), engine_lines=lines("engine"),
                            preparation_lines=lines("preparation"), servo_lines=lines("servo"))
     if pkeys:  # a protocol subtable goes after [preparation.servo], before [output]
         text = text.replace("[output]", "\n".join(pkeys + v.get("pc", [])) + "\n\n[output]")

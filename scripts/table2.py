@@ -112,12 +112,16 @@ def main():
                 "sigma_h/sigma_v | preset | CPU s |\n|" + "---|" * 14 + "\n")
         for r in rows:
             pair = lambda k, spec: f"{r[k]} / {format(r['paper_' + k], spec)}" if r["paper_" + k] == r["paper_" + k] else r[k]
+            for k in ("D_r", "D_r_box"):  # outside the material's [e_min, e_max]: flagged in the cell
+                if not 0.0 <= float(r[k]) <= 100.0:
+                    r[k] = f"{r[k]} (outside 0-100)"
             f.write(f"| {r['sample']} | {r['particles']} | {pair('e0', '.3f')} | {pair('D_r', '.1f')} | "
                     f"{pair('z_m0', '.2f')} | {pair('a_c0', '.2f')} | {r['e0_box']} | {r['z_m0_core']} | "
                     f"{r['a_c0_core']} | {r['p']} | {r['q']} | {r['sigma_h/sigma_v']} | {r['preset']} | "
                     f"{r['CPU seconds']} |\n")
         commits = sorted({r["engine commit"] for r in rows})
-        f.write(f"\nEngine commit(s): {', '.join(commits)}. Negative D_r means looser than the material's e_max.\n")
+        f.write(f"\nEngine commit(s): {', '.join(commits)}. A D_r outside 0-100% lies outside the material's "
+                "[e_min, e_max] and is flagged in its cell.\n")
     if args.copy_samples:
         os.makedirs(os.path.join(args.out, "samples"), exist_ok=True)
         for n in names:
