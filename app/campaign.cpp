@@ -26,6 +26,7 @@
 #include "app/spawn.hpp"
 #include "app/toml_reader.hpp"
 #include "checkpoint/checkpoint.hpp"
+#include "checkpoint/config.hpp"
 #include "engine/error.hpp"
 
 namespace qs::campaign {
@@ -566,13 +567,18 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     }
   }
   // A folder must hold this case's run: a prepared sample of another case is refused.
+  // Keys the preparation does not read (shear, output, threads) may have changed since.
   for (const auto& c : cases) {
     if (c.kind != Kind::Prepare) continue;
     for (const char* f : {"prepared.h5", "checkpoint.h5"}) {
       const fs::path p = fs::path(c.dir) / f;
-      if (c.status != "failed" && fs::exists(p) && stored_case_text(p.string()) != read_text(c.case_file))
-        throw Error("campaign: " + p.string() + " was made from another case than " + c.case_file +
-                    "; move that folder away or give the sample another name");
+      if (c.status != "failed" && fs::exists(p)) {
+        const auto diff = config_differences(stored_case_text(p.string()), read_text(c.case_file), kShearOverrides);
+        if (!diff.empty())
+          throw Error("campaign: " + p.string() + " was made from another case than " + c.case_file + " (" +
+                      diff.front() + (diff.size() > 1 ? fmt::format(", and {} more", diff.size() - 1) : "") +
+                      "); move that folder away or give the sample another name");
+      }
       if (fs::exists(fs::path(c.dir) / "prepared.h5")) break;
     }
   }

@@ -156,7 +156,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   want.command = "prepare";
   want.check_scene = true;
   want.scene_text = c.text;
-  want.allowed_overrides = {"shear", "output", "engine.threads"};
+  want.allowed_overrides = kShearOverrides;
   expect_checkpoint(from, info, want);
   const std::string dir = out.empty() ? (fs::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
   Shear sh(c);

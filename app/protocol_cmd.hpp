@@ -12,6 +12,10 @@ namespace qs {
 
 void add_protocol_commands(CLI::App& app, int& exit_code);
 
+// Case keys a shear test may change from those its prepared sample was made with (the
+// preparation does not read them).
+inline const std::vector<std::string> kShearOverrides = {"shear", "output", "engine.threads"};
+
 // Continue a preparation or shear run from <dir>/checkpoint.h5 (info read from it).
 int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
 int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);

@@ -81,6 +81,14 @@ cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds
 awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report
 grep -c '^# quicksand campaign' serial/A/csr-0.3/log.txt | grep -qx 1 && ok "a second run starts nothing" || bad "a finished case ran again"
+# A case file whose shear keys changed still owns its prepared sample; a changed
+# preparation key does not (the folder is refused, naming the key).
+cp -r serial edited && cp s5.toml s5.orig
+sed -i 's/^max_cycles = 4$/max_cycles = 5/' s5.toml
+expect shear-keys-edited 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out edited --no-report
+sed -i 's/^mu_1 = 0.2$/mu_1 = 0.3/' s5.toml
+expect prep-keys-edited 2 "preparation.mu_1 changed" -- "$qs" campaign camp.toml --out edited --no-report
+mv s5.orig s5.toml
 
 # 2. MPI: 3 ranks, dynamic assignment.
 if [ "$have_mpi" = ON ] && command -v mpirun >/dev/null; then
