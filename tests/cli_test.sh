@@ -28,5 +28,12 @@ expect short-run 0 "done: 500 steps" -- "$qs" run "$src/examples/default.toml" -
 [ -s "$tmp/out/thermo.csv" ] && [ -s "$tmp/out/final_particles.csv" ] || { echo "FAIL outputs missing"; fail=$((fail + 1)); }
 expect export 0 "done: 10 steps" -- "$qs" run "$src/examples/default.toml" --steps 10 --out "$tmp/out2" --liggghts
 grep -q "pair_style gran model hertz tangential history rolling_friction epsd3" "$tmp/out2/liggghts/in.lmp" || { echo "FAIL LIGGGHTS input missing"; fail=$((fail + 1)); }
+# Every shipped case and campaign file is valid (what a new user runs first).
+for f in "$src"/examples/demo.toml "$src"/examples/paper/P?-?.toml; do
+  expect "case $(basename "$f")" 0 ": valid; dt = " -- "$qs" prepare "$f" --dry-run --out "$tmp/dry"
+done
+for f in "$src"/examples/demo-campaign.toml "$src"/examples/paper/prepare.toml "$src"/examples/paper/campaign.toml; do
+  expect "campaign $(basename "$f")" 0 "prepare" -- "$qs" campaign "$f" --dry-run --out "$tmp/dry-campaign"
+done
 echo "$pass passed, $fail failed"
 [ $fail -eq 0 ]
