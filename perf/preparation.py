@@ -57,6 +57,9 @@ VARIANTS = {
     "lg3-mur0": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, preparation=["mu_r_1 = 0.0"]),
     "lg3-kr5": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, material=["rolling_stiffness = 5.0"]),
     "lg3-eta0": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, material=["rolling_damping = 0.0"]),
+    # A frictionless packing (PA-mu0, the paper's e_min) creeps under the servo and keeps
+    # Ek/Ee near 5e-3 at 10 kPa: quiet at 1e-2 instead of 1e-4.
+    "lg3-quiet2": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, servo=["quiet_ratio = 1e-2"]),
     # ... and on dt32-v1-g3-f50:
     "cand-mur0": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, preparation=["mu_r_1 = 0.0"]),
     "cand-r3": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, servo=["max_strain_rate = 3.0"]),
