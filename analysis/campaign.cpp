@@ -97,8 +97,9 @@ Campaign analyze_campaign(const std::string& dir, const CampaignOptions& opt) {
     std::vector<double> dr, crr;
     for (const CampaignSample* s : list) {
       p.samples.push_back(s->summary.sample);
-      if (std::isfinite(s->crr) && std::isfinite(s->summary.d_r)) {
-        dr.push_back(s->summary.d_r);
+      const double d_r = table2_relative_density(s->summary);
+      if (std::isfinite(s->crr) && std::isfinite(d_r)) {
+        dr.push_back(d_r);
         crr.push_back(s->crr);
       }
     }
@@ -134,6 +135,10 @@ void write_campaign_summary(const std::string& path, const Campaign& c) {
       g.attr("mu_1", m.mu_1);
       g.attr("e", m.e);
       g.attr("d_r", m.d_r);
+      g.attr("e_core", m.e_core);
+      g.attr("d_r_core", m.d_r_core);
+      g.attr("z_m_core", m.z_m_core);
+      g.attr("a_c_core", m.a_c_core);
       g.attr("z_m", m.z_m);
       g.attr("a_c", m.a_c);
       g.attr("p", m.p);

@@ -76,6 +76,13 @@ def finite(x):
     return x is not None and isinstance(x, float) and math.isfinite(x)
 
 
+def core_or_box(s, key):
+    """Table 2's e0 and D_r: the core's where quicksand measured one (a prepared sample
+    between z walls), else the box's (analysis::table2_void_ratio in C++)."""
+    v = s.get(key + "_core")
+    return v if finite(v) else s[key]
+
+
 def fig4(campaign, sample, case, out):
     s, attrs = read_series(os.path.join(campaign, case["series"]))
     n = case["cycle"]
@@ -162,7 +169,7 @@ def fig6(samples, protocols, out):
     fig, ax = plt.subplots(figsize=(7, 5))
     for k, (name, group) in enumerate(sorted(by_protocol(samples).items())):
         color = f"C{k % 10}"
-        pts = [(100 * s["d_r"], s["crr"], s["name"]) for s in group if finite(s["crr"])]
+        pts = [(100 * core_or_box(s, "d_r"), s["crr"], s["name"]) for s in group if finite(s["crr"])]
         for x, y, lab in pts:
             ax.scatter([x], [y], color=color, marker=MARKERS.get(name, "D"), zorder=3)
             ax.annotate(lab, (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
@@ -222,7 +229,8 @@ def table2(samples, protocols, out):
             "R2", "CRR"]
     rows = []
     for s in samples:
-        rows.append([s["name"], s["protocol"], fmt(s["mu_1"], ".3g"), fmt(s["e"], ".3f"), fmt(100 * s["d_r"], ".1f"),
+        rows.append([s["name"], s["protocol"], fmt(s["mu_1"], ".3g"), fmt(core_or_box(s, "e"), ".3f"),
+                     fmt(100 * core_or_box(s, "d_r"), ".1f"),
                      fmt(s["z_m"], ".2f"), fmt(s["a_c"], ".2f"), str(len(s["cases"])),
                      str(sum(1 for c in s["cases"] if c["reached"] > 0)), fmt(s["fit_a"], ".4f"),
                      fmt(s["fit_b"], ".4f"), fmt(s["fit_r2"], ".3f"), fmt(s["crr"], ".4f")])
@@ -234,7 +242,8 @@ def table2(samples, protocols, out):
     md_path = os.path.join(out, "table2.md")
     with open(md_path, "w") as f:
         f.write("# Table 2: prepared samples and liquefaction resistance\n\n")
-        f.write("e0, D_r, z_m0, a_c0 at the end of preparation; CSR = a N_IL^-b fitted per sample over the tests "
+        f.write("e0, D_r, z_m0, a_c0 at the end of preparation (e0 and D_r in the core leaving 2 mean diameters at "
+                "each z wall where measured, docs/analysis.md); CSR = a N_IL^-b fitted per sample over the tests "
                 "that reached initial liquefaction; CRR = CSR at N_IL = 20.\n\n")
         f.write("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n")
         for r in rows:

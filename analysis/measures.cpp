@@ -308,6 +308,9 @@ SampleSummary summarize_sample(const System& sys, double e_max, double e_min) {
   return s;
 }
 
+double table2_void_ratio(const SampleSummary& s) { return std::isfinite(s.e_core) ? s.e_core : s.e; }
+double table2_relative_density(const SampleSummary& s) { return std::isfinite(s.d_r_core) ? s.d_r_core : s.d_r; }
+
 namespace {
 constexpr const char* kSampleKind = "quicksand-sample-summary";
 std::vector<double> flat(const Mat3& m) {

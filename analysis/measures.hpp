@@ -271,6 +271,11 @@ struct SampleSummary {
   double core_margin = kNaN, e_core = kNaN, d_r_core = kNaN, z_m_core = kNaN, a_c_core = kNaN;
 };
 SampleSummary summarize_sample(const System& sys, double e_max = kEMax, double e_min = kEMin);
+// The void ratio and relative density Table 2 and Fig. 6 use: the core's where it is
+// defined (docs/reproduction.md: the paper's e_max and e_min behave like a bulk value),
+// else the box's.
+double table2_void_ratio(const SampleSummary& s);
+double table2_relative_density(const SampleSummary& s);
 // HDF5, attributes on the root only (docs/analysis.md), atomic.
 void write_sample_summary(const std::string& path, const SampleSummary& s);
 SampleSummary read_sample_summary(const std::string& path);
