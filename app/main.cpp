@@ -3,6 +3,7 @@
 //   quicksand check SCENE.toml       validate a scene and print its time-step limits
 //   quicksand info / import / resume  checkpoints (app/checkpoint_cmd.hpp)
 #include <CLI/CLI.hpp>
+#include <cstdio>
 #include <fmt/format.h>
 
 #include "app/analysis_cmd.hpp"
@@ -14,6 +15,9 @@
 #include "engine/error.hpp"
 
 int main(int argc, char** argv) {
+  // Progress and campaign lines reach a log file (a batch job's output, `> log`) as they
+  // are printed, not when a block buffer fills or the process ends.
+  std::setvbuf(stdout, nullptr, _IOLBF, 0);
   CLI::App app{"quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
                "resistance, as LIGGGHTS 3.8.0). Units are SI."};
   app.set_version_flag("--version", std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")");
