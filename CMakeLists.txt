@@ -32,11 +32,12 @@ find_package(CLI11 CONFIG QUIET)
 find_path(TOML11_INCLUDE toml.hpp REQUIRED)
 find_path(CLI11_INCLUDE CLI/CLI.hpp REQUIRED)
 
-execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-                OUTPUT_VARIABLE QS_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT QS_GIT_REVISION)
-  set(QS_GIT_REVISION "unknown")
-endif()
+# The git revision, read at every build (cmake/revision.cmake), not only at configure time.
+set(QS_REVISION_HEADER ${CMAKE_BINARY_DIR}/generated/qs_revision.hpp)
+add_custom_target(qs_revision ALL
+  COMMAND ${CMAKE_COMMAND} -DSRC=${CMAKE_SOURCE_DIR} -DOUT=${QS_REVISION_HEADER} -P ${CMAKE_SOURCE_DIR}/cmake/revision.cmake
+  BYPRODUCTS ${QS_REVISION_HEADER}
+  COMMENT "git revision")
 
 # Engine and kernels: no files, no command line.
 add_library(quicksand_core STATIC
@@ -68,7 +69,9 @@ target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkp
 # Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
 add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp app/case.cpp app/protocol_cmd.cpp)
 target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
-target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}" QS_GIT_REVISION="${QS_GIT_REVISION}")
+target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}")
+target_include_directories(quicksand_app PUBLIC ${CMAKE_BINARY_DIR}/generated)
+add_dependencies(quicksand_app qs_revision)
 target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint quicksand_protocols fmt::fmt)
 
 # Analysis: measures, shear series, campaign summaries and figures (docs/analysis.md).
@@ -100,6 +103,7 @@ endif()
 
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)
+add_dependencies(quicksand qs_revision)
 
 if(QS_BUILD_TESTS)
   enable_testing()

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "engine/error.hpp"
+#include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {
 

@@ -13,6 +13,7 @@
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "engine/error.hpp"
+#include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 int main(int argc, char** argv) {
   // Progress and campaign lines reach a log file (a batch job's output, `> log`) as they

@@ -17,6 +17,7 @@
 #include "protocols/runner.hpp"
 #include "protocols/sample.hpp"
 #include "protocols/shear.hpp"
+#include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {
 
