@@ -360,6 +360,11 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "guard_every", std::int64_t{s.guard_every});
     write_attr(g.loc, "max_overlap_fraction", s.max_overlap_fraction);
     write_attr(g.loc, "energy_growth_limit", s.energy_growth_limit);
+    write_attr(g.loc, "stream_min_pairs", std::int64_t{s.stream_min_pairs});
+    // A new Settings field must be written here and read below (and listed in
+    // docs/checkpoint-format.md); then update the size (tests/test_checkpoint.cpp checks
+    // that every field round-trips).
+    static_assert(sizeof(Settings) == 128, "Settings changed: store the new field in the checkpoint");
   }
   hook("/settings");
   {
@@ -731,6 +736,8 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
         has("max_overlap_fraction") ? read_attr<double>(g.loc, "max_overlap_fraction") : defaults.max_overlap_fraction;
     st.energy_growth_limit =
         has("energy_growth_limit") ? read_attr<double>(g.loc, "energy_growth_limit") : defaults.energy_growth_limit;
+    st.stream_min_pairs =
+        has("stream_min_pairs") ? read_attr<std::int64_t>(g.loc, "stream_min_pairs") : defaults.stream_min_pairs;
   }
   {
     OpenGroup g = open_group(root, "materials");

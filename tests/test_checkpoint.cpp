@@ -583,6 +583,60 @@ TEST(Checkpoint, XdmfReferencesExistingDatasets) {
 
 // No timestamps in the file: the same state written twice, a second apart, gives the
 // same bytes and so the same lineage hash.
+TEST(Checkpoint, EverySettingsFieldRoundTrips) {
+  // Every field set away from its default survives a write and a read. A field added to
+  // Settings without a checkpoint entry fails to compile (static_assert in
+  // checkpoint.cpp) until it is stored and listed here.
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  qs::Settings& st = s.settings;
+  const qs::Settings def;
+  st.dt = 4e-7;
+  st.skin = 3e-4;
+  st.gravity = {0.5, -0.25, -9.75};
+  st.lifetime = qs::HistoryLifetime::Liggghts;
+  st.rolling = qs::RollingModel::Epsd2;
+  st.rolling_stiffness = 3.5;
+  st.dt_fraction = 0.45;
+  st.impact_velocity = 2.5;
+  st.allow_large_dt = true;
+  st.guard_every = 7;
+  st.max_overlap_fraction = 0.3;
+  st.energy_growth_limit = 55.0;
+  st.kernel = qs::KernelFlavour::Scalar;
+  st.light_kernels = false;
+  st.parallel_min = 3;
+  st.stream_min_pairs = 77;
+  s.setup();
+  const std::string path = tmp_path("settings.h5");
+  qs::write_checkpoint(s, path, qs::CheckpointInfo{});
+  qs::System back;
+  qs::read_checkpoint(path, back);
+  const qs::Settings& b = back.settings;
+  EXPECT_EQ(b.dt, st.dt);
+  EXPECT_EQ(b.skin, st.skin);
+  for (int a = 0; a < 3; ++a) EXPECT_EQ(b.gravity[a], st.gravity[a]);
+  EXPECT_EQ(b.lifetime, st.lifetime);
+  EXPECT_EQ(b.rolling, st.rolling);
+  EXPECT_EQ(b.rolling_stiffness, st.rolling_stiffness);
+  EXPECT_EQ(b.dt_fraction, st.dt_fraction);
+  EXPECT_EQ(b.impact_velocity, st.impact_velocity);
+  EXPECT_EQ(b.allow_large_dt, st.allow_large_dt);
+  EXPECT_EQ(b.guard_every, st.guard_every);
+  EXPECT_EQ(b.max_overlap_fraction, st.max_overlap_fraction);
+  EXPECT_EQ(b.energy_growth_limit, st.energy_growth_limit);
+  EXPECT_EQ(b.kernel, st.kernel);
+  EXPECT_EQ(b.light_kernels, st.light_kernels);
+  EXPECT_EQ(b.parallel_min, st.parallel_min);
+  EXPECT_EQ(b.stream_min_pairs, st.stream_min_pairs);
+  // and every value above differs from its default, so a field read back as the
+  // default would fail
+  EXPECT_NE(st.stream_min_pairs, def.stream_min_pairs);
+  EXPECT_NE(st.guard_every, def.guard_every);
+  EXPECT_NE(st.parallel_min, def.parallel_min);
+  fs::remove(path);
+  fs::remove(qs::xdmf_path(path));
+}
+
 TEST(Checkpoint, SameStateSameBytes) {
   qs::System s = scene(qs::HistoryLifetime::Contact);
   s.setup();
