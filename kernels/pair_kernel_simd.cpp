@@ -6,10 +6,11 @@
 // refreshed once per pair evaluation; 128-byte records loaded whole and transposed
 // on AVX-512) and pair constants gathered, the model evaluated with
 // masks instead of branches (contact_model_simd.hpp), and forces and torques of both
-// sides, history and touching flag written back contiguously at offset k. The last n % W contacts go
-// through a scalar tail that is the reference per-contact code (copied below, calling
-// the same contact_model.hpp functions). Each lane performs the scalar kernel's IEEE
-// operations in its order, so results agree bit for bit (tests/test_simd_kernels.cpp).
+// sides, history and touching flag written back contiguously at offset k. The last
+// n % W contacts go through a scalar tail that is the reference per-contact code
+// (contact_scalar.hpp, shared with pair_kernel.cpp, calling the same contact_model.hpp
+// functions). Each lane performs the scalar kernel's IEEE operations in its order, so
+// results agree bit for bit (tests/test_simd_kernels.cpp).
 #include "contact_model_simd.hpp"  // first: it includes xsimd (see there)
 
 #include <array>
