@@ -1,9 +1,10 @@
 // The contact model of LIGGGHTS 3.8.0 `pair_style gran model hertz tangential history
 // rolling_friction epsd3` (and its epsd / epsd2 siblings), as stateless inline
-// functions shared by the particle-pair and particle-wall kernels (and, later, by
-// the SIMD kernels). Expression order follows LIGGGHTS so that rounding matches.
+// functions shared by the scalar particle-pair and particle-wall kernels and by the
+// SIMD kernels' scalar tails (contact_model_simd.hpp is their per-lane twin).
+// Expression order follows LIGGGHTS so that rounding matches.
 //
-// Conventions (shared/docs/contact-physics.md): n points from j (or the wall) into
+// Conventions (docs/engine.md): n points from j (or the wall) into
 // i; v_n = (v_i - v_j) . n < 0 while approaching; forces are those on i; SI units.
 #pragma once
 #include <cmath>
