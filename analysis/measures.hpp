@@ -1,4 +1,4 @@
-// The study's measures, each implemented once (docs/analysis.md; ../shared/docs/study.md
+// The study's measures, each implemented once (docs/analysis.md; the paper's
 // eqs. 1-5): stress invariants, void ratio and relative density, mechanical
 // coordination number, fabric, cycle counting, initial liquefaction, cyclic
 // instability, and the strength-curve fits. The System overloads work on a live
@@ -16,7 +16,7 @@
 namespace qs::analysis {
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-// e_max, e_min of the study's DEM material (study.md, from PA samples with mu_1 = 0, 0.5).
+// e_max, e_min of the study's DEM material (the paper: from PA samples with mu_1 = 0, 0.5).
 inline constexpr double kEMax = 0.669, kEMin = 0.510;
 
 // ---- stress (paper eq. 5: sigma = (1/V) sum l (x) f; compression positive) ----------
@@ -123,7 +123,7 @@ Fabric fabric(const std::vector<Vec3>& normals);
 std::vector<Vec3> contact_normals(const System& sys);
 Fabric fabric(const System& sys);
 
-// ---- cycles (study.md "Cycle count N") ----------------------------------------------
+// ---- cycles (the paper's cycle count N) ---------------------------------------------
 //
 // A cycle starts at gamma = 0 with the wall moving in +x; it is a quarter at the
 // positive amplitude (the reversal point), a half back at gamma = 0, three quarters at

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Run time against error (issue 7): one acceleration at a time, and some together.
+"""Run time against error: one acceleration at a time, and some together.
 
 Reference: cyclic simple shear at the paper's settings (dt = 2e-9 s, gamma_dot = 1 /s)
 of a small loose PA sample at a CSR that liquefies within a few cycles. Every other
@@ -323,7 +323,7 @@ def report(args, prep, shear_recs):
         cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
     except (OSError, StopIteration):
         pass
-    res = {"what": "quicksand accuracy vs cost (issue 7), perf/accuracy.py", "count": args.count, "csr": args.csr,
+    res = {"what": "quicksand accuracy vs cost, perf/accuracy.py", "count": args.count, "csr": args.csr,
            "paper_dt": PAPER_DT, "reference": {k: v for k, v in (ref or {}).items() if not k.startswith("curve_")},
            "scatter": scatter, "points": points, "cpu": cpu, "host": platform.node(),
            "date": time.strftime("%Y-%m-%d %H:%M")}

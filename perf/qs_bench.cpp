@@ -46,7 +46,7 @@ qs::System paper_system(double density_scale) {
   return s;
 }
 
-// Ottawa F65 gradation (study.md): CVD(d) = I_x(2,4), x = (d - 0.11)/(0.44 - 0.11) mm.
+// Ottawa F65 gradation (docs/reproduction.md): CVD(d) = I_x(2,4), x = (d - 0.11)/(0.44 - 0.11) mm.
 double cvd(double x) { return 1.0 - std::pow(1 - x, 5) - 5 * x * std::pow(1 - x, 4); }
 
 std::vector<double> f65_diameters(std::size_t n) {

@@ -34,7 +34,7 @@ gtest_discover_tests(qs_parity DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "parity" T
 add_test(NAME cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(cli PROPERTIES LABELS "unit" TIMEOUT 300)
 
-# Analysis measures, series files, fits and the figure script (issue 6).
+# Analysis measures, series files, fits and the figure script.
 add_executable(qs_analysis_tests test_analysis.cpp)
 target_link_libraries(qs_analysis_tests PRIVATE quicksand_analysis quicksand_checkpoint GTest::gtest GTest::gtest_main)
 gtest_discover_tests(qs_analysis_tests DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "unit" TIMEOUT 300)
@@ -46,7 +46,7 @@ add_test(NAME analysis_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_analysi
          $<TARGET_FILE:make_analysis_fixtures>)
 set_tests_properties(analysis_cli PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETURN_CODE 77)
 
-# Stability guards, stress tests and the integrator's convergence order (issue 7).
+# Stability guards, stress tests and the integrator's convergence order.
 add_executable(qs_stability test_stability.cpp)
 target_link_libraries(qs_stability PRIVATE quicksand_core GTest::gtest GTest::gtest_main)
 if(QS_SANITIZE)
@@ -70,7 +70,7 @@ set_tests_properties(resume_kill9 PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETU
 add_test(NAME xdmf_paraview COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_xdmf.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(xdmf_paraview PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETURN_CODE 77)
 
-# Campaigns (issue 8): serial vs `mpirun -n 3` bitwise, kill the process group and
+# Campaigns: serial vs `mpirun -n 3` bitwise, kill the process group and
 # continue, refusals. Not under the sanitizers (OpenMPI's own allocations).
 if(QS_MPI AND MPI_CXX_FOUND)
   set(QS_TEST_MPI ON)

@@ -1,4 +1,4 @@
-// HDF5 checkpoints (issue 4, first part): exact restart in the same bits, refusal of
+// HDF5 checkpoints: exact restart in the same bits, refusal of
 // corrupt, truncated and foreign files, and writes that never destroy the previous
 // checkpoint.
 #include <gtest/gtest.h>

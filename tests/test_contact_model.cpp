@@ -1,4 +1,4 @@
-// Contact-model tests: the Hertz / history / EPSD3 model of shared/docs/contact-physics.md
+// Contact-model tests: the Hertz / history / EPSD3 model of docs/engine.md (LIGGGHTS 3.8.0)
 // against analytic solutions (Chung & Ooi 2011 benchmarks 1-3, a rolling sphere), against
 // LIGGGHTS 3.8.0 (recorded numbers from notes/liggghts.md and a live run), and against the
 // formulas of the document evaluated independently here for single contacts.

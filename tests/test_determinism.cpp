@@ -1,4 +1,4 @@
-// Determinism (issue 3, test 2): the trajectory of a dense sample after 1e4 steps is
+// Determinism: the trajectory of a dense sample after 1e4 steps is
 // bit-for-bit the same for 1, 2 and 3 OpenMP threads, for the scalar and the SIMD
 // kernels, and for the light kernels where they apply (mu_r = 0: no rolling work;
 // mu = 0: no tangential history; e = 1: no dashpots) against the full ones.

@@ -1,4 +1,4 @@
-// Parity with LIGGGHTS 3.8.0 (issue 2, test 3). A dense polydisperse periodic box
+// Parity with LIGGGHTS 3.8.0. A dense polydisperse periodic box
 // with two walls, two particle materials and a wall material, sliding contacts and
 // capped rolling torques present, is run by quicksand and by the Debian liggghts
 // binary from the same state (data file + input script written by the bridge), with

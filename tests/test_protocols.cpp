@@ -100,7 +100,7 @@ TEST(Protocols, F65GradationMatchesTheStudy) {
   for (const auto& k : g.classes) n += k.count;
   EXPECT_EQ(n, 15625);
   std::printf("%s", g.describe().c_str());
-  // study.md: the continuous CVD gives D10 0.147, D50 0.214, D60 0.230 mm, Cu 1.57;
+  // The group's continuous CVD gives D10 0.147, D50 0.214, D60 0.230 mm, Cu 1.57;
   // ten classes of width 0.033 mm move them by less than a quarter class width.
   EXPECT_NEAR(g.d10 * 1e3, 0.147, 0.008);
   EXPECT_NEAR(g.d50 * 1e3, 0.214, 0.008);

@@ -1,4 +1,4 @@
-// Stability guards and stress tests (issue 7): time steps around the limit, size ratio
+// Stability guards and stress tests: time steps around the limit, size ratio
 // 10, 100 m/s impacts, near-coincident centres, particles on a periodic boundary, a
 // too-fast wall, momentum over a long quiet run; and the second-order convergence of
 // the velocity Verlet integrator on a damped Hertz impact.
