@@ -104,6 +104,10 @@ endif()
 add_executable(quicksand app/main.cpp)
 target_link_libraries(quicksand PRIVATE quicksand_app)
 add_dependencies(quicksand qs_revision)
+# cmake --install build --prefix PREFIX: PREFIX/bin/quicksand finds
+# PREFIX/share/quicksand/figures.py (analysis::default_figures_script).
+install(TARGETS quicksand RUNTIME DESTINATION bin)
+install(FILES analysis/figures.py DESTINATION share/quicksand)
 
 if(QS_BUILD_TESTS)
   enable_testing()

@@ -220,6 +220,14 @@ int run_process(const std::vector<std::string>& args, bool quiet) {
 }  // namespace
 
 std::string default_figures_script() {
+  // An installed binary (cmake --install): <prefix>/bin/quicksand and
+  // <prefix>/share/quicksand/figures.py. A build tree: the source tree's copy.
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec) {
+    const fs::path installed = exe.parent_path().parent_path() / "share" / "quicksand" / "figures.py";
+    if (fs::is_regular_file(installed, ec)) return installed.string();
+  }
 #ifdef QS_SOURCE_DIR
   return std::string(QS_SOURCE_DIR) + "/analysis/figures.py";
 #else

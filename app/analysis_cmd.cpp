@@ -189,7 +189,8 @@ void add_analysis_commands(CLI::App& app, int& exit_code) {
   fig->add_option("campaign", f->opt.campaign, "Campaign folder")->required();
   fig->add_option("--out", f->opt.out, "Output folder (default: the campaign folder)");
   fig->add_option("--python", f->opt.python, "Python 3 with matplotlib and h5py")->capture_default_str();
-  fig->add_option("--script", f->opt.script, "Figure script (default: the source tree's analysis/figures.py)");
+  fig->add_option("--script", f->opt.script, "Figure script (default: PREFIX/share/quicksand/figures.py beside an installed PREFIX/bin/quicksand, "
+                  "else the source tree's analysis/figures.py)");
   fig->add_option("--ru-threshold", f->opt.analysis.criteria.ru_threshold, "Initial liquefaction at r_u >= this")
       ->capture_default_str();
   fig->add_option("--p-threshold", f->opt.analysis.criteria.p_threshold, "... or at p < this (Pa)")

@@ -40,6 +40,14 @@ if /usr/bin/python3 -c "import matplotlib, h5py, numpy" 2>/dev/null; then
     [ -s "$tmp/figs/$f" ] || { echo "FAIL figure $f missing"; fail=$((fail + 1)); }
   done
   expect no-python 2 "no Python interpreter" -- "$qs" figures "$tmp/campaign" --python /nonexistent/python3
+  # An installed binary (PREFIX/bin) runs the figure script installed beside it
+  # (PREFIX/share/quicksand), not the source tree's: a stand-in script leaves a mark.
+  mkdir -p "$tmp/prefix/bin" "$tmp/prefix/share/quicksand"
+  cp "$qs" "$tmp/prefix/bin/quicksand"
+  printf 'import sys\nopen(sys.argv[3] + "/installed-script-ran", "w").write("ok")\n' > "$tmp/prefix/share/quicksand/figures.py"
+  expect installed-script 0 "" -- "$tmp/prefix/bin/quicksand" figures "$tmp/campaign" --out "$tmp/figs-installed"
+  [ -s "$tmp/figs-installed/installed-script-ran" ] && { echo "ok   installed binary finds its figures.py"; pass=$((pass + 1)); } ||
+    { echo "FAIL the installed binary did not run PREFIX/share/quicksand/figures.py"; fail=$((fail + 1)); }
 else
   echo "skip figures: /usr/bin/python3 cannot import matplotlib, h5py, numpy"
   echo "$pass passed, $fail failed"
