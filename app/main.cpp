@@ -1,7 +1,7 @@
-// quicksand: command-line front end.
-//   quicksand run SCENE.toml [--out DIR] [--steps N] [--threads N] [--scalar] [--liggghts] [--quiet]
-//   quicksand check SCENE.toml       validate a scene and print its time-step limits
-//   quicksand info / import / resume  checkpoints (app/checkpoint_cmd.hpp)
+// quicksand: command-line front end. `quicksand --help` lists the commands; each is
+// registered by its own file: run, check (here and app/run.hpp); info, import, resume
+// (app/checkpoint_cmd.hpp); prepare, shear, sweep (app/protocol_cmd.hpp); analyze,
+// figures (app/analysis_cmd.hpp); campaign (app/campaign.hpp).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <fmt/format.h>
