@@ -185,7 +185,7 @@ void add_analysis_commands(CLI::App& app, int& exit_code) {
   auto f = std::make_shared<FiguresArgs>();
   auto* fig = app.add_subcommand("figures",
                                  "Figures 4-7 and Table 2 of a campaign folder (DIR/<sample>/sample.h5, "
-                                 "DIR/<sample>/<case>/series.h5); runs analysis/figures.py");
+                                 "DIR/<sample>/<case>/series.h5); runs figures.py (--script)");
   fig->add_option("campaign", f->opt.campaign, "Campaign folder")->required();
   fig->add_option("--out", f->opt.out, "Output folder (default: the campaign folder)");
   fig->add_option("--python", f->opt.python, "Python 3 with matplotlib and h5py")->capture_default_str();
