@@ -270,7 +270,7 @@ CoreMeasures core_measures(const System& sys, double margin) {
 
 // ---- sample summary --------------------------------------------------------------------
 
-SampleSummary summarize_sample(const System& sys, double e_max, double e_min) {
+SampleSummary summarize_sample(const System& sys, double e_max, double e_min, double stress_volume) {
   SampleSummary s;
   s.step = sys.step;
   s.time = sys.time;
@@ -292,7 +292,7 @@ SampleSummary summarize_sample(const System& sys, double e_max, double e_min) {
   s.fabric_principal = f.principal;
   for (std::size_t k = 0; k < 3; ++k)
     for (int a = 0; a < 3; ++a) s.fabric_directions[k][static_cast<std::size_t>(a)] = f.directions[k][a];
-  s.sigma = sys.contact_stress(s.volume);
+  s.sigma = sys.contact_stress(stress_volume > 0.0 ? stress_volume : s.volume);
   const StressSummary st = stress_summary(s.sigma);
   s.p = st.p;
   s.q = st.q;

@@ -270,7 +270,10 @@ struct SampleSummary {
   // before these existed read back as NaN.
   double core_margin = kNaN, e_core = kNaN, d_r_core = kNaN, z_m_core = kNaN, a_c_core = kNaN;
 };
-SampleSummary summarize_sample(const System& sys, double e_max = kEMax, double e_min = kEMin);
+// stress_volume > 0: the stress over that volume (a shear test's, protocols::Shear),
+// else over specimen_volume. e is always over specimen_volume.
+SampleSummary summarize_sample(const System& sys, double e_max = kEMax, double e_min = kEMin,
+                               double stress_volume = 0.0);
 // The void ratio and relative density Table 2 and Fig. 6 use: the core's where it is
 // defined (docs/reproduction.md: the paper's e_max and e_min behave like a bulk value),
 // else the box's.

@@ -11,6 +11,7 @@
 #include "analysis/series.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "engine/error.hpp"
+#include "protocols/state.hpp"
 
 namespace qs {
 
@@ -125,8 +126,18 @@ void analyze(const AnalyzeArgs& args) {
   const std::string kind = an::hdf5_file_kind(path);
   if (kind == kCheckpointKind) {
     System sys;
-    read_checkpoint(path, sys);
-    an::SampleSummary s = an::summarize_sample(sys, args.e_max, args.e_min);
+    CheckpointInfo info;
+    read_checkpoint(path, sys, &info);
+    // A shear test's checkpoint: its stress over the volume the test measures it in.
+    double stress_volume = 0.0;
+    if (const auto c = info.protocol.find("command"); c != info.protocol.end() && c->second == "shear" &&
+                                                      info.protocol.count("shear.volume"))
+      stress_volume = protocols::get_double(info.protocol, "shear.volume");
+    an::SampleSummary s = an::summarize_sample(sys, args.e_max, args.e_min, stress_volume);
+    if (stress_volume > 0.0 && !args.json)
+      fmt::print("{}: a shear test's state; stress over its volume ({:.6g} m^3: between the glued layers, or the "
+                 "wall gap, as the test measured it)\n",
+                 path, stress_volume);
     s.sample = args.sample;
     s.protocol = args.protocol;
     s.mu_1 = args.mu_1;

@@ -38,6 +38,14 @@ expect single 0 "shear: " -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prep
 expect sweep 0 "2 of 2 cases finished, 0 failed" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25,0.35 --out "$tmp/sweep" -j 2
 if cmp -s "$tmp/single/series.csv" "$tmp/sweep/csr-0.25/series.csv"; then ok "sweep case equals the single run bit for bit"; else bad "sweep csr-0.25 differs from the single run"; fi
 [ -s "$tmp/sweep/csr-0.35/series.h5" ] && ok "second sweep case has its series" || bad "sweep csr-0.35 has no series.h5"
+# The shear test starts at the prepared p over the volume between the glued layers, and
+# `analyze` of its end state measures the stress as the test did (its last row's p).
+grep -q "p at the start .* kPa (stress volume: between the glued layers)" <<<"$("$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/single2" -t 1)" &&
+  ok "shear names its stress volume and p at the start" || bad "shear's start line"
+last_p=$(tail -n 1 "$tmp/single/series.csv" | cut -d, -f5)
+an_p=$("$qs" analyze "$tmp/single/shear_end.h5" --json | sed -n 's/.*"p":\([^,]*\),.*/\1/p')
+awk -v a="$last_p" -v b="$an_p" 'BEGIN { exit !(a > 0 && (a - b) * (a - b) <= 1e-18 * a * a) }' &&
+  ok "analyze of shear_end.h5: p = the series' last p ($an_p)" || bad "analyze p $an_p, series' last p $last_p"
 
 # kill -9 mid-run, then resume: the series equals the uninterrupted run's.
 sed -i 's/^\[shear\]/[output]\ncheckpoint_interval = 2000\n[shear]/' "$tmp/tiny.toml"
