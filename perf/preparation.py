@@ -194,11 +194,18 @@ def report(args):
             if k in g and k in ref:
                 d = (sum(pick(g, k)) - sum(pick(ref, k))) / len(common)
                 sd = ref.get(k + "_sd", float("nan"))
+                # Welch's t of the two seed means: is the difference larger than both
+                # variants' seed scatter explains? |t| < ~4.3 (two-sided 5%, ~2 degrees of
+                # freedom with three seeds each) is not a detectable difference.
+                se = math.sqrt(ref.get(k + "_sd", float("nan")) ** 2 / len(ref["seeds"]) +
+                               g.get(k + "_sd", float("nan")) ** 2 / len(g["seeds"]))
                 g["differences"][k] = {"mean_difference": d, "reference_sd": sd,
-                                       "within_scatter": bool(abs(d) <= sd) if sd == sd else None}
+                                       "within_scatter": bool(abs(d) <= sd) if sd == sd else None,
+                                       "welch_t": d / se if se == se and se > 0 else None}
     res = {"what": "perf/preparation.py: CPU seconds (one thread) and the prepared sample's measures per "
                    "variant and seed; differences are of seed means against the reference variant, "
-                   "compared with the reference's sample-to-sample standard deviation",
+                   "compared with the reference's sample-to-sample standard deviation (within_scatter: "
+                   "|difference| <= that SD) and with both variants' seed scatter (welch_t)",
            "machine": platform.processor() or platform.machine(), "reference": args.reference,
            "variants": {k: v for k, v in VARIANTS.items()}, "groups": summary,
            "points": [{k: v for k, v in r.items() if k != "case_text"} for r in recs]}
