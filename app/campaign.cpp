@@ -7,6 +7,7 @@
 
 #include <chrono>
 #include <csignal>
+#include <algorithm>
 #include <cmath>
 #include <ctime>
 #include <fcntl.h>
@@ -124,6 +125,15 @@ Spec load_spec(const std::string& path) {
       throw Error(r.context() + ": sample '" + x.name + "' has no 'csr' list and [campaign] has none (csr = [] "
                   "prepares the sample only)");
     x.csr = r.has("csr") ? csr_list(r, "csr") : *default_csr;
+    if (r.has("past_liquefaction")) {
+      x.past_liquefaction = csr_list(r, "past_liquefaction");
+      for (double v : x.past_liquefaction)
+        if (std::find(x.csr.begin(), x.csr.end(), v) == x.csr.end())
+          r.fail("past_liquefaction", fmt::format("CSR {:g} is not in the sample's csr list", v));
+    }
+    x.past_liquefaction_cycles = r.number("past_liquefaction_cycles", x.past_liquefaction_cycles);
+    if (!(x.past_liquefaction_cycles >= 0.0 && x.past_liquefaction_cycles <= 1e6))
+      r.fail("past_liquefaction_cycles", "must be in [0, 1e6] cycles");
     r.finish();
     s.samples.push_back(std::move(x));
   }
@@ -145,6 +155,7 @@ struct Case {
   std::string sample;
   Kind kind = Kind::Shear;
   double csr = 0;
+  double cycles_after = -1;  // shear: cycles past initial liquefaction (-1: the case file's)
   std::string dir;     // absolute
   std::string rel;     // relative to the root
   std::string case_file, from;
@@ -196,6 +207,7 @@ void write_manifest(const Spec& s, const std::vector<Case>& cases) {
     o << "sample = " << toml_string(c.sample) << "\n";
     o << "kind = " << toml_string(kind_name(c.kind)) << "\n";
     if (c.kind == Kind::Shear) o << "csr = " << toml_number(c.csr) << "\n";
+    if (c.cycles_after >= 0) o << "cycles_after_liquefaction = " << toml_number(c.cycles_after) << "\n";
     o << "status = " << toml_string(c.status) << "\n";
     o << "folder = " << toml_string(c.rel) << "\n";
     o << "checkpoint_hash = " << toml_string(c.checkpoint_hash) << "\n";
@@ -273,6 +285,8 @@ std::vector<Case> make_cases(const Spec& s) {
       c.kind = Kind::Shear;
       c.sample = x.name;
       c.csr = v;
+      if (std::find(x.past_liquefaction.begin(), x.past_liquefaction.end(), v) != x.past_liquefaction.end())
+        c.cycles_after = x.past_liquefaction_cycles;
       c.rel = x.name + "/" + fmt::format("csr-{:g}", v);
       c.id = c.rel;
       c.dir = (fs::path(s.root) / c.rel).string();
@@ -595,7 +609,10 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     const std::string log = (fs::path(c.dir) / "log.txt").string();
     if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir};
     if (c.kind == Kind::Prepare) return {c.id, log, "prepare", c.case_file, "--out", c.dir};
-    return {c.id, log, "shear", c.case_file, "--from", c.from, "--csr", fmt::format("{:.17g}", c.csr), "--out", c.dir};
+    std::vector<std::string> f{c.id, log, "shear", c.case_file, "--from", c.from, "--csr", fmt::format("{:.17g}", c.csr),
+                               "--out", c.dir};
+    if (c.cycles_after >= 0) f.insert(f.end(), {"--cycles-after-liquefaction", fmt::format("{:.17g}", c.cycles_after)});
+    return f;
   };
 
   if (opt.dry_run) {

@@ -19,6 +19,11 @@ struct SampleSpec {
   std::string case_file;   // absolute; "" when only a checkpoint is given
   std::string checkpoint;  // absolute prepared checkpoint, or "" (prepare from case_file)
   std::vector<double> csr;
+  // CSRs (a subset of csr) whose tests run on past initial liquefaction for
+  // past_liquefaction_cycles cycles, as the paper's Fig. 4 shows them; the others
+  // stop as their case file says.
+  std::vector<double> past_liquefaction;
+  double past_liquefaction_cycles = 2.0;
 };
 
 struct Spec {

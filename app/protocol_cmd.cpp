@@ -274,6 +274,10 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
   CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
   c.shear.csr = protocols::get_double(info.protocol, "shear.csr");
+  // The test's own stop rule (the command line may have overridden the case's); older
+  // checkpoints did not store it and ran the case's.
+  if (info.protocol.count("shear.cycles_after_liquefaction"))
+    c.shear.cycles_after_liquefaction = protocols::get_double(info.protocol, "shear.cycles_after_liquefaction");
   Shear sh(c);
   sh.load_state(info.protocol);
   System s;
@@ -300,7 +304,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   });
   struct Opts {
     std::string case_path, from, out, csr_list, dir;
-    double csr = 0;
+    double csr = 0, cycles_after = -1;
     int threads = 0, jobs = 0;
     bool quiet = false, dry_run = false;
   };
@@ -323,6 +327,10 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
       ->required()->check(CLI::ExistingFile);
   sh->add_option("--from", o->from, "Prepared checkpoint (prepared.h5 of `quicksand prepare`)")->required()->check(CLI::ExistingFile);
   sh->add_option("--csr", o->csr, "Cyclic stress ratio tau_amp / p0 (overrides [shear] csr)")->check(CLI::Range(1e-9, 2.0));
+  sh->add_option("--cycles-after-liquefaction", o->cycles_after,
+                 "Cycles to run on after initial liquefaction (overrides [shear] cycles_after_liquefaction; "
+                 "stored in the checkpoints, so `resume` keeps it)")
+      ->check(CLI::Range(0.0, 1e6));
   sh->add_option("--out", o->out, "Output directory (default: <[output] directory>/csr-<CSR>)");
   sh->add_option("--threads,-t", o->threads, "OpenMP threads")->check(CLI::PositiveNumber);
   sh->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
@@ -330,6 +338,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   sh->callback([o, &exit_code] {
     CaseConfig c = load_case(o->case_path);
     if (o->csr > 0) c.shear.csr = o->csr;
+    if (o->cycles_after >= 0) c.shear.cycles_after_liquefaction = o->cycles_after;
     exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet);
   });
 

@@ -197,6 +197,7 @@ StateMap Shear::save_state() const {
   put(m, "command", std::string("shear"));
   put(m, "status", std::string(stop_reason_.empty() ? "running" : "done"));
   put(m, "shear.csr", c_.shear.csr);
+  put(m, "shear.cycles_after_liquefaction", c_.shear.cycles_after_liquefaction);
   put(m, "shear.p0", p0_);
   put(m, "shear.tau_amp", tau_amp_);
   put(m, "shear.h", h_);

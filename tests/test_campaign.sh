@@ -166,6 +166,18 @@ printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "C"\ncheckpoint = "serial/A/
 expect from-checkpoint 0 "2 cases" -- "$qs" campaign ck.toml --out fromck -t 1 --no-report
 cmp -s fromck/C/csr-0.3/series.csv serial/A/csr-0.3/series.csv && ok "a checkpoint sample gives the same shear bits" ||
   bad "checkpoint sample's series differs"
+# past_liquefaction: that CSR's test runs its own number of cycles past initial
+# liquefaction (0 here, the case says 1): the same bits up to where it stops.
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\nname = "C"\ncheckpoint = "serial/A/prepared.h5"\npast_liquefaction = [0.3]\npast_liquefaction_cycles = 0\n' > past.toml
+expect past-liquefaction 0 "2 cases" -- "$qs" campaign past.toml --out past -t 1 --no-report
+grep -A6 'id = "C/csr-0.3"' past/manifest.toml | grep -q '^cycles_after_liquefaction = 0' &&
+  grep -q -- "--cycles-after-liquefaction 0" past/C/csr-0.3/log.txt && ok "past_liquefaction reaches the test's command" ||
+  bad "past_liquefaction: $(grep -A6 'id = "C/csr-0.3"' past/manifest.toml)"
+n=$(wc -l < past/C/csr-0.3/series.csv)
+head -n "$n" serial/A/csr-0.3/series.csv | cmp -s - past/C/csr-0.3/series.csv &&
+  ok "past_liquefaction test: the same bits as far as it runs ($n rows)" || bad "past_liquefaction test's series differs"
+printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncase = "s5.toml"\npast_liquefaction = [0.45]\n' > bad6.toml
+expect past-not-in-csr nonzero "CSR 0.45 is not in the sample's csr list" -- "$qs" campaign bad6.toml --dry-run
 # SIGTERM (a batch system's time limit): the running case writes its checkpoint, the
 # campaign exits with 143 and the next run resumes it to the same bits.
 setsid "$qs" campaign ck.toml --out term -t 1 --no-report > term.log 2>&1 &
