@@ -607,10 +607,11 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
 
   auto command = [&](const Case& c) -> std::vector<std::string> {
     const std::string log = (fs::path(c.dir) / "log.txt").string();
-    if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir};
-    if (c.kind == Kind::Prepare) return {c.id, log, "prepare", c.case_file, "--out", c.dir};
+    // --progress: a line a minute in the case's log.txt, so a long case shows how far it is.
+    if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir, "--progress"};
+    if (c.kind == Kind::Prepare) return {c.id, log, "prepare", c.case_file, "--out", c.dir, "--progress"};
     std::vector<std::string> f{c.id, log, "shear", c.case_file, "--from", c.from, "--csr", fmt::format("{:.17g}", c.csr),
-                               "--out", c.dir};
+                               "--out", c.dir, "--progress"};
     if (c.cycles_after >= 0) f.insert(f.end(), {"--cycles-after-liquefaction", fmt::format("{:.17g}", c.cycles_after)});
     return f;
   };

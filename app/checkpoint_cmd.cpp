@@ -11,6 +11,7 @@
 #include <toml.hpp>
 
 #include "app/liggghts_bridge.hpp"
+#include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "checkpoint/config.hpp"
@@ -251,6 +252,7 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
   res->add_option("--threads,-t", *threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
                                             "bitwise the same for any count")
       ->check(CLI::PositiveNumber);
+  add_progress_options(res);  // a preparation's or shear test's progress
   res->callback([dir, threads, &exit_code] { exit_code = resume(*dir, *threads); });
 }
 

@@ -41,8 +41,23 @@ void set_threads(int threads, const CaseConfig& c) {
   if (n > 0) omp_set_num_threads(n);
 }
 
-// A progress line on a terminal (rewritten in place), nothing otherwise.
-bool g_progress_lines = false;  // --progress: lines even when not on a terminal
+}  // namespace
+
+// A progress line on a terminal (rewritten in place, every second), nothing otherwise;
+// with --progress also lines when stderr is a file or a pipe, every g_progress_seconds.
+bool g_progress_lines = false;
+double g_progress_seconds = 0.0;  // 0: 1 s on a terminal, 60 s as lines
+
+void add_progress_options(CLI::App* cmd) {
+  cmd->add_flag("--progress", g_progress_lines,
+                "Progress lines also when stderr is not a terminal (a log file: one a minute by default)");
+  cmd->add_option("--progress-every", g_progress_seconds,
+                  "Seconds between progress reports (default: 1 on a terminal, 60 as lines; implies --progress)")
+      ->check(CLI::Range(0.1, 1e6))
+      ->each([](const std::string&) { g_progress_lines = true; });
+}
+
+namespace {
 
 std::function<void(const Progress&)> progress_printer(bool quiet, bool shear) {
   const bool tty = ::isatty(STDERR_FILENO);
@@ -72,6 +87,7 @@ RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, 
   rc.checkpoint_interval = c.shear.checkpoint_interval;
   rc.checkpoint_minutes = c.shear.checkpoint_minutes;
   rc.progress = progress_printer(quiet, shear);
+  rc.progress_seconds = g_progress_seconds > 0 ? g_progress_seconds : ::isatty(STDERR_FILENO) ? 1.0 : 60.0;
   rc.engine_version = engine_version();
   return rc;
 }
@@ -316,7 +332,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   prep->add_option("--threads,-t", o->threads, "OpenMP threads (default: [engine] threads, else OMP_NUM_THREADS or all cores); "
                    "bitwise the same results for any count")->check(CLI::PositiveNumber);
   prep->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
-  prep->add_flag("--progress", g_progress_lines, "Progress lines also when stderr is not a terminal");
+  add_progress_options(prep);
   prep->add_flag("--dry-run", o->dry_run, "Validate the case, build the initial sample and check the time step; run nothing");
   prep->callback([o, &exit_code] {
     exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run);
@@ -334,7 +350,7 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   sh->add_option("--out", o->out, "Output directory (default: <[output] directory>/csr-<CSR>)");
   sh->add_option("--threads,-t", o->threads, "OpenMP threads")->check(CLI::PositiveNumber);
   sh->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
-  sh->add_flag("--progress", g_progress_lines, "Progress lines also when stderr is not a terminal");
+  add_progress_options(sh);
   sh->callback([o, &exit_code] {
     CaseConfig c = load_case(o->case_path);
     if (o->csr > 0) c.shear.csr = o->csr;

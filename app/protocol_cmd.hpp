@@ -11,6 +11,8 @@
 namespace qs {
 
 void add_protocol_commands(CLI::App& app, int& exit_code);
+// --progress and --progress-every of the commands that run a protocol (prepare, shear, resume).
+void add_progress_options(CLI::App* cmd);
 
 // Case keys a shear test may change from those its prepared sample was made with (the
 // preparation does not read them).

@@ -31,7 +31,7 @@ bool Cadence::checkpoint_due(std::int64_t step) {
 bool Cadence::progress_due() {
   if (!rc_.progress) return false;
   const auto now = std::chrono::steady_clock::now();
-  if (std::chrono::duration<double>(now - last_progress_).count() < 1.0) return false;
+  if (std::chrono::duration<double>(now - last_progress_).count() < rc_.progress_seconds) return false;
   last_progress_ = now;
   return true;
 }

@@ -26,7 +26,8 @@ struct RunControl {
   std::string directory;              // output folder (created)
   std::int64_t checkpoint_interval = 0;  // steps between resume checkpoints, 0 = off
   double checkpoint_minutes = 30;        // wall-clock minutes between them, 0 = off
-  std::function<void(const Progress&)> progress;  // called about once a second (may be empty)
+  std::function<void(const Progress&)> progress;  // called every progress_seconds (may be empty)
+  double progress_seconds = 1.0;
   std::string engine_version;
   std::string parent_hash;
   // Test hook: called after every control point with the step; returning true stops the

@@ -33,6 +33,16 @@ TOML
 expect prepare 0 "prepared: $tmp/prep/prepared.h5" -- "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1
 for k in 1 2 3 4; do [ -s "$tmp/prep/PA_stage$k.h5" ] || bad "PA_stage$k.h5 missing"; done
 expect gradation 0 "D50" -- cat "$tmp/prep/gradation.txt"
+# Redirected to a file, a run shows its progress while it runs (--progress-every).
+"$qs" prepare "$tmp/tiny.toml" --out "$tmp/prog" --threads 1 --progress-every 0.2 > "$tmp/prog.log" 2>&1 &
+pid=$!; seen=0
+for _ in $(seq 1 300); do
+  if grep -q "steps/s" "$tmp/prog.log" 2>/dev/null; then kill -0 "$pid" 2>/dev/null && seen=1; break; fi
+  sleep 0.1
+done
+wait "$pid"
+[ "$seen" = 1 ] && ok "a redirected prepare writes progress lines while it runs" ||
+  bad "no progress line in the redirected output while it ran: $(head -c 300 "$tmp/prog.log")"
 
 expect single 0 "shear: " -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/single" -t 1
 expect sweep 0 "2 of 2 cases finished, 0 failed" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25,0.35 --out "$tmp/sweep" -j 2
