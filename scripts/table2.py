@@ -5,7 +5,9 @@ Usage: scripts/table2.py ROOT [--out results/paper] [--copy-samples]
 
 ROOT is a campaign root (`quicksand campaign`): every <ROOT>/<sample>/ with a sample.h5
 and a prepared.h5 is one row. Writes OUT/table2.csv and OUT/table2.md; with
---copy-samples also OUT/samples/<sample>.h5 (each sample.h5, a few kB). CPU seconds come
+--copy-samples also OUT/samples/<sample>.h5 (each sample.h5, a few kB). table2.md ends
+with the closeness targets (e0 within 0.01, z_m0 within 0.2, a_c0 within 0.05 of the
+paper) and the paper's orderings, each marked met or missed with its numbers. CPU seconds come
 from <ROOT>/manifest.toml (the preparation case's cpu_seconds, summed over its attempts).
 
 Every measure was computed by quicksand (`quicksand analyze`, written as sample.h5 at
@@ -82,6 +84,36 @@ def row(root, name, cpu):
     }
 
 
+# The closeness targets against the paper (e0 within 0.01, z_m0 within 0.2, a_c0 within
+# 0.05) and the paper's orderings, each marked met or missed with its numbers.
+TARGETS = (("e0", 0.01, ".4f"), ("z_m0", 0.2, ".3f"), ("a_c0", 0.05, ".3f"))
+ORDERINGS = (("z_m0", ">", "PA-D", "PB-D"), ("z_m0", ">", "PA-D", "PC-D"), ("a_c0", "<", "PA-D", "PB-D"),
+             ("a_c0", "<", "PB-D", "PC-D")) + tuple(
+    (k, "<", f"{p}-{a}", f"{p}-{b}") for p in ("PA", "PB", "PC") for a, b in (("D", "M"), ("M", "L")) for k in ("e0",))
+
+
+def checks(rows):
+    by = {r["sample"]: r for r in rows}
+    missing = [n for n in PAPER if n not in by]
+    out = ["## Against the paper's targets", ""]
+    if missing:
+        out += [f"{len(by)} of the 9 samples are prepared; not yet: {', '.join(missing)}.", ""]
+    for k, tol, spec in TARGETS:
+        done = [(n, float(r[k]), r["paper_" + k]) for n, r in by.items() if r["paper_" + k] == r["paper_" + k]]
+        miss = [f"{n} {v:{spec}} vs {pv} ({v - pv:+{spec}})" for n, v, pv in done if abs(v - pv) > tol]
+        out.append(f"- {k} within {tol} of the paper: {len(done) - len(miss)} of {len(done)} met"
+                   + (f"; missed: {'; '.join(miss)}" if miss else ""))
+    for k, op, a, b in ORDERINGS:
+        if a in by and b in by:
+            va, vb = float(by[a][k]), float(by[b][k])
+            held = va > vb if op == ">" else va < vb
+            what = "e0 (and D_r)" if k == "e0" else k
+            out.append(f"- {what} {a} {op} {b}: {'holds' if held else 'does not hold'} ({va:g} vs {vb:g})")
+        else:
+            out.append(f"- {'e0 (and D_r)' if k == 'e0' else k} {a} {op} {b}: not yet (a sample is missing)")
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", help="campaign root")
@@ -122,6 +154,7 @@ def main():
         commits = sorted({r["engine commit"] for r in rows})
         f.write(f"\nEngine commit(s): {', '.join(commits)}. A D_r outside 0-100% lies outside the material's "
                 "[e_min, e_max] and is flagged in its cell.\n")
+        f.write("\n" + "\n".join(checks(rows)) + "\n")
     if args.copy_samples:
         os.makedirs(os.path.join(args.out, "samples"), exist_ok=True)
         for n in names:
