@@ -117,7 +117,7 @@ def checks(rows):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", help="campaign root")
-    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "results", "paper"))
+    ap.add_argument("--out", default=os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "results", "paper")))
     ap.add_argument("--copy-samples", action="store_true", help="copy each sample.h5 to OUT/samples/<sample>.h5")
     args = ap.parse_args()
     cpu = cpu_seconds(args.root)
