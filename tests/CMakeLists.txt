@@ -79,3 +79,12 @@ else()
 endif()
 add_test(NAME campaign COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_campaign.sh $<TARGET_FILE:quicksand> ${QS_TEST_MPI})
 set_tests_properties(campaign PROPERTIES LABELS "campaign" TIMEOUT 900)
+
+# A campaign under a real (one-node, local) Slurm: stopped by a 1-minute time limit
+# (SIGTERM: checkpoints, `interrupted` in the manifest), resubmitted to the end, bitwise
+# equal to the uninterrupted campaign. It starts scripts/slurm-local.sh (which installs
+# slurm-wlm and munge when missing; skipped when it cannot) and takes minutes, so only
+# an explicit `ctest -C slurm -L slurm` runs it: a plain `ctest` (scripts/test.sh) does not.
+add_test(NAME slurm_campaign CONFIGURATIONS slurm
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
+set_tests_properties(slurm_campaign PROPERTIES LABELS "slurm" TIMEOUT 3600 SKIP_RETURN_CODE 77 RUN_SERIAL ON)
