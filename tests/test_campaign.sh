@@ -29,32 +29,7 @@ same_outputs() {  # same_outputs NAME DIR_A DIR_B
 # The manifest without what differs by design (times, hosts, the file's path).
 manifest_core() { grep -v -E '^(started|ended|host|updated|file|cpu_seconds) =' "$1/manifest.toml"; }
 
-for seed in 5 6; do
-  cat > "s$seed.toml" <<TOML
-[case]
-name = "s$seed"
-[sample]
-count = 100
-seed = $seed
-[engine]
-dt = 1e-8
-[preparation]
-mu_1 = 0.2
-stage1_wall_velocity = 0.5
-[preparation.servo]
-max_strain_rate = 20.0
-tolerance = 0.1
-quiet_ratio = 5e-2
-hold_steps = 200
-[output]
-checkpoint_interval = 2000
-[shear]
-gamma_dot = 10.0
-record_interval = 100
-glue_thickness = 0.6
-max_cycles = 4
-TOML
-done
+for seed in 5 6; do campaign_case "s$seed.toml" "$seed" 100; done
 cat > camp.toml <<'TOML'
 [campaign]
 name = "tiny"

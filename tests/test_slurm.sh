@@ -57,32 +57,7 @@ cp "$qs_built" ./quicksand || { bad "no binary $qs_built"; finish; exit 1; }
 qs="$tmp/quicksand"
 
 # The campaign: 2 samples x 2 CSRs (as tests/test_campaign.sh, with more spheres).
-for seed in 5 6; do
-  cat > "s$seed.toml" <<TOML
-[case]
-name = "s$seed"
-[sample]
-count = $count
-seed = $seed
-[engine]
-dt = 1e-8
-[preparation]
-mu_1 = 0.2
-stage1_wall_velocity = 0.5
-[preparation.servo]
-max_strain_rate = 20.0
-tolerance = 0.1
-quiet_ratio = 5e-2
-hold_steps = 200
-[output]
-checkpoint_interval = 2000
-[shear]
-gamma_dot = 10.0
-record_interval = 100
-glue_thickness = 0.6
-max_cycles = 4
-TOML
-done
+for seed in 5 6; do campaign_case "s$seed.toml" "$seed" "$count"; done
 cat > camp.toml <<'TOML'
 [campaign]
 name = "slurm"
