@@ -10,7 +10,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-option(QS_NATIVE "Compile for the build machine's CPU (-march=native): picks the SIMD architecture of the kernels" ON)
+option(QS_NATIVE "Compile everything for the build machine's CPU (-march=native) and one SIMD kernel level; default: a portable x86-64 binary that picks its kernels at run time" OFF)
 option(QS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(QS_BUILD_TESTS "Build the GoogleTest suite" ON)
 
@@ -39,84 +39,24 @@ add_custom_target(qs_revision ALL
   BYPRODUCTS ${QS_REVISION_HEADER}
   COMMENT "git revision")
 
-# Engine and kernels: no files, no command line.
-add_library(quicksand_core STATIC
-  engine/particles.cpp engine/domain.cpp engine/materials.cpp engine/contacts.cpp
-  engine/neighbor.cpp engine/system.cpp engine/guards.cpp
-  kernels/pair_kernel.cpp kernels/wall_kernel.cpp kernels/pair_kernel_simd.cpp)
-target_include_directories(quicksand_core PUBLIC ${CMAKE_SOURCE_DIR})
-target_include_directories(quicksand_core SYSTEM PUBLIC ${XSIMD_INCLUDE})
-target_link_libraries(quicksand_core PUBLIC OpenMP::OpenMP_CXX)
-
-# HDF5 checkpoints (docs/checkpoint-format.md).
+# The layers, each a folder with its own library, linked only downwards (README,
+# "Layout"; tests/test_layers.sh checks the includes against the same table):
+#   state <- kernels <- engine <- measures <- checkpoint <- protocols, analysis <- app
 enable_language(C)  # FindHDF5 probes the compiler wrapper with a C file
 find_package(HDF5 REQUIRED COMPONENTS C)
-add_library(quicksand_checkpoint STATIC checkpoint/checkpoint.cpp)
-target_include_directories(quicksand_checkpoint PUBLIC ${CMAKE_SOURCE_DIR})
-target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-target_compile_definitions(quicksand_checkpoint PRIVATE ${HDF5_DEFINITIONS})
-target_link_libraries(quicksand_checkpoint PUBLIC quicksand_core PRIVATE ${HDF5_LIBRARIES})
-target_sources(quicksand_checkpoint PRIVATE checkpoint/config.cpp)
-target_include_directories(quicksand_checkpoint SYSTEM PRIVATE ${TOML11_INCLUDE})
-
-# The study's protocols: sample generation, servo-controlled preparation (PA/PB/PC),
-# cyclic simple shear. No file parsing here (app/case.cpp reads case files).
-add_library(quicksand_protocols STATIC protocols/psd.cpp protocols/sample.cpp protocols/state.cpp
-  protocols/measure.cpp protocols/runner.cpp protocols/preparation.cpp protocols/shear.cpp)
-target_include_directories(quicksand_protocols PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(quicksand_protocols PUBLIC quicksand_core quicksand_checkpoint quicksand_analysis fmt::fmt)
-
-# Scene files and the LIGGGHTS bridge (the front end's library, used by tests too).
-add_library(quicksand_app STATIC app/scene.cpp app/liggghts_bridge.cpp app/run.cpp app/case.cpp app/protocol_cmd.cpp)
-target_include_directories(quicksand_app PUBLIC ${CMAKE_SOURCE_DIR} ${TOML11_INCLUDE} ${CLI11_INCLUDE})
-target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}")
-target_include_directories(quicksand_app PUBLIC ${CMAKE_BINARY_DIR}/generated)
-add_dependencies(quicksand_app qs_revision)
-target_link_libraries(quicksand_app PUBLIC quicksand_core quicksand_checkpoint quicksand_protocols fmt::fmt)
-
-# Analysis: measures, shear series, campaign summaries and figures (docs/analysis.md).
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-add_library(quicksand_analysis STATIC
-  analysis/h5io.cpp analysis/series.cpp analysis/measures.cpp analysis/cycles.cpp analysis/fits.cpp
-  analysis/campaign.cpp)
-target_include_directories(quicksand_analysis PUBLIC ${CMAKE_SOURCE_DIR})
-target_include_directories(quicksand_analysis SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})
-target_compile_definitions(quicksand_analysis PRIVATE ${HDF5_DEFINITIONS} QS_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
-target_link_libraries(quicksand_analysis PUBLIC quicksand_core PRIVATE Eigen3::Eigen fmt::fmt ${HDF5_LIBRARIES})
-target_sources(quicksand_app PRIVATE app/analysis_cmd.cpp)
-target_link_libraries(quicksand_app PUBLIC quicksand_analysis)
-target_sources(quicksand_app PRIVATE app/checkpoint_cmd.cpp app/spawn.cpp app/campaign.cpp app/campaign_mpi.cpp)
-
-# Campaigns across machines (`mpirun -n K quicksand campaign`): OpenMPI is optional;
-# without it everything else builds and campaigns run on one machine.
-option(QS_MPI "Use MPI for campaigns across machines when it is found" ON)
-if(QS_MPI)
-  find_package(MPI COMPONENTS CXX)
-endif()
-if(QS_MPI AND MPI_CXX_FOUND)
-  target_compile_definitions(quicksand_app PRIVATE QS_HAVE_MPI)
-  target_link_libraries(quicksand_app PRIVATE MPI::MPI_CXX)
-  message(STATUS "quicksand: campaigns with MPI (${MPI_CXX_LIBRARY_VERSION_STRING})")
-else()
-  message(STATUS "quicksand: campaigns without MPI (install libopenmpi-dev for mpirun campaigns)")
-endif()
-
-add_executable(quicksand app/main.cpp)
-target_link_libraries(quicksand PRIVATE quicksand_app)
-add_dependencies(quicksand qs_revision)
-# cmake --install build --prefix PREFIX: PREFIX/bin/quicksand finds
-# PREFIX/share/quicksand/figures.py (analysis::default_figures_script).
-install(TARGETS quicksand RUNTIME DESTINATION bin)
-install(FILES analysis/figures.py DESTINATION share/quicksand)
+add_subdirectory(state)
+add_subdirectory(kernels)
+add_subdirectory(engine)
+add_subdirectory(measures)
+add_subdirectory(checkpoint)
+add_subdirectory(protocols)
+add_subdirectory(analysis)
+add_subdirectory(app)
 
 if(QS_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
 
-# Benchmarks (perf/): not part of the tests.
-add_executable(qs_bench perf/qs_bench.cpp)
-target_link_libraries(qs_bench PRIVATE quicksand_app)
-find_package(benchmark REQUIRED)
-add_executable(qs_bench_kernels perf/bench_kernels.cpp)
-target_link_libraries(qs_bench_kernels PRIVATE quicksand_app benchmark::benchmark)
+add_subdirectory(perf)

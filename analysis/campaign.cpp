@@ -11,8 +11,9 @@
 #include <filesystem>
 #include <map>
 
-#include "engine/error.hpp"
-#include "h5io.hpp"
+#include "state/error.hpp"
+#include "checkpoint/h5io.hpp"
+#include "checkpoint/results.hpp"
 
 extern char** environ;
 

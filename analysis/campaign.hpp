@@ -6,8 +6,9 @@
 #include <string>
 #include <vector>
 
-#include "measures.hpp"
-#include "series.hpp"
+#include "analysis/fits.hpp"
+#include "measures/measures.hpp"
+#include "measures/series.hpp"
 
 namespace qs::analysis {
 

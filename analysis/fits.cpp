@@ -14,8 +14,8 @@
 #endif
 #include <cmath>
 
-#include "engine/error.hpp"
-#include "measures.hpp"
+#include "state/error.hpp"
+#include "fits.hpp"
 
 namespace qs::analysis {
 

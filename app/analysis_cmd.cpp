@@ -7,10 +7,11 @@
 #include <memory>
 
 #include "analysis/campaign.hpp"
-#include "analysis/measures.hpp"
-#include "analysis/series.hpp"
+#include "checkpoint/results.hpp"
+#include "measures/measures.hpp"
+#include "measures/series.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "protocols/state.hpp"
 
 namespace qs {

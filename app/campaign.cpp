@@ -28,7 +28,8 @@
 #include "app/toml_reader.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "checkpoint/config.hpp"
-#include "engine/error.hpp"
+#include "checkpoint/results.hpp"
+#include "state/error.hpp"
 
 namespace qs::campaign {
 

@@ -2,7 +2,7 @@
 
 #include <cstdlib>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 #ifdef QS_HAVE_MPI
 #include <mpi.h>

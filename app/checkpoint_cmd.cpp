@@ -15,7 +15,7 @@
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "checkpoint/config.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {

@@ -8,7 +8,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {

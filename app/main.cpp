@@ -12,7 +12,8 @@
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
-#include "engine/error.hpp"
+#include "kernels/kernels.hpp"
+#include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 int main(int argc, char** argv) {
@@ -21,7 +22,21 @@ int main(int argc, char** argv) {
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
   CLI::App app{"quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
                "resistance, as LIGGGHTS 3.8.0). Units are SI."};
-  app.set_version_flag("--version", std::string(QS_VERSION) + " (rev " + QS_GIT_REVISION + ")");
+  // The SIMD kernels' level: QS_SIMD if set (a bad value stops here, before any work),
+  // else the best this CPU supports.
+  std::string kernels;
+  try {
+    qs::select_simd_from_environment();
+    kernels = fmt::format("{} ({} doubles per batch)", qs::simd_arch_name(), qs::simd_width());
+  } catch (const qs::Error& e) {
+    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    return 2;
+  }
+  std::string levels;
+  for (const qs::SimdKernels& k : qs::simd_levels()) levels += (levels.empty() ? "" : ", ") + std::string(k.name);
+  app.set_version_flag("--version", fmt::format("{} (rev {})\nkernels: {}; levels this CPU can run: {} (QS_SIMD "
+                                                "forces one: sse2, avx2, avx512)",
+                                                QS_VERSION, QS_GIT_REVISION, kernels, levels));
   app.require_subcommand(1);
 
   std::string scene_path, out_dir;

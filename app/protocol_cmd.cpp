@@ -7,11 +7,12 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "analysis/measures.hpp"
+#include "checkpoint/results.hpp"
+#include "measures/measures.hpp"
 #include "app/case.hpp"
 #include "app/checkpoint_cmd.hpp"
 #include "app/spawn.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "protocols/measure.hpp"
 #include "protocols/preparation.hpp"
 #include "protocols/runner.hpp"

@@ -13,7 +13,7 @@
 
 #include "app/liggghts_bridge.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {

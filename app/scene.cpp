@@ -10,7 +10,7 @@
 #include <toml.hpp>
 
 #include "app/toml_reader.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace qs {
 
@@ -182,7 +182,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
                            : roll == "epsd"  ? RollingModel::Epsd
                            : roll == "epsd2" ? RollingModel::Epsd2
                                              : RollingModel::Epsd3;
-      s.settings.rolling_stiffness = c->number("rolling_stiffness", 2.25);
+      s.settings.rolling_stiffness = c->number("rolling_stiffness", kDefaultRollingStiffness);
       if (!(s.settings.rolling_stiffness >= 1.0)) c->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS)");
       def = read_coefficients(*c, def);
       s.materials = MaterialTable(mats, def);

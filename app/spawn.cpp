@@ -9,7 +9,7 @@
 #include <thread>
 #include <unistd.h>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 extern char** environ;
 

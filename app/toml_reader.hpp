@@ -13,8 +13,8 @@
 #include <toml.hpp>
 #include <vector>
 
-#include "engine/error.hpp"
-#include "engine/vec3.hpp"
+#include "state/error.hpp"
+#include "state/vec3.hpp"
 
 namespace qs::cfg {
 

@@ -11,7 +11,7 @@
 #include <utility>
 
 #include "checkpoint/config.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace qs {
 

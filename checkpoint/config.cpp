@@ -7,7 +7,7 @@
 #include <sstream>
 #include <toml.hpp>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace qs {
 

@@ -5,7 +5,7 @@
 #include <cstdio>
 #include <string>
 
-#include "error.hpp"
+#include "state/error.hpp"
 #include "system.hpp"
 
 namespace qs::guards {

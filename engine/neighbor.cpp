@@ -4,7 +4,7 @@
 #include <cmath>
 #include <string>
 
-#include "error.hpp"
+#include "state/error.hpp"
 
 namespace qs {
 

@@ -10,10 +10,10 @@
 #include <cstdint>
 #include <vector>
 
-#include "contacts.hpp"
-#include "domain.hpp"
-#include "particles.hpp"
-#include "walls.hpp"
+#include "state/contacts.hpp"
+#include "state/domain.hpp"
+#include "state/particles.hpp"
+#include "state/walls.hpp"
 
 namespace qs {
 

@@ -7,8 +7,8 @@
 #include <numbers>
 #include <string>
 
-#include "../kernels/kernels.hpp"
-#include "error.hpp"
+#include "kernels/kernels.hpp"
+#include "state/error.hpp"
 #include "guards.hpp"
 
 namespace qs {

@@ -11,13 +11,13 @@
 #include <cstdint>
 #include <vector>
 
-#include "../kernels/kernels.hpp"
-#include "contacts.hpp"
-#include "domain.hpp"
-#include "materials.hpp"
+#include "kernels/kernels.hpp"
+#include "state/contacts.hpp"
+#include "state/domain.hpp"
+#include "state/materials.hpp"
 #include "neighbor.hpp"
-#include "particles.hpp"
-#include "walls.hpp"
+#include "state/particles.hpp"
+#include "state/walls.hpp"
 
 namespace qs {
 
@@ -40,7 +40,7 @@ struct Settings {
   Vec3 gravity{};        // m/s^2
   HistoryLifetime lifetime = HistoryLifetime::Contact;
   RollingModel rolling = RollingModel::Epsd3;
-  double rolling_stiffness = 2.25;  // K_r of EPSD3 (LIGGGHTS requires >= 1)
+  double rolling_stiffness = kDefaultRollingStiffness;  // K_r of EPSD3 (LIGGGHTS requires >= 1)
   // Time-step check: dt must not exceed dt_fraction * min(Rayleigh, Hertz).
   double dt_fraction = 0.2;
   double impact_velocity = 1.0;  // m/s, lower bound of the speed in the Hertz estimate

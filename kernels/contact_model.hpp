@@ -9,10 +9,12 @@
 #pragma once
 #include <cmath>
 
-#include "../engine/materials.hpp"
-#include "../engine/vec3.hpp"
+#include "arch.hpp"
+#include "state/materials.hpp"
+#include "state/vec3.hpp"
 
 namespace qs::model {
+inline namespace QS_KERNEL_ARCH_NS {
 
 struct Normal {
   double Fn, kn, kt, gammat;
@@ -87,7 +89,7 @@ inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double 
 // Rolling resistance (LIGGGHTS rolling_model_epsd3 and siblings). `wr` is the
 // relative spin used by the model (w_i - w_j for pairs; the wall quirk for walls).
 //   EPSD3: k_r = K_r k_n mu_r^2 R*^2, dashpot eta_r 2 sqrt(I_r k_r) added after storing;
-//   EPSD:  the same with K_r = 2.25 (the caller passes it);
+//   EPSD:  the same with K_r = kEpsdRollingStiffness = 2.25 (the caller passes it);
 //   EPSD2: k_r = k_t R*^2, no dashpot.
 // Returns M: tau_i -= M, tau_j += M. Updates the stored torque Mh.   ~ 35 flops
 template <RollingModel R>
@@ -129,4 +131,5 @@ inline Vec3 rolling(Vec3& Mh, Vec3 wr, Vec3 en, double dt, double kn, double kt,
   return M;
 }
 
+}  // namespace QS_KERNEL_ARCH_NS
 }  // namespace qs::model

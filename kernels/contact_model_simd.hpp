@@ -23,6 +23,7 @@
 #include "contact_model.hpp"
 
 namespace qs::model::simd {
+inline namespace QS_KERNEL_ARCH_NS {
 
 template <class B>
 struct Vec3B {
@@ -165,4 +166,5 @@ inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, do
   }
 }
 
+}  // namespace QS_KERNEL_ARCH_NS
 }  // namespace qs::model::simd

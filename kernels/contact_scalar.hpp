@@ -6,6 +6,7 @@
 #include "kernels.hpp"
 
 namespace qs::detail {
+inline namespace QS_KERNEL_ARCH_NS {
 
 // One particle-pair contact k of the list: geometry, then hertz, tangential and
 // rolling in LIGGGHTS' order. Writes force and torques of contact k, both sides at
@@ -74,7 +75,7 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
   }
   if constexpr (R != RollingModel::None) {
     const double Ii = mi * radi * radi, Ij = mj * radj * radj;
-    const double I_r = 1.4 * Ii * Ij / (Ii + Ij);
+    const double I_r = kRollingInertiaFactor * Ii * Ij / (Ii + Ij);
     const Vec3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
     Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
     const Vec3 M =
@@ -146,7 +147,7 @@ inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, con
   }
   if constexpr (R != RollingModel::None) {
     // Rolling against a wall sees w_i (r_i - delta/2) / (r_i - delta) (LIGGGHTS quirk).
-    const double I_r = 1.4 * mi * radi * radi;
+    const double I_r = kRollingInertiaFactor * mi * radi * radi;
     Vec3 Mh{wl.roll[0][k], wl.roll[1][k], wl.roll[2][k]};
     const Vec3 M = model::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
     if (kp.update_history)
@@ -159,4 +160,5 @@ inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, con
   }
 }
 
+}  // namespace QS_KERNEL_ARCH_NS
 }  // namespace qs::detail

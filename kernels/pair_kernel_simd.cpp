@@ -25,10 +25,9 @@
 #include "dispatch.hpp"
 #include "kernels.hpp"
 
-namespace qs {
-
-const char* simd_arch_name() { return xsimd::default_arch::name(); }
-std::size_t simd_width() { return xsimd::batch<double>::size; }
+// This unit is compiled once per level (kernels/CMakeLists.txt); its entry point is
+// qs::simd_level::<level>::kernels(), which simd_dispatch.cpp picks at run time.
+namespace qs::simd_level::QS_KERNEL_ARCH_NS {
 
 namespace {
 
@@ -401,7 +400,7 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   const V3 roll_open = clear_open ? zero3 : M_old;
   if constexpr (R != RollingModel::None) {
     const B Ii = mi * radi * radi, Ij = mj * radj * radj;
-    const B I_r = B(1.4) * Ii * Ij / (Ii + Ij);
+    const B I_r = B(kRollingInertiaFactor) * Ii * Ij / (Ii + Ij);
     const V3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
     V3 Mh = M_old;
     const V3 M = model::simd::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
@@ -425,7 +424,7 @@ template <RollingModel R, bool Friction, bool Damping, bool Stream>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
                PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
-  const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
+  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = pl.size();
@@ -544,7 +543,7 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
   const V3 M_old = load3(wl.roll, k);
   if constexpr (R != RollingModel::None) {
     // Rolling against a wall sees w_i (r_i - delta/2) / (r_i - delta) (LIGGGHTS quirk).
-    const B I_r = B(1.4) * mi * radi * radi;
+    const B I_r = B(kRollingInertiaFactor) * mi * radi * radi;
     V3 Mh = M_old;
     const V3 M = model::simd::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
     store3(wl.roll, k, select3(closed, kp.update_history ? Mh : M_old, zero3));
@@ -560,7 +559,7 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
 template <RollingModel R, bool Friction, bool Damping>
 void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                const KernelParams& kp, WallContactList& wl) {
-  const double K_r = (R == RollingModel::Epsd) ? 2.25 : kp.rolling_stiffness;
+  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = wl.size();
@@ -572,19 +571,23 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
     detail::wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, k);
 }
 
-}  // namespace
-
-void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-                      PairList& pl) {
+void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
+                 PairList& pl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() {
     if (kp.stream_jside) pair_loop<R, Fr, Da, true>(p, dom, mt, kp, pl);
     else pair_loop<R, Fr, Da, false>(p, dom, mt, kp, pl);
   });
 }
 
-void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                      const KernelParams& kp, WallContactList& wl) {
+void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
+                 const KernelParams& kp, WallContactList& wl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { wall_loop<R, Fr, Da>(p, walls, mt, kp, wl); });
 }
 
-}  // namespace qs
+}  // namespace
+
+SimdKernels kernels() {
+  return SimdKernels{xsimd::default_arch::name(), xsimd::batch<double>::size, &pair_forces, &wall_forces};
+}
+
+}  // namespace qs::simd_level::QS_KERNEL_ARCH_NS

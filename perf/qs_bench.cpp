@@ -25,7 +25,7 @@
 #include <vector>
 
 #include "app/liggghts_bridge.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "engine/system.hpp"
 #include "kernels/kernels.hpp"
 

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "state/materials.hpp"
+
 namespace qs::protocols {
 
 struct MaterialConfig {
@@ -16,7 +18,7 @@ struct MaterialConfig {
   double friction = 0.5;           // mu of the final stages and of shearing
   double rolling_friction = 0.1;   // mu_r
   double rolling_damping = 0.3;    // eta_r (EPSD3 dashpot; not given by the paper)
-  double rolling_stiffness = 2.25; // K_r (not given by the paper)
+  double rolling_stiffness = kDefaultRollingStiffness;  // K_r (not given by the paper)
   double wall_friction = 0.0;      // particle-wall mu (not given; frictionless walls)
   double wall_rolling_friction = 0.0;
 };

@@ -4,7 +4,7 @@
 #include <cmath>
 #include <vector>
 
-#include "analysis/measures.hpp"
+#include "measures/measures.hpp"
 
 namespace qs::protocols {
 

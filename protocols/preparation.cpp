@@ -6,9 +6,9 @@
 #include <fmt/format.h>
 #include <numbers>
 
-#include "analysis/measures.hpp"
+#include "measures/measures.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "measure.hpp"
 #include "sample.hpp"
 

@@ -5,7 +5,7 @@
 #include <fmt/format.h>
 #include <numeric>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace qs::protocols {
 

@@ -4,7 +4,7 @@
 #include <fmt/format.h>
 #include <numbers>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace qs::protocols {
 

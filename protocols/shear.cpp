@@ -9,9 +9,10 @@
 #include <fstream>
 #include <sstream>
 
-#include "analysis/measures.hpp"
+#include "checkpoint/results.hpp"
+#include "measures/measures.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "measure.hpp"
 #include "sample.hpp"
 

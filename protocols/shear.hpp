@@ -12,7 +12,7 @@
 #include <functional>
 #include <vector>
 
-#include "analysis/series.hpp"
+#include "measures/series.hpp"
 #include "config.hpp"
 #include "engine/system.hpp"
 #include "runner.hpp"

@@ -48,7 +48,7 @@ set_tests_properties(analysis_cli PROPERTIES LABELS "unit" TIMEOUT 300 SKIP_RETU
 
 # Stability guards, stress tests and the integrator's convergence order.
 add_executable(qs_stability test_stability.cpp)
-target_link_libraries(qs_stability PRIVATE quicksand_core GTest::gtest GTest::gtest_main)
+target_link_libraries(qs_stability PRIVATE quicksand_engine GTest::gtest GTest::gtest_main)
 if(QS_SANITIZE)
   target_compile_definitions(qs_stability PRIVATE QS_QUIET_STEPS=20000)  # 1e6 in other builds
 endif()
@@ -88,3 +88,13 @@ set_tests_properties(campaign PROPERTIES LABELS "campaign" TIMEOUT 900)
 add_test(NAME slurm_campaign CONFIGURATIONS slurm
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_slurm.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(slurm_campaign PROPERTIES LABELS "slurm" TIMEOUT 3600 SKIP_RETURN_CODE 77 RUN_SERIAL ON)
+
+# The layers: includes go only downwards (state <- kernels <- engine <- ...).
+add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_layers.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(layers PROPERTIES LABELS "unit" TIMEOUT 60)
+
+# One portable binary: no instruction beyond SSE2 outside the SIMD levels, and every
+# level this CPU runs gives the scalar reference's bits.
+add_test(NAME portable COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_portable.sh $<TARGET_FILE:quicksand>
+         $<TARGET_FILE:qs_tests>)
+set_tests_properties(portable PROPERTIES LABELS "unit" TIMEOUT 600)

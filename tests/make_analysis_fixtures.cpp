@@ -5,10 +5,11 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "analysis/measures.hpp"
-#include "analysis/series.hpp"
+#include "checkpoint/results.hpp"
+#include "measures/measures.hpp"
+#include "measures/series.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace an = qs::analysis;
 namespace fs = std::filesystem;

@@ -13,10 +13,11 @@
 #include <random>
 
 #include "analysis/campaign.hpp"
-#include "analysis/measures.hpp"
-#include "analysis/series.hpp"
+#include "checkpoint/results.hpp"
+#include "measures/measures.hpp"
+#include "measures/series.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace an = qs::analysis;
 namespace fs = std::filesystem;

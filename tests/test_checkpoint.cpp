@@ -18,7 +18,7 @@
 
 #include "checkpoint/checkpoint.hpp"
 #include "checkpoint/config.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "engine/system.hpp"
 #include "scenes.hpp"
 

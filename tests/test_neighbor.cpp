@@ -20,7 +20,7 @@
 #include <utility>
 #include <vector>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "engine/neighbor.hpp"
 #include "engine/system.hpp"
 

@@ -8,11 +8,11 @@
 #include <filesystem>
 #include <fstream>
 
-#include "analysis/measures.hpp"
+#include "measures/measures.hpp"
 #include "app/case.hpp"
 #include "app/protocol_cmd.hpp"
 #include "checkpoint/checkpoint.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "protocols/measure.hpp"
 #include "protocols/preparation.hpp"
 #include "protocols/psd.hpp"

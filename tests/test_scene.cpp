@@ -7,7 +7,7 @@
 #include <string>
 
 #include "app/scene.hpp"
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
 namespace {
 

@@ -17,7 +17,7 @@
 #include <utility>
 #include <vector>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "engine/system.hpp"
 
 #ifndef QS_QUIET_STEPS

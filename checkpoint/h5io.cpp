@@ -8,9 +8,9 @@
 #include <cstring>
 #include <filesystem>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 
-namespace qs::analysis::h5 {
+namespace qs::h5 {
 
 namespace {
 
@@ -362,4 +362,4 @@ std::string file_kind(const std::string& path) {
   }
 }
 
-}  // namespace qs::analysis::h5
+}  // namespace qs::h5

@@ -1,6 +1,7 @@
-// Small HDF5 helpers for the analysis files (series.h5, sample.h5,
+// Small HDF5 helpers for the result files (series.h5, sample.h5,
 // campaign_summary.h5): attributes and plain datasets, atomic writes, and errors that
-// name the file and the missing or malformed item. Internal to quicksand_analysis.
+// name the file and the missing or malformed item. Used by checkpoint/results.cpp and
+// the analysis library; the checkpoint format itself has its own (checkpoint.cpp).
 #pragma once
 #include <hdf5.h>
 
@@ -9,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace qs::analysis::h5 {
+namespace qs::h5 {
 
 // Owns one HDF5 identifier.
 class Id {
@@ -81,4 +82,4 @@ Node open_file(const std::string& path, const std::string& what);
 // The root attribute "kind" of an HDF5 file, "" if it has none or is not HDF5.
 std::string file_kind(const std::string& path);
 
-}  // namespace qs::analysis::h5
+}  // namespace qs::h5

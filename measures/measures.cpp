@@ -6,8 +6,7 @@
 #include <cmath>
 #include <numbers>
 
-#include "engine/error.hpp"
-#include "h5io.hpp"
+#include "state/error.hpp"
 
 namespace qs::analysis {
 
@@ -310,95 +309,5 @@ SampleSummary summarize_sample(const System& sys, double e_max, double e_min, do
 
 double table2_void_ratio(const SampleSummary& s) { return std::isfinite(s.e_core) ? s.e_core : s.e; }
 double table2_relative_density(const SampleSummary& s) { return std::isfinite(s.d_r_core) ? s.d_r_core : s.d_r; }
-
-namespace {
-constexpr const char* kSampleKind = "quicksand-sample-summary";
-std::vector<double> flat(const Mat3& m) {
-  std::vector<double> v;
-  for (const auto& r : m) v.insert(v.end(), r.begin(), r.end());
-  return v;
-}
-Mat3 unflat(const std::vector<double>& v) {
-  Mat3 m{};
-  for (std::size_t k = 0; k < 9; ++k) m[k / 3][k % 3] = v[k];
-  return m;
-}
-}  // namespace
-
-void write_sample_summary(const std::string& path, const SampleSummary& s) {
-  h5::write_atomic(path, "sample summary", [&](const h5::Node& r) {
-    r.attr("kind", std::string(kSampleKind));
-    r.attr("format_version", std::int64_t{1});
-    r.attr("sample", s.sample);
-    r.attr("protocol", s.protocol);
-    r.attr("mu_1", s.mu_1);
-    r.attr("step", s.step);
-    r.attr("time", s.time);
-    r.attr("volume", s.volume);
-    r.attr("solid_volume", s.solid_volume);
-    r.attr("e", s.e);
-    r.attr("d_r", s.d_r);
-    r.attr("e_max", s.e_max);
-    r.attr("e_min", s.e_min);
-    r.attr("n_particles", s.n_particles);
-    r.attr("n_contacts", s.n_contacts);
-    r.attr("n_rattlers", s.n_rattlers);
-    r.attr("n_excluded", s.n_excluded);
-    r.attr("z_m", s.z_m);
-    r.attr("z", s.z);
-    r.attr("a_c", s.a_c);
-    r.attr("fabric_principal", std::vector<double>(s.fabric_principal.begin(), s.fabric_principal.end()), {3});
-    r.attr("fabric_directions", flat(s.fabric_directions), {3, 3});
-    r.attr("p", s.p);
-    r.attr("q", s.q);
-    r.attr("tau", s.tau);
-    r.attr("sigma", flat(s.sigma), {3, 3});
-    r.attr("core_margin", s.core_margin);
-    r.attr("e_core", s.e_core);
-    r.attr("d_r_core", s.d_r_core);
-    r.attr("z_m_core", s.z_m_core);
-    r.attr("a_c_core", s.a_c_core);
-  });
-}
-
-SampleSummary read_sample_summary(const std::string& path) {
-  const h5::Node r = h5::open_file(path, "sample summary");
-  if (!r.has_attr("kind") || r.attr_string("kind") != kSampleKind)
-    r.fail(std::string("not a sample summary (root attribute kind is not '") + kSampleKind + "')");
-  if (r.attr_int("format_version") > 1) r.fail("written by a newer quicksand (format_version > 1)");
-  SampleSummary s;
-  s.sample = r.attr_string("sample");
-  s.protocol = r.attr_string("protocol");
-  s.mu_1 = r.attr_double("mu_1");
-  s.step = r.attr_int("step");
-  s.time = r.attr_double("time");
-  s.volume = r.attr_double("volume");
-  s.solid_volume = r.attr_double("solid_volume");
-  s.e = r.attr_double("e");
-  s.d_r = r.attr_double("d_r");
-  s.e_max = r.attr_double("e_max");
-  s.e_min = r.attr_double("e_min");
-  s.n_particles = r.attr_int("n_particles");
-  s.n_contacts = r.attr_int("n_contacts");
-  s.n_rattlers = r.attr_int("n_rattlers");
-  s.n_excluded = r.attr_int("n_excluded");
-  s.z_m = r.attr_double("z_m");
-  s.z = r.attr_double("z");
-  s.a_c = r.attr_double("a_c");
-  const auto fp = r.attr_doubles("fabric_principal", 3);
-  for (std::size_t k = 0; k < 3; ++k) s.fabric_principal[k] = fp[k];
-  s.fabric_directions = unflat(r.attr_doubles("fabric_directions", 9));
-  s.p = r.attr_double("p");
-  s.q = r.attr_double("q");
-  s.tau = r.attr_double("tau");
-  s.sigma = unflat(r.attr_doubles("sigma", 9));
-  auto optional = [&](const char* k) { return r.has_attr(k) ? r.attr_double(k) : kNaN; };
-  s.core_margin = optional("core_margin");
-  s.e_core = optional("e_core");
-  s.d_r_core = optional("d_r_core");
-  s.z_m_core = optional("z_m_core");
-  s.a_c_core = optional("a_c_core");
-  return s;
-}
 
 }  // namespace qs::analysis

@@ -11,8 +11,6 @@
 
 namespace qs::analysis {
 
-inline constexpr const char* kSeriesKind = "quicksand-shear-series";
-inline constexpr std::int64_t kSeriesFormatVersion = 1;
 
 struct ShearSeries {
   std::string sample;  // e.g. "PA-D"
@@ -37,14 +35,5 @@ struct ShearSeries {
   void check() const;
 };
 
-// Writes atomically (path + ".tmp", synced, renamed). Throws qs::Error naming the file.
-void write_series(const std::string& path, const ShearSeries& s);
-// Throws qs::Error naming the file and the problem (missing, not HDF5, another kind,
-// newer format, missing or mis-sized column, checksum mismatch).
-ShearSeries read_series(const std::string& path);
-
-// The root attribute "kind" of an HDF5 file ("quicksand-checkpoint",
-// "quicksand-shear-series", ...), "" if it is not HDF5 or has none.
-std::string hdf5_file_kind(const std::string& path);
 
 }  // namespace qs::analysis

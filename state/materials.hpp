@@ -22,6 +22,15 @@ struct PairCoefficients {
 };
 
 enum class RollingModel { None, Epsd, Epsd2, Epsd3 };
+// K_r of the rolling stiffness k_r = K_r k_n mu_r^2 R*^2: fixed at 2.25 in LIGGGHTS'
+// EPSD, a parameter of EPSD3 (`rolling_stiffness`) whose default is the same value.
+inline constexpr double kEpsdRollingStiffness = 2.25;
+inline constexpr double kDefaultRollingStiffness = kEpsdRollingStiffness;
+// The rolling dashpot's inertia, LIGGGHTS' I_r = 1.4 m r^2 per sphere (7/5 m r^2: the
+// moment of inertia of a sphere about a point of its surface), combined over a pair as
+// 1.4 I_i I_j / (I_i + I_j) with I = m r^2. Written as this factor times the product,
+// in that order, for LIGGGHTS' rounding.
+inline constexpr double kRollingInertiaFactor = 1.4;
 const char* to_string(RollingModel m);
 
 // Derived per-pair constants used by the kernels.

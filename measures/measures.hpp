@@ -229,28 +229,6 @@ struct Instability {
 Instability cyclic_instability(const std::vector<double>& tau, const std::vector<std::int8_t>& direction,
                                const std::vector<double>& cycles, double tau_amp, double tolerance = 0.01);
 
-// ---- strength curves ------------------------------------------------------------------
-
-// y = a x^-b by least squares of log y on log x (Eigen). r2 is in log space.
-struct PowerLawFit {
-  double a = kNaN, b = kNaN, r2 = kNaN;
-  double se_log_a = kNaN, se_b = kNaN, cov_log_a_b = kNaN;  // NaN with two points
-  std::size_t n = 0;
-  double operator()(double x) const;
-  double crr(double n_ref = 20.0) const { return (*this)(n_ref); }  // CRR = CSR at N_IL = 20
-  double se_log_crr(double n_ref = 20.0) const;  // standard error of ln CRR (delta method)
-};
-PowerLawFit fit_power_law(const std::vector<double>& x, const std::vector<double>& y);
-
-// y = c exp(m x) by least squares of log y on x (Eigen). r2 is in log space.
-struct ExponentialFit {
-  double c = kNaN, m = kNaN, r2 = kNaN;
-  double se_log_c = kNaN, se_m = kNaN;
-  std::size_t n = 0;
-  double operator()(double x) const;
-};
-ExponentialFit fit_exponential(const std::vector<double>& x, const std::vector<double>& y);
-
 // ---- sample summary (Table 2 row, written as sample.h5) -------------------------------
 
 struct SampleSummary {
@@ -279,8 +257,5 @@ SampleSummary summarize_sample(const System& sys, double e_max = kEMax, double e
 // else the box's.
 double table2_void_ratio(const SampleSummary& s);
 double table2_relative_density(const SampleSummary& s);
-// HDF5, attributes on the root only (docs/analysis.md), atomic.
-void write_sample_summary(const std::string& path, const SampleSummary& s);
-SampleSummary read_sample_summary(const std::string& path);
 
 }  // namespace qs::analysis

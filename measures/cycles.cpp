@@ -5,7 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 
-#include "engine/error.hpp"
+#include "state/error.hpp"
 #include "measures.hpp"
 
 namespace qs::analysis {
