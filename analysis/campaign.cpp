@@ -165,9 +165,10 @@ void write_campaign_summary(const std::string& path, const Campaign& c) {
         k.attr("il_criterion", a.il.criterion);
         k.attr("cycles_run", a.cycles_run);
         k.attr("instability", std::int64_t{a.instability.found ? 1 : 0});
-        k.attr("instability_kind", std::string(a.instability.kind == Instability::Kind::StrainReversal ? "strain_reversal"
-                                              : a.instability.kind == Instability::Kind::RunEnded     ? "run_ended"
-                                                                                                      : "none"));
+        k.attr("instability_kind",
+               std::string(a.instability.kind == Instability::Kind::StrainReversal ? "strain_reversal"
+                           : a.instability.kind == Instability::Kind::RunEnded     ? "run_ended"
+                                                                                   : "none"));
         k.attr("instability_cycle", a.instability.cycle);
         k.attr("tau_peak_ratio", a.instability.tau_peak_ratio);
         k.write("cycle", a.cycles, {a.cycles.size()});
@@ -241,8 +242,9 @@ std::string figures_python_problem(const std::string& python) {
     return "no Python interpreter at " + python + " (Debian: apt-get install python3)";
   const int rc = run_process({python, "-c", "import matplotlib, h5py, numpy"}, true);
   if (rc != 0)
-    return python + " cannot import matplotlib, h5py and numpy (Debian: python3-matplotlib python3-h5py "
-                    "python3-numpy, or scripts/install-deps.sh)";
+    return python +
+           " cannot import matplotlib, h5py and numpy (Debian: python3-matplotlib python3-h5py "
+           "python3-numpy, or scripts/install-deps.sh)";
   return "";
 }
 
@@ -262,8 +264,7 @@ void make_figures(const FiguresOptions& opt) {
   std::vector<std::string> args{opt.python, script, summary, "--out", out};
   if (opt.quiet) args.push_back("--quiet");
   const int rc = run_process(args, false);
-  if (rc != 0)
-    throw Error("figures: " + script + " failed (exit status " + std::to_string(rc) + ") on " + summary);
+  if (rc != 0) throw Error("figures: " + script + " failed (exit status " + std::to_string(rc) + ") on " + summary);
 }
 
 }  // namespace qs::analysis

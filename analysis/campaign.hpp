@@ -17,7 +17,7 @@ struct SeriesAnalysis {
   InitialLiquefaction il;
   Instability instability;
   std::vector<CyclePeak> peaks;
-  double cycles_run = 0;       // count at the last row
+  double cycles_run = 0;  // count at the last row
 };
 SeriesAnalysis analyze_series(const ShearSeries& s, const LiquefactionCriteria& c = {}, double tau_tolerance = 0.01);
 
@@ -38,13 +38,13 @@ struct CampaignSample {
   std::string folder;  // relative to the campaign folder
   SampleSummary summary;
   std::vector<CampaignCase> cases;
-  PowerLawFit fit;          // CSR = a N_IL^-b over the cases that reached N_IL
-  std::string fit_note;     // why there is no fit ("" if fitted)
+  PowerLawFit fit;       // CSR = a N_IL^-b over the cases that reached N_IL
+  std::string fit_note;  // why there is no fit ("" if fitted)
   double crr = kNaN, se_log_crr = kNaN;
 };
 
 struct CampaignProtocol {
-  std::string name;  // "PA", "PB", "PC"
+  std::string name;    // "PA", "PB", "PC"
   ExponentialFit fit;  // CRR = c exp(m D_r), D_r as a fraction
   std::string fit_note;
   std::vector<std::string> samples;
@@ -63,10 +63,10 @@ Campaign analyze_campaign(const std::string& dir, const CampaignOptions& opt = {
 void write_campaign_summary(const std::string& path, const Campaign& c);
 
 struct FiguresOptions {
-  std::string campaign;      // DIR
-  std::string out;           // "" = DIR
+  std::string campaign;  // DIR
+  std::string out;       // "" = DIR
   std::string python = "/usr/bin/python3";
-  std::string script;        // "" = QS_SOURCE_DIR/analysis/figures.py
+  std::string script;  // "" = QS_SOURCE_DIR/analysis/figures.py
   CampaignOptions analysis;
   bool quiet = false;
 };

@@ -16,7 +16,7 @@ struct PowerLawFit {
   std::size_t n = 0;
   double operator()(double x) const;
   double crr(double n_ref = 20.0) const { return (*this)(n_ref); }  // CRR = CSR at N_IL = 20
-  double se_log_crr(double n_ref = 20.0) const;  // standard error of ln CRR (delta method)
+  double se_log_crr(double n_ref = 20.0) const;                     // standard error of ln CRR (delta method)
 };
 PowerLawFit fit_power_law(const std::vector<double>& x, const std::vector<double>& y);
 

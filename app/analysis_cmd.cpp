@@ -69,8 +69,9 @@ void print_sample(const an::SampleSummary& s, bool json, const std::string& sour
   fmt::print("  fabric a_c = {:.4f}; principal values of a: {:.4f} {:.4f} {:.4f}\n", s.a_c, s.fabric_principal[0],
              s.fabric_principal[1], s.fabric_principal[2]);
   if (std::isfinite(s.e_core))
-    fmt::print("  core (leaving {:g} mean diameters at each z wall): e = {:.4f}, D_r = {:.1f}%, z_m = {:.3f}, a_c = {:.4f}\n",
-               s.core_margin, s.e_core, 100 * s.d_r_core, s.z_m_core, s.a_c_core);
+    fmt::print(
+        "  core (leaving {:g} mean diameters at each z wall): e = {:.4f}, D_r = {:.1f}%, z_m = {:.3f}, a_c = {:.4f}\n",
+        s.core_margin, s.e_core, 100 * s.d_r_core, s.z_m_core, s.a_c_core);
   fmt::print("  p = {:.6g} Pa, q = {:.6g} Pa, tau = -sigma_xz = {:.6g} Pa\n", s.p, s.q, s.tau);
   fmt::print("  sigma (Pa, compression positive, row i = branch component i):\n");
   for (const auto& r : s.sigma) fmt::print("    {:14.6g} {:14.6g} {:14.6g}\n", r[0], r[1], r[2]);
@@ -78,9 +79,12 @@ void print_sample(const an::SampleSummary& s, bool json, const std::string& sour
 
 const char* instability_text(an::Instability::Kind k) {
   switch (k) {
-    case an::Instability::Kind::StrainReversal: return "wall reversed before tau reached tau_amp";
-    case an::Instability::Kind::RunEnded: return "run ended before tau reached tau_amp";
-    default: return "none";
+    case an::Instability::Kind::StrainReversal:
+      return "wall reversed before tau reached tau_amp";
+    case an::Instability::Kind::RunEnded:
+      return "run ended before tau reached tau_amp";
+    default:
+      return "none";
   }
 }
 
@@ -131,14 +135,15 @@ void analyze(const AnalyzeArgs& args) {
     read_checkpoint(path, sys, &info);
     // A shear test's checkpoint: its stress over the volume the test measures it in.
     double stress_volume = 0.0;
-    if (const auto c = info.protocol.find("command"); c != info.protocol.end() && c->second == "shear" &&
-                                                      info.protocol.count("shear.volume"))
+    if (const auto c = info.protocol.find("command");
+        c != info.protocol.end() && c->second == "shear" && info.protocol.count("shear.volume"))
       stress_volume = protocols::get_double(info.protocol, "shear.volume");
     an::SampleSummary s = an::summarize_sample(sys, args.e_max, args.e_min, stress_volume);
     if (stress_volume > 0.0 && !args.json)
-      fmt::print("{}: a shear test's state; stress over its volume ({:.6g} m^3: between the glued layers, or the "
-                 "wall gap, as the test measured it)\n",
-                 path, stress_volume);
+      fmt::print(
+          "{}: a shear test's state; stress over its volume ({:.6g} m^3: between the glued layers, or the "
+          "wall gap, as the test measured it)\n",
+          path, stress_volume);
     s.sample = args.sample;
     s.protocol = args.protocol;
     s.mu_1 = args.mu_1;
@@ -179,9 +184,11 @@ void guarded(int& exit_code, F&& f) {
 void add_analysis_commands(CLI::App& app, int& exit_code) {
   auto a = std::make_shared<AnalyzeArgs>();
   auto* an_cmd = app.add_subcommand(
-      "analyze", "Measures of a checkpoint (e, D_r, z_m, a_c, p, q, stress) or of a shear series (N_IL, cycles, "
-                 "instability); see docs/analysis.md");
-  an_cmd->add_option("path", a->path, "Checkpoint .h5, series.h5, sample.h5, or a folder holding series.h5")->required();
+      "analyze",
+      "Measures of a checkpoint (e, D_r, z_m, a_c, p, q, stress) or of a shear series (N_IL, cycles, "
+      "instability); see docs/analysis.md");
+  an_cmd->add_option("path", a->path, "Checkpoint .h5, series.h5, sample.h5, or a folder holding series.h5")
+      ->required();
   an_cmd->add_option("--e-max", a->e_max, "e_max of the relative density")->capture_default_str();
   an_cmd->add_option("--e-min", a->e_min, "e_min of the relative density")->capture_default_str();
   an_cmd->add_option("--ru-threshold", a->criteria.ru_threshold, "Initial liquefaction at r_u >= this")
@@ -201,7 +208,8 @@ void add_analysis_commands(CLI::App& app, int& exit_code) {
   fig->add_option("campaign", f->opt.campaign, "Campaign folder")->required();
   fig->add_option("--out", f->opt.out, "Output folder (default: the campaign folder)");
   fig->add_option("--python", f->opt.python, "Python 3 with matplotlib and h5py")->capture_default_str();
-  fig->add_option("--script", f->opt.script, "Figure script (default: PREFIX/share/quicksand/figures.py beside an installed PREFIX/bin/quicksand, "
+  fig->add_option("--script", f->opt.script,
+                  "Figure script (default: PREFIX/share/quicksand/figures.py beside an installed PREFIX/bin/quicksand, "
                   "else the source tree's analysis/figures.py)");
   fig->add_option("--ru-threshold", f->opt.analysis.criteria.ru_threshold, "Initial liquefaction at r_u >= this")
       ->capture_default_str();

@@ -53,11 +53,14 @@ std::vector<double> csr_list(cfg::Reader& r, const std::string& k) {
   if (!x.is_array()) r.fail(k, "must be an array of cyclic stress ratios, e.g. [0.1, 0.15]");
   for (const auto& e : x.as_array()) {
     double v = 0;
-    if (e.is_floating()) v = e.as_floating();
-    else if (e.is_integer()) v = static_cast<double>(e.as_integer());
-    else throw Error(cfg::where(e) + ": key '" + r.key(k) + "' must hold numbers");
-    if (!(v > 0 && v <= 2)) throw Error(cfg::where(e) + ": key '" + r.key(k) + "': CSR " + fmt::format("{}", v) +
-                                        " is outside (0, 2]");
+    if (e.is_floating())
+      v = e.as_floating();
+    else if (e.is_integer())
+      v = static_cast<double>(e.as_integer());
+    else
+      throw Error(cfg::where(e) + ": key '" + r.key(k) + "' must hold numbers");
+    if (!(v > 0 && v <= 2))
+      throw Error(cfg::where(e) + ": key '" + r.key(k) + "': CSR " + fmt::format("{}", v) + " is outside (0, 2]");
     for (double w : out)
       if (fmt::format("{:g}", w) == fmt::format("{:g}", v))
         throw Error(cfg::where(e) + ": key '" + r.key(k) + "': CSR " + fmt::format("{:g}", v) + " is listed twice");
@@ -113,17 +116,21 @@ Spec load_spec(const std::string& path) {
     }
     if (has_ck) {
       x.checkpoint = absolute_from(base, r.string("checkpoint"));
-      if (!fs::is_regular_file(x.checkpoint)) r.fail("checkpoint", "names '" + x.checkpoint + "', which does not exist");
+      if (!fs::is_regular_file(x.checkpoint))
+        r.fail("checkpoint", "names '" + x.checkpoint + "', which does not exist");
     }
     std::string default_name;
-    if (has_case) default_name = load_case(x.case_file).name;
-    else default_name = fs::path(x.checkpoint).parent_path().filename().string();
+    if (has_case)
+      default_name = load_case(x.case_file).name;
+    else
+      default_name = fs::path(x.checkpoint).parent_path().filename().string();
     x.name = r.string("name", default_name);
     if (!valid_folder_name(x.name))
       r.fail("name", "'" + x.name + "' is not a folder name (letters, digits, '-', '_', '.'; not 'report')");
     if (!names.insert(x.name).second) r.fail("name", "'" + x.name + "' names two samples");
     if (!r.has("csr") && !default_csr)
-      throw Error(r.context() + ": sample '" + x.name + "' has no 'csr' list and [campaign] has none (csr = [] "
+      throw Error(r.context() + ": sample '" + x.name +
+                  "' has no 'csr' list and [campaign] has none (csr = [] "
                   "prepares the sample only)");
     x.csr = r.has("csr") ? csr_list(r, "csr") : *default_csr;
     if (r.has("past_liquefaction")) {
@@ -149,18 +156,20 @@ Spec load_spec(const std::string& path) {
 namespace {
 
 enum class Kind { Prepare, Checkpoint, Shear };
-const char* kind_name(Kind k) { return k == Kind::Prepare ? "prepare" : k == Kind::Checkpoint ? "checkpoint" : "shear"; }
+const char* kind_name(Kind k) {
+  return k == Kind::Prepare ? "prepare" : k == Kind::Checkpoint ? "checkpoint" : "shear";
+}
 
 struct Case {
-  std::string id;      // "<sample>/prepare" or "<sample>/csr-<CSR>"
+  std::string id;  // "<sample>/prepare" or "<sample>/csr-<CSR>"
   std::string sample;
   Kind kind = Kind::Shear;
   double csr = 0;
   double cycles_after = -1;  // shear: cycles past initial liquefaction (-1: the case file's)
-  std::string dir;     // absolute
-  std::string rel;     // relative to the root
+  std::string dir;           // absolute
+  std::string rel;           // relative to the root
   std::string case_file, from;
-  int depends = -1;    // the case that makes `from` (-1: none)
+  int depends = -1;  // the case that makes `from` (-1: none)
   // Manifest fields.
   std::string status = "pending";  // pending, running, done, failed, blocked
   std::string started, ended, host, error, checkpoint_hash, result_hash;
@@ -182,11 +191,16 @@ std::string now_utc() {
 std::string toml_string(const std::string& s) {
   std::string o = "\"";
   for (char c : s) {
-    if (c == '"' || c == '\\') o += '\\', o += c;
-    else if (c == '\n') o += "\\n";
-    else if (c == '\t') o += "\\t";
-    else if (static_cast<unsigned char>(c) < 0x20) o += fmt::format("\\u{:04x}", static_cast<int>(c));
-    else o += c;
+    if (c == '"' || c == '\\')
+      o += '\\', o += c;
+    else if (c == '\n')
+      o += "\\n";
+    else if (c == '\t')
+      o += "\\t";
+    else if (static_cast<unsigned char>(c) < 0x20)
+      o += fmt::format("\\u{:04x}", static_cast<int>(c));
+    else
+      o += c;
   }
   return o + "\"";
 }
@@ -303,9 +317,12 @@ std::vector<Case> make_cases(const Spec& s) {
 bool finished_outputs(const Case& c) {
   const fs::path d(c.dir);
   switch (c.kind) {
-    case Kind::Prepare: return fs::exists(d / "prepared.h5") && fs::exists(d / "sample.h5");
-    case Kind::Checkpoint: return fs::exists(c.from) && fs::exists(d / "sample.h5") && fs::exists(c.case_file);
-    case Kind::Shear: return fs::exists(d / "shear_end.h5") && fs::exists(d / "series.h5");
+    case Kind::Prepare:
+      return fs::exists(d / "prepared.h5") && fs::exists(d / "sample.h5");
+    case Kind::Checkpoint:
+      return fs::exists(c.from) && fs::exists(d / "sample.h5") && fs::exists(c.case_file);
+    case Kind::Shear:
+      return fs::exists(d / "shear_end.h5") && fs::exists(d / "series.h5");
   }
   return false;
 }
@@ -347,7 +364,8 @@ std::string log_error(const std::string& dir, int status) {
     if (line.find("error") != std::string::npos) err = line;
   }
   std::string why = !err.empty() ? err : last;
-  const std::string code = status >= 128 ? fmt::format("killed by signal {}", status - 128) : fmt::format("exit status {}", status);
+  const std::string code =
+      status >= 128 ? fmt::format("killed by signal {}", status - 128) : fmt::format("exit status {}", status);
   return why.empty() ? code : code + ": " + why;
 }
 
@@ -364,7 +382,8 @@ void adopt_checkpoint(const Case& c, const SampleSpec& x) {
     throw Error("sample '" + x.name + "': checkpoint '" + c.from + "' is not a prepared sample (stage '" + info.stage +
                 "'); give the prepared.h5 of `quicksand prepare`");
   if (x.case_file.empty()) {
-    if (info.scene_text.empty()) throw Error("sample '" + x.name + "': checkpoint '" + c.from + "' stores no case; give 'case' too");
+    if (info.scene_text.empty())
+      throw Error("sample '" + x.name + "': checkpoint '" + c.from + "' stores no case; give 'case' too");
     if (!fs::exists(c.case_file) || read_text(c.case_file) != info.scene_text) {
       std::ofstream f(c.case_file, std::ios::trunc);
       f << info.scene_text;
@@ -391,8 +410,10 @@ std::vector<std::string> unpack(const std::string& s) {
   std::vector<std::string> out;
   std::string cur;
   for (char c : s) {
-    if (c == '\x1f') out.push_back(cur), cur.clear();
-    else cur += c;
+    if (c == '\x1f')
+      out.push_back(cur), cur.clear();
+    else
+      cur += c;
   }
   return out;
 }
@@ -434,7 +455,7 @@ class LocalSlots {
     std::vector<Reaped> out;
     for (auto it = running_.begin(); it != running_.end();) {
       int st = 0;
-      struct rusage ru{};
+      struct rusage ru {};
       const pid_t r = ::wait4(it->first, &st, WNOHANG, &ru);
       if (r == it->first) {
         const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
@@ -482,8 +503,10 @@ int worker(Transport& t, int jobs, int threads) {
     if (g_signal && g_signal != forwarded) slots.signal_all(forwarded = g_signal);
     while (t.receive(from, tag, msg)) {
       idle = false;
-      if (tag == kStop) stop = true;
-      else if (tag == kSignal) slots.signal_all(std::stoi(msg));
+      if (tag == kStop)
+        stop = true;
+      else if (tag == kSignal)
+        slots.signal_all(std::stoi(msg));
       else if (tag == kTask) {
         const auto f = unpack(msg);
         try {
@@ -541,7 +564,8 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
   for (const auto& c : cases) ids.insert(c.id);
   for (const auto& [id, c] : old)
     if (!ids.count(id) && !opt.quiet)
-      fmt::print("campaign: note: {} is in the manifest but not in {} any more (its folder is left alone)\n", id, spec.file);
+      fmt::print("campaign: note: {} is in the manifest but not in {} any more (its folder is left alone)\n", id,
+                 spec.file);
 
   // Reconcile with the previous run.
   std::map<std::string, const SampleSpec*> sample_of;
@@ -598,8 +622,8 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     }
   }
 
-  auto [jobs, threads] = split_cores(opt.jobs > 0 ? opt.jobs : spec.jobs, opt.threads > 0 ? opt.threads : spec.threads,
-                                     t != nullptr);
+  auto [jobs, threads] =
+      split_cores(opt.jobs > 0 ? opt.jobs : spec.jobs, opt.threads > 0 ? opt.threads : spec.threads, t != nullptr);
   const int ranks = t ? t->size() : 1;
   if (!opt.quiet)
     fmt::print("campaign {}: {} sample(s), {} cases ({} done before) in {}; {} case(s) at once x {} thread(s){}\n",
@@ -611,8 +635,9 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     // --progress: a line a minute in the case's log.txt, so a long case shows how far it is.
     if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir, "--progress"};
     if (c.kind == Kind::Prepare) return {c.id, log, "prepare", c.case_file, "--out", c.dir, "--progress"};
-    std::vector<std::string> f{c.id, log, "shear", c.case_file, "--from", c.from, "--csr", fmt::format("{:.17g}", c.csr),
-                               "--out", c.dir, "--progress"};
+    std::vector<std::string> f{c.id,     log,    "shear",     c.case_file,
+                               "--from", c.from, "--csr",     fmt::format("{:.17g}", c.csr),
+                               "--out",  c.dir,  "--progress"};
     if (c.cycles_after >= 0) f.insert(f.end(), {"--cycles-after-liquefaction", fmt::format("{:.17g}", c.cycles_after)});
     return f;
   };
@@ -664,9 +689,10 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     }
     if (!opt.quiet) {
       if (c.status == "done")
-        fmt::print("campaign: {} done{} ({})\n", c.id,
-                   c.kind == Kind::Shear ? (c.liquefied ? fmt::format(", N_IL = {:.4f}", c.n_il) : ", no liquefaction") : "",
-                   where);
+        fmt::print(
+            "campaign: {} done{} ({})\n", c.id,
+            c.kind == Kind::Shear ? (c.liquefied ? fmt::format(", N_IL = {:.4f}", c.n_il) : ", no liquefaction") : "",
+            where);
       else if (c.status == "interrupted")
         fmt::print("campaign: {} interrupted (the next run resumes it)\n", c.id);
       else
@@ -681,7 +707,8 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
     bool event = false;
     if (g_signal && g_signal != forwarded) {
       forwarded = g_signal;
-      if (!opt.quiet) fmt::print("campaign: signal {}: stopping; the running cases write their checkpoints\n", forwarded);
+      if (!opt.quiet)
+        fmt::print("campaign: signal {}: stopping; the running cases write their checkpoints\n", forwarded);
       local.signal_all(forwarded);
       for (int r = 1; r < ranks; ++r) t->send(r, kSignal, std::to_string(forwarded));
     }
@@ -700,7 +727,8 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
         if (d.status != "done") continue;
       }
       int target = -1;
-      if (local.free() > 0) target = 0;
+      if (local.free() > 0)
+        target = 0;
       else
         for (int r = 1; r < ranks; ++r)
           if (remote_free[static_cast<std::size_t>(r)] > 0) {
@@ -716,8 +744,9 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
       ++c.attempts;
       ++running;
       event = true;
-      if (!opt.quiet) fmt::print("campaign: {} {} ({})\n", c.id, f[2] == "resume" ? "resumes from its checkpoint" : "started",
-                                 target == 0 ? here : fmt::format("rank {}", target));
+      if (!opt.quiet)
+        fmt::print("campaign: {} {} ({})\n", c.id, f[2] == "resume" ? "resumes from its checkpoint" : "started",
+                   target == 0 ? here : fmt::format("rank {}", target));
       if (target == 0) {
         c.host = here;
         try {
@@ -769,13 +798,13 @@ int coordinate(const Spec& spec, const Options& opt, Transport* t) {
   int rc = failed + blocked > 0 ? 1 : 0;
   if (forwarded) {
     if (!opt.quiet)
-      fmt::print("campaign {}: stopped by signal {}; {} of {} cases done; run the same command to continue\n", spec.name,
-                 forwarded, done, cases.size());
+      fmt::print("campaign {}: stopped by signal {}; {} of {} cases done; run the same command to continue\n",
+                 spec.name, forwarded, done, cases.size());
     return 128 + forwarded;
   }
   if (!opt.quiet) {
-    fmt::print("campaign {}: {} of {} cases done, {} failed, {} blocked by a failed sample; manifest {}\n", spec.name, done,
-               cases.size(), failed, blocked, manifest_path(spec));
+    fmt::print("campaign {}: {} of {} cases done, {} failed, {} blocked by a failed sample; manifest {}\n", spec.name,
+               done, cases.size(), failed, blocked, manifest_path(spec));
     for (const auto& c : cases)
       if (c.status == "failed") fmt::print("  failed: {}: {}\n", c.id, c.error);
     if (failed) fmt::print("  (`quicksand campaign {} --retry-failed` runs them again)\n", spec.file);
@@ -809,8 +838,8 @@ int run(const std::string& file, const Options& opt) {
   std::unique_ptr<Transport> t = start_mpi();
   if (t->size() == 1) return coordinate(spec, opt, nullptr);
   if (t->rank() != 0) {
-    const auto [jobs, threads] = split_cores(opt.jobs > 0 ? opt.jobs : spec.jobs,
-                                             opt.threads > 0 ? opt.threads : spec.threads, true);
+    const auto [jobs, threads] =
+        split_cores(opt.jobs > 0 ? opt.jobs : spec.jobs, opt.threads > 0 ? opt.threads : spec.threads, true);
     return worker(*t, jobs, threads);
   }
   try {
@@ -834,8 +863,10 @@ void add_commands(CLI::App& app, int& exit_code) {
   c->add_option("--out", o->out, "Output root (overrides [campaign] output)");
   c->add_option("--jobs,-j", o->jobs, "Cases at once on each machine/rank (default: cores / threads; 1 per MPI rank)")
       ->check(CLI::PositiveNumber);
-  c->add_option("--threads,-t", o->threads, "OpenMP threads per case (default: cores / jobs); results are the same bits "
-                "for any count")->check(CLI::PositiveNumber);
+  c->add_option("--threads,-t", o->threads,
+                "OpenMP threads per case (default: cores / jobs); results are the same bits "
+                "for any count")
+      ->check(CLI::PositiveNumber);
   c->add_flag("--retry-failed", o->retry_failed, "Run failed cases again (from their checkpoint.h5 if they have one)");
   c->add_flag("--no-report", o->no_report, "Skip the report at the end");
   c->add_flag("--dry-run", o->dry_run, "Print the cases, their status and what would run; run nothing");

@@ -27,7 +27,7 @@ struct SampleSpec {
 };
 
 struct Spec {
-  std::string file;    // the campaign file (absolute)
+  std::string file;  // the campaign file (absolute)
   std::string name;
   std::string root;    // output root (absolute)
   int jobs = 0;        // cases at once per machine (0: cores / threads locally, 1 per rank with MPI)
@@ -41,8 +41,8 @@ struct Spec {
 Spec load_spec(const std::string& path);
 
 struct Options {
-  std::string out;           // overrides [campaign] output
-  int jobs = 0, threads = 0; // override the file's
+  std::string out;            // overrides [campaign] output
+  int jobs = 0, threads = 0;  // override the file's
   bool retry_failed = false;
   bool no_report = false;
   bool dry_run = false;

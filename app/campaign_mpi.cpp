@@ -90,8 +90,9 @@ class MpiTransport final : public Transport {
 std::unique_ptr<Transport> start_mpi() { return std::make_unique<MpiTransport>(); }
 #else
 std::unique_ptr<Transport> start_mpi() {
-  throw Error("this quicksand was built without MPI, so `mpirun -n K quicksand campaign` would run the whole campaign K "
-              "times; install libopenmpi-dev and rebuild (cmake finds it), or run the campaign without mpirun");
+  throw Error(
+      "this quicksand was built without MPI, so `mpirun -n K quicksand campaign` would run the whole campaign K "
+      "times; install libopenmpi-dev and rebuild (cmake finds it), or run the campaign without mpirun");
 }
 #endif
 

@@ -20,9 +20,12 @@ std::vector<double> numbers(Reader& r, const std::string& k) {
   if (!x.is_array()) throw Error(where(x) + ": key '" + r.key(k) + "' must be an array of numbers");
   std::vector<double> out;
   for (const auto& e : x.as_array()) {
-    if (e.is_floating()) out.push_back(e.as_floating());
-    else if (e.is_integer()) out.push_back(static_cast<double>(e.as_integer()));
-    else throw Error(where(e) + ": key '" + r.key(k) + "' must be an array of numbers");
+    if (e.is_floating())
+      out.push_back(e.as_floating());
+    else if (e.is_integer())
+      out.push_back(static_cast<double>(e.as_integer()));
+    else
+      throw Error(where(e) + ": key '" + r.key(k) + "' must be an array of numbers");
   }
   return out;
 }
@@ -124,7 +127,8 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   Reader top(root, "");
   if (auto r = top.table("case")) {
     c.name = r->string("name", c.name);
-    if (c.name.empty() || c.name.find('/') != std::string::npos) r->fail("name", "must be a non-empty name without '/'");
+    if (c.name.empty() || c.name.find('/') != std::string::npos)
+      r->fail("name", "must be a non-empty name without '/'");
     apply_preset(*r, c);
     r->finish();
   }

@@ -77,9 +77,10 @@ std::string scene_for_import(const std::string& text, const std::string& path) {
   double c[3];
   for (std::size_t a = 0; a < 3; ++a)
     c[a] = 0.5 * (number_or(root, "domain", "lo", a, 0.0) + number_or(root, "domain", "hi", a, 1.0));
-  return text + fmt::format("\n# placeholder added by quicksand import\n[[particle]]\nradius = 1e-9\nposition = [{:.17g}, "
-                            "{:.17g}, {:.17g}]\n{}",
-                            c[0], c[1], c[2], material.empty() ? "" : "material = \"" + material + "\"\n");
+  return text + fmt::format(
+                    "\n# placeholder added by quicksand import\n[[particle]]\nradius = 1e-9\nposition = [{:.17g}, "
+                    "{:.17g}, {:.17g}]\n{}",
+                    c[0], c[1], c[2], material.empty() ? "" : "material = \"" + material + "\"\n");
 }
 
 struct ImportOptions {
@@ -97,9 +98,9 @@ int import_data(const ImportOptions& o) {
   for (const Wall& w : s.walls) {
     const auto a = static_cast<std::size_t>(w.axis);
     if (w.position < s.domain.lo[a] || w.position > s.domain.hi[a])
-      throw Error(o.scene + ": wall '" + w.name + "' at " + axis_name(w.axis) + " = " + fmt::format("{:.6g}", w.position) +
-                  " m lies outside the data file's box [" + fmt::format("{:.6g}, {:.6g}", s.domain.lo[a], s.domain.hi[a]) +
-                  "]");
+      throw Error(o.scene + ": wall '" + w.name + "' at " + axis_name(w.axis) + " = " +
+                  fmt::format("{:.6g}", w.position) + " m lies outside the data file's box [" +
+                  fmt::format("{:.6g}, {:.6g}", s.domain.lo[a], s.domain.hi[a]) + "]");
   }
   try {
     s.setup();  // validates (overlaps with walls, time step, periodic lengths) and evaluates the forces
@@ -120,9 +121,10 @@ int import_data(const ImportOptions& o) {
     rmin = std::min(rmin, r);
     rmax = std::max(rmax, r);
   }
-  fmt::print("{}: {} particles (radius {:.6g} .. {:.6g} m), {} contacts, from {} with materials and settings of {}; "
-             "{} written\n",
-             o.out, s.particles.size(), rmin, rmax, s.contact_count(), o.data, o.scene, xdmf_path(o.out));
+  fmt::print(
+      "{}: {} particles (radius {:.6g} .. {:.6g} m), {} contacts, from {} with materials and settings of {}; "
+      "{} written\n",
+      o.out, s.particles.size(), rmin, rmax, s.contact_count(), o.data, o.scene, xdmf_path(o.out));
   return 0;
 }
 
@@ -154,8 +156,7 @@ int resume(const std::string& dir_or_file, int threads) {
   if (it == info.protocol.end() || it->second.empty())
     throw Error("checkpoint '" + path + "': no protocol key 'command'; it was not written by a resumable command");
   const auto h = handlers().find(it->second);
-  if (h == handlers().end())
-    throw Error("resume of '" + it->second + "' checkpoints is not supported by this build");
+  if (h == handlers().end()) throw Error("resume of '" + it->second + "' checkpoints is not supported by this build");
   return h->second(dir, info, threads);
 }
 
@@ -180,11 +181,11 @@ std::string describe_checkpoint(const std::string& path) {
     if (s.domain.periodic[static_cast<std::size_t>(a)]) per += std::string(per.empty() ? "" : " ") + axis_name(a);
   line(box + " m; periodic: " + (per.empty() ? "none" : per));
   for (const Wall& w : s.walls)
-    line(fmt::format("  wall '{}': {} {}, position {:.9g} m, velocity ({:.6g}, {:.6g}, {:.6g}) m/s, force ({:.6g}, "
-                     "{:.6g}, {:.6g}) N, material {}",
-                     w.name, axis_name(w.axis), w.upper ? "upper" : "lower", w.position, w.velocity.x, w.velocity.y,
-                     w.velocity.z, w.force.x, w.force.y, w.force.z,
-                     w.type < s.materials.ntypes() ? s.materials.material(w.type).name : "?"));
+    line(fmt::format(
+        "  wall '{}': {} {}, position {:.9g} m, velocity ({:.6g}, {:.6g}, {:.6g}) m/s, force ({:.6g}, "
+        "{:.6g}, {:.6g}) N, material {}",
+        w.name, axis_name(w.axis), w.upper ? "upper" : "lower", w.position, w.velocity.x, w.velocity.y, w.velocity.z,
+        w.force.x, w.force.y, w.force.z, w.type < s.materials.ntypes() ? s.materials.material(w.type).name : "?"));
   const Particles& p = s.particles;
   std::size_t glued = 0, frozen = 0;
   double rmin = p.size() ? p.radius[0] : 0.0, rmax = rmin;
@@ -200,7 +201,8 @@ std::string describe_checkpoint(const std::string& path) {
                    p.size() - glued - frozen, glued, frozen, rmin, rmax, mats));
   line(fmt::format("  contacts {} touching of {} listed pairs, wall contacts {} of {}; history lifetime {}, rolling {}",
                    s.contact_count(), s.pairs.i.size(), s.wall_contact_count(), s.wall_contacts.wall.size(),
-                   s.settings.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts", to_string(s.settings.rolling)));
+                   s.settings.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts",
+                   to_string(s.settings.rolling)));
   std::string proto;
   for (const auto& [k, v] : info.protocol) {
     std::string shown = v.size() > 60 ? v.substr(0, 57) + "..." : v;
@@ -212,8 +214,9 @@ std::string describe_checkpoint(const std::string& path) {
 
 void add_checkpoint_commands(CLI::App& app, int& exit_code) {
   auto info_path = std::make_shared<std::string>();
-  auto* info = app.add_subcommand("info", "Describe a checkpoint (format, stage, lineage, step, box, walls, particles, "
-                                          "contacts, protocol state); refuses a damaged file");
+  auto* info = app.add_subcommand("info",
+                                  "Describe a checkpoint (format, stage, lineage, step, box, walls, particles, "
+                                  "contacts, protocol state); refuses a damaged file");
   info->add_option("checkpoint", *info_path, "Checkpoint file (.h5)")->required();
   info->callback([info_path, &exit_code] {
     fmt::print("{}", describe_checkpoint(*info_path));
@@ -221,8 +224,9 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
   });
 
   auto io = std::make_shared<ImportOptions>();
-  auto* imp = app.add_subcommand("import", "Make a starting-state checkpoint from a LIGGGHTS data file (needs a "
-                                           "scene file for materials and settings)");
+  auto* imp = app.add_subcommand("import",
+                                 "Make a starting-state checkpoint from a LIGGGHTS data file (needs a "
+                                 "scene file for materials and settings)");
   imp->footer(
       "The data file (atom_style granular: 'id type diameter density x y z' Atoms, optional Velocities) gives the "
       "particles and the box. It has no elastic constants, contact coefficients, time step or walls: the scene file "
@@ -245,12 +249,14 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
 
   auto dir = std::make_shared<std::string>();
   auto threads = std::make_shared<int>(0);
-  auto* res = app.add_subcommand("resume", "Continue the work in an output directory from its checkpoint.h5 (written "
-                                           "by `run` with [output] checkpoint_every / checkpoint_minutes, and at the "
-                                           "end) to the end; outputs end as if never interrupted");
+  auto* res = app.add_subcommand("resume",
+                                 "Continue the work in an output directory from its checkpoint.h5 (written "
+                                 "by `run` with [output] checkpoint_every / checkpoint_minutes, and at the "
+                                 "end) to the end; outputs end as if never interrupted");
   res->add_option("dir", *dir, "Output directory of the interrupted run")->required();
-  res->add_option("--threads,-t", *threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
-                                            "bitwise the same for any count")
+  res->add_option("--threads,-t", *threads,
+                  "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
+                  "bitwise the same for any count")
       ->check(CLI::PositiveNumber);
   add_progress_options(res);  // a preparation's or shear test's progress
   res->callback([dir, threads, &exit_code] { exit_code = resume(*dir, *threads); });

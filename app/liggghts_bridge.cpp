@@ -33,8 +33,7 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
     auto out = fmt::output_file((fs::path(dir) / opt.data_file).string());
     out.print("LIGGGHTS data file written by quicksand {} ({} particles)\n\n", QS_VERSION, p.size());
     out.print("{} atoms\n{} atom types\n\n", p.size(), nt);
-    for (int a = 0; a < 3; ++a)
-      out.print("{:.17g} {:.17g} {}lo {}hi\n", s.domain.lo[a], s.domain.hi[a], ax[a], ax[a]);
+    for (int a = 0; a < 3; ++a) out.print("{:.17g} {:.17g} {}lo {}hi\n", s.domain.lo[a], s.domain.hi[a], ax[a], ax[a]);
     // Rows in id order: LIGGGHTS then sums energies in the same order as we do.
     std::vector<std::size_t> order(p.size());
     for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
@@ -51,8 +50,8 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
 
   auto out = fmt::output_file((fs::path(dir) / opt.input_file).string());
   const auto& st = s.settings;
-  out.print("# LIGGGHTS 3.8.0 input written by quicksand {} (rev {}) -- the same scene as the engine's.\n",
-            QS_VERSION, QS_GIT_REVISION);
+  out.print("# LIGGGHTS 3.8.0 input written by quicksand {} (rev {}) -- the same scene as the engine's.\n", QS_VERSION,
+            QS_GIT_REVISION);
   out.print("units si\natom_style granular\n");
   out.print("atom_modify map array sort 0 0.0\n");  // no spatial re-sorting: same summation order
   out.print("boundary {} {} {}\n", s.domain.periodic[0] ? "p" : "f", s.domain.periodic[1] ? "p" : "f",
@@ -130,9 +129,7 @@ void read_liggghts_data(const std::string& path, System& s) {
   if (!in) throw Error("cannot open LIGGGHTS data file '" + path + "'");
   std::string line;
   std::size_t lineno = 0;
-  auto fail = [&](const std::string& why) -> void {
-    throw Error(path + ":" + std::to_string(lineno) + ": " + why);
-  };
+  auto fail = [&](const std::string& why) -> void { throw Error(path + ":" + std::to_string(lineno) + ": " + why); };
   std::int64_t natoms = -1;
   std::map<std::int64_t, std::size_t> row_of;
   const std::size_t first = s.particles.size();
@@ -153,7 +150,8 @@ void read_liggghts_data(const std::string& path, System& s) {
         continue;
       }
       if (section.empty()) {
-        if (w.size() >= 2 && w[1] == "atoms") natoms = std::stoll(w[0]);
+        if (w.size() >= 2 && w[1] == "atoms")
+          natoms = std::stoll(w[0]);
         else if (w.size() >= 4 && w[2].size() == 3 && w[2][1] == 'l' && w[2][2] == 'o') {
           const int a = w[2][0] - 'x';
           if (a < 0 || a > 2) fail("unknown box line");
@@ -167,7 +165,8 @@ void read_liggghts_data(const std::string& path, System& s) {
         const std::int64_t id = std::stoll(w[0]);
         const int type = std::stoi(w[1]) - 1;
         if (type < 0 || type >= s.materials.ntypes())
-          fail("atom type " + w[1] + " has no material (the scene defines " + std::to_string(s.materials.ntypes()) + ")");
+          fail("atom type " + w[1] + " has no material (the scene defines " + std::to_string(s.materials.ntypes()) +
+               ")");
         const double d = std::stod(w[2]), rho = std::stod(w[3]);
         if (!(d > 0)) fail("diameter must be > 0");
         row_of[id] = s.particles.size();

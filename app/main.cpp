@@ -20,8 +20,9 @@ int main(int argc, char** argv) {
   // Progress and campaign lines reach a log file (a batch job's output, `> log`) as they
   // are printed, not when a block buffer fills or the process ends.
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
-  CLI::App app{"quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
-               "resistance, as LIGGGHTS 3.8.0). Units are SI."};
+  CLI::App app{
+      "quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
+      "resistance, as LIGGGHTS 3.8.0). Units are SI."};
   // The SIMD kernels' level: QS_SIMD if set (a bad value stops here, before any work),
   // else the best this CPU supports.
   std::string kernels;
@@ -49,8 +50,10 @@ int main(int argc, char** argv) {
   run->add_option("--steps", steps, "Number of steps (overrides [run] steps)")->check(CLI::NonNegativeNumber);
   run->add_flag("--liggghts", liggghts, "Also write the LIGGGHTS data file and input script of the scene");
   run->add_flag("--quiet,-q", quiet, "Print nothing but errors");
-  run->add_option("--threads,-t", threads, "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
-                  "bitwise the same for any count")->check(CLI::PositiveNumber);
+  run->add_option("--threads,-t", threads,
+                  "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
+                  "bitwise the same for any count")
+      ->check(CLI::PositiveNumber);
   run->add_flag("--scalar", scalar, "Use the scalar reference kernels instead of the SIMD ones (same bits, slower)");
 
   std::string check_path;
@@ -86,11 +89,12 @@ int main(int argc, char** argv) {
       const auto e = sc.system.estimate_time_step();
       fmt::print("{}: valid; {} particles, {} walls, {} materials\n", check_path, sc.system.particles.size(),
                  sc.system.walls.size(), sc.system.materials.ntypes());
-      fmt::print("Rayleigh time {:.6g} s, Hertz time {:.6g} s (at {:.4g} m/s); dt = {:.6g} s = {:.2f}% of the smaller; "
-                 "limit {:.6g} s (dt_fraction {})\n",
-                 e.rayleigh, e.hertz, e.speed, sc.system.settings.dt,
-                 100 * sc.system.settings.dt / std::min(e.rayleigh, e.hertz), e.limit(sc.system.settings.dt_fraction),
-                 sc.system.settings.dt_fraction);
+      fmt::print(
+          "Rayleigh time {:.6g} s, Hertz time {:.6g} s (at {:.4g} m/s); dt = {:.6g} s = {:.2f}% of the smaller; "
+          "limit {:.6g} s (dt_fraction {})\n",
+          e.rayleigh, e.hertz, e.speed, sc.system.settings.dt,
+          100 * sc.system.settings.dt / std::min(e.rayleigh, e.hertz), e.limit(sc.system.settings.dt_fraction),
+          sc.system.settings.dt_fraction);
       if (!sc.system.dt_warning().empty()) fmt::print(stderr, "{}\n", sc.system.dt_warning());
       return 0;
     }

@@ -66,15 +66,20 @@ std::function<void(const Progress&)> progress_printer(bool quiet, bool shear) {
   return [shear, tty](const Progress& p) {
     std::string s;
     if (shear)
-      s = fmt::format("{} | step {} | t {:.4g} s | p {:.2f} kPa | tau {:.2f} kPa | gamma {:.3e} | r_u {:.3f} | {} | {:.0f} steps/s",
-                      p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2], p.extra, p.note,
-                      p.steps_per_second);
+      s = fmt::format(
+          "{} | step {} | t {:.4g} s | p {:.2f} kPa | tau {:.2f} kPa | gamma {:.3e} | r_u {:.3f} | {} | {:.0f} steps/s",
+          p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2], p.extra, p.note,
+          p.steps_per_second);
     else
-      s = fmt::format("{} | step {} | t {:.4g} s | stress {:.2f} {:.2f} {:.2f} kPa (target {:.4g} {:.4g} {:.4g}) | {} | {:.0f} steps/s",
-                      p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2] / 1e3, p.target[0] / 1e3,
-                      p.target[1] / 1e3, p.target[2] / 1e3, p.note, p.steps_per_second);
-    if (tty) fmt::print(stderr, "\r\033[K{}", s);
-    else fmt::print(stderr, "{}\n", s);
+      s = fmt::format(
+          "{} | step {} | t {:.4g} s | stress {:.2f} {:.2f} {:.2f} kPa (target {:.4g} {:.4g} {:.4g}) | {} | {:.0f} "
+          "steps/s",
+          p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2] / 1e3, p.target[0] / 1e3,
+          p.target[1] / 1e3, p.target[2] / 1e3, p.note, p.steps_per_second);
+    if (tty)
+      fmt::print(stderr, "\r\033[K{}", s);
+    else
+      fmt::print(stderr, "{}\n", s);
   };
 }
 
@@ -96,19 +101,23 @@ RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, 
 void report_prepared(const System& s, const std::string& path, bool quiet) {
   if (quiet) return;
   const auto st = axis_stresses(s);
-  fmt::print("prepared: {} (step {}, t = {:.6g} s): sigma_xx {:.2f}, sigma_yy {:.2f}, sigma_zz {:.2f} kPa, e = {:.4f}, "
-             "{} contacts\n",
-             path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, analysis::void_ratio(s), s.contact_count());
+  fmt::print(
+      "prepared: {} (step {}, t = {:.6g} s): sigma_xx {:.2f}, sigma_yy {:.2f}, sigma_zz {:.2f} kPa, e = {:.4f}, "
+      "{} contacts\n",
+      path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, analysis::void_ratio(s), s.contact_count());
 }
 
 int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool quiet) {
   if (!quiet) {
-    fmt::print("shear: {} after {} steps (t = {:.6g} s); p0 = {:.2f} kPa, tau_amp = {:.2f} kPa; {} quarter cycles; "
-               "initial liquefaction {}{}\n",
-               sh.stop_reason(), s.step, s.time, sh.p0() / 1e3, sh.tau_amp() / 1e3,
-               sh.rows().empty() ? 0 : sh.rows().back().quarters,
-               sh.liquefied() ? fmt::format("at step {}", sh.liquefaction_step()) : std::string("not reached"),
-               sh.limit_reversals() ? fmt::format("; {} reversals at the strain limit (cyclic instability)", sh.limit_reversals()) : "");
+    fmt::print(
+        "shear: {} after {} steps (t = {:.6g} s); p0 = {:.2f} kPa, tau_amp = {:.2f} kPa; {} quarter cycles; "
+        "initial liquefaction {}{}\n",
+        sh.stop_reason(), s.step, s.time, sh.p0() / 1e3, sh.tau_amp() / 1e3,
+        sh.rows().empty() ? 0 : sh.rows().back().quarters,
+        sh.liquefied() ? fmt::format("at step {}", sh.liquefaction_step()) : std::string("not reached"),
+        sh.limit_reversals()
+            ? fmt::format("; {} reversals at the strain limit (cyclic instability)", sh.limit_reversals())
+            : "");
     fmt::print("outputs: {}/series.h5 (and series.csv), {}/shear_end.h5\n", dir, dir);
   }
   return 0;
@@ -127,9 +136,10 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
       std::fclose(f);
     }
   }
-  if (!quiet) fmt::print("{}: {} {} particles, protocol {}{}, output {}\n{}", c.source, c.name, c.sample.count,
-                         c.preparation.protocol, c.preset == "reference" ? "" : ", preset " + c.preset,
-                         dry_run ? "(dry run)" : c.output, g.describe());
+  if (!quiet)
+    fmt::print("{}: {} {} particles, protocol {}{}, output {}\n{}", c.source, c.name, c.sample.count,
+               c.preparation.protocol, c.preset == "reference" ? "" : ", preset " + c.preset,
+               dry_run ? "(dry run)" : c.output, g.describe());
   System s = prep.initial_state();
   if (dry_run) {
     s.setup();  // validates the state and the time step
@@ -146,8 +156,9 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
   end_progress(quiet);
   write_sample_measures(s, c, c.output);
   report_prepared(s, path, quiet);
-  if (!quiet) fmt::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
-                         c.output, (fs::path(c.output) / c.preparation.protocol).string());
+  if (!quiet)
+    fmt::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
+               c.output, (fs::path(c.output) / c.preparation.protocol).string());
   return 0;
 }
 
@@ -160,7 +171,8 @@ System read_prepared(const std::string& path, CheckpointInfo& info) {
   auto st = info.protocol.find("status");
   if (cmd != "prepare" || st == info.protocol.end() || st->second != "done")
     throw Error("checkpoint '" + path + "' is not a prepared sample (stage '" + info.stage + "'" +
-                (cmd.empty() ? "" : ", command '" + cmd + "'") + "); use the prepared.h5 that `quicksand prepare` writes");
+                (cmd.empty() ? "" : ", command '" + cmd + "'") +
+                "); use the prepared.h5 that `quicksand prepare` writes");
   return s;
 }
 
@@ -182,10 +194,11 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   auto rc = run_control(c, dir, quiet, true);
   rc.parent_hash = checkpoint_hash(from);
   if (!quiet)
-    fmt::print("shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
-               "volume: {})\n",
-               c.shear.csr, from, dir, sh.height(), sh.p0() / 1e3, c.shear.p0_source, sh.p_start() / 1e3,
-               c.shear.stress_volume == "wall_gap" ? "the wall gap" : "between the glued layers");
+    fmt::print(
+        "shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
+        "volume: {})\n",
+        c.shear.csr, from, dir, sh.height(), sh.p0() / 1e3, c.shear.p0_source, sh.p_start() / 1e3,
+        c.shear.stress_volume == "wall_gap" ? "the wall gap" : "between the glued layers");
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
   end_progress(quiet);
@@ -207,8 +220,8 @@ std::vector<double> parse_csr_list(const std::string& s) {
   return out;
 }
 
-int run_sweep(const std::string& case_path, const std::string& from, const std::vector<double>& csrs, const std::string& out,
-              int jobs, int threads, bool quiet) {
+int run_sweep(const std::string& case_path, const std::string& from, const std::vector<double>& csrs,
+              const std::string& out, int jobs, int threads, bool quiet) {
   const CaseConfig c = load_case(case_path);
   CheckpointInfo info;
   (void)read_prepared(from, info);  // refuse a bad checkpoint before starting anything
@@ -228,8 +241,8 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
   std::size_t next = 0, running = 0;
   auto start = [&](Job& j) {
     fs::create_directories(j.dir);
-    j.pid = spawn_logged({self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr), "--out", j.dir,
-                          "--threads", std::to_string(per)},
+    j.pid = spawn_logged({self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr), "--out",
+                          j.dir, "--threads", std::to_string(per)},
                          (fs::path(j.dir) / "log.txt").string(), false);
     if (!quiet) fmt::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
     ++running;
@@ -243,12 +256,16 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
       if (j.pid == pid) {
         j.status = exit_status(status);
         --running;
-        if (!quiet) fmt::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr, j.status == 0 ? "finished" : fmt::format("FAILED with status {}", j.status), j.dir);
+        if (!quiet)
+          fmt::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr,
+                     j.status == 0 ? "finished" : fmt::format("FAILED with status {}", j.status), j.dir);
       }
   }
   int failed = 0;
   for (const auto& j : all) failed += j.status != 0;
-  if (!quiet) fmt::print("sweep: {} of {} cases finished, {} failed; outputs under {}\n", all.size() - failed, all.size(), failed, root);
+  if (!quiet)
+    fmt::print("sweep: {} of {} cases finished, {} failed; outputs under {}\n", all.size() - failed, all.size(), failed,
+               root);
   return failed ? 1 : 0;
 }
 
@@ -326,24 +343,33 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
     bool quiet = false, dry_run = false;
   };
   auto o = std::make_shared<Opts>();
-  auto* prep = app.add_subcommand("prepare", "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
-                                             "after every stage, prepared.h5 at the end and checkpoint.h5 for `resume`");
-  prep->add_option("case", o->case_path, "Case file (TOML; see docs/user-guide.md)")->required()->check(CLI::ExistingFile);
+  auto* prep = app.add_subcommand("prepare",
+                                  "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
+                                  "after every stage, prepared.h5 at the end and checkpoint.h5 for `resume`");
+  prep->add_option("case", o->case_path, "Case file (TOML; see docs/user-guide.md)")
+      ->required()
+      ->check(CLI::ExistingFile);
   prep->add_option("--out", o->out, "Output directory (default: [output] directory, or out/<case name>)");
-  prep->add_option("--threads,-t", o->threads, "OpenMP threads (default: [engine] threads, else OMP_NUM_THREADS or all cores); "
-                   "bitwise the same results for any count")->check(CLI::PositiveNumber);
+  prep->add_option("--threads,-t", o->threads,
+                   "OpenMP threads (default: [engine] threads, else OMP_NUM_THREADS or all cores); "
+                   "bitwise the same results for any count")
+      ->check(CLI::PositiveNumber);
   prep->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
   add_progress_options(prep);
-  prep->add_flag("--dry-run", o->dry_run, "Validate the case, build the initial sample and check the time step; run nothing");
-  prep->callback([o, &exit_code] {
-    exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run);
-  });
+  prep->add_flag("--dry-run", o->dry_run,
+                 "Validate the case, build the initial sample and check the time step; run nothing");
+  prep->callback(
+      [o, &exit_code] { exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run); });
 
   auto* sh = app.add_subcommand("shear", "Constant-volume cyclic simple shear at one CSR from a prepared sample");
   sh->add_option("case", o->case_path, "Case file (its [shear] table; the sample must come from the same case)")
-      ->required()->check(CLI::ExistingFile);
-  sh->add_option("--from", o->from, "Prepared checkpoint (prepared.h5 of `quicksand prepare`)")->required()->check(CLI::ExistingFile);
-  sh->add_option("--csr", o->csr, "Cyclic stress ratio tau_amp / p0 (overrides [shear] csr)")->check(CLI::Range(1e-9, 2.0));
+      ->required()
+      ->check(CLI::ExistingFile);
+  sh->add_option("--from", o->from, "Prepared checkpoint (prepared.h5 of `quicksand prepare`)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sh->add_option("--csr", o->csr, "Cyclic stress ratio tau_amp / p0 (overrides [shear] csr)")
+      ->check(CLI::Range(1e-9, 2.0));
   sh->add_option("--cycles-after-liquefaction", o->cycles_after,
                  "Cycles to run on after initial liquefaction (overrides [shear] cycles_after_liquefaction; "
                  "stored in the checkpoints, so `resume` keeps it)")
@@ -359,8 +385,9 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
     exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet);
   });
 
-  auto* sw = app.add_subcommand("sweep", "Cyclic shear tests at several CSRs from one prepared sample, run concurrently "
-                                         "as separate processes (a failed case does not stop the others)");
+  auto* sw = app.add_subcommand("sweep",
+                                "Cyclic shear tests at several CSRs from one prepared sample, run concurrently "
+                                "as separate processes (a failed case does not stop the others)");
   sw->add_option("case", o->case_path, "Case file")->required()->check(CLI::ExistingFile);
   sw->add_option("--from", o->from, "Prepared checkpoint")->required()->check(CLI::ExistingFile);
   sw->add_option("--csr", o->csr_list, "Comma-separated CSRs, e.g. 0.1,0.15,0.2")->required();

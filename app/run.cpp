@@ -35,7 +35,8 @@ void write_thermo_row(std::FILE* f, const System& s) {
   const Mat3 sig = s.contact_stress();
   for (const auto& row : sig)
     for (double v : row) fmt::print(f, ",{:.17g}", v);
-  for (const auto& w : s.walls) fmt::print(f, ",{:.17g},{:.17g},{:.17g},{:.17g}", w.force.x, w.force.y, w.force.z, w.position);
+  for (const auto& w : s.walls)
+    fmt::print(f, ",{:.17g},{:.17g},{:.17g},{:.17g}", w.force.x, w.force.y, w.force.z, w.position);
   fmt::print(f, "\n");
 }
 
@@ -55,11 +56,13 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
                                                  {"stability guards", t.guards},
                                                  {"output (I/O)", io_seconds},
                                                  {"other", other}};
-  const double ps = wall_seconds > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(steps) / wall_seconds : 0.0;
+  const double ps =
+      wall_seconds > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(steps) / wall_seconds : 0.0;
   std::FILE* f = std::fopen(path.c_str(), "w");
   if (!f) throw Error("cannot write '" + path + "'");
   fmt::print(f, "phase,seconds,percent\n");
-  for (const auto& [name, sec] : rows) fmt::print(f, "{},{:.6f},{:.2f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
+  for (const auto& [name, sec] : rows)
+    fmt::print(f, "{},{:.6f},{:.2f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
   fmt::print(f, "total,{:.6f},100\n", wall_seconds);
   fmt::print(f, "# particles {} steps {} threads {} kernel {} particle_steps_per_s {:.6g}\n", s.particles.size(), steps,
              threads, s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar", ps);
@@ -104,8 +107,8 @@ void write_final_particles(const System& s, const std::string& path) {
   const Particles& p = s.particles;
   // %.17g: every double reads back to the same bits, so files compare bitwise.
   for (std::size_t i = 0; i < p.size(); ++i)
-    fmt::print(fp, "{},{},{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n", p.id[i],
-               p.type[i], p.radius[i], static_cast<int>(p.glue[i]), p.x[0][i], p.x[1][i], p.x[2][i], p.v[0][i],
+    fmt::print(fp, "{},{},{:.17g},{},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g},{:.17g}\n",
+               p.id[i], p.type[i], p.radius[i], static_cast<int>(p.glue[i]), p.x[0][i], p.x[1][i], p.x[2][i], p.v[0][i],
                p.v[1][i], p.v[2][i], p.omega[0][i], p.omega[1][i], p.omega[2][i]);
   if (std::fclose(fp) != 0) throw Error("cannot write '" + tmp + "'");
   std::error_code ec;
@@ -145,7 +148,8 @@ void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std
 // The time loop from the current step to ctx.target, with thermo rows, periodic
 // checkpoints, the profile, the final particles and the final checkpoint. `th` is
 // open for appending, the rows up to the current step already in it.
-int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FILE* th, const std::string& thermo_path) {
+int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FILE* th,
+             const std::string& thermo_path) {
   System& s = scene.system;
   const auto& out = scene.output;
   const int threads = omp_get_max_threads();
@@ -244,10 +248,11 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   if (!s.dt_warning().empty()) fmt::print(stderr, "{}\n", s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
   if (!opt.quiet)
-    fmt::print("quicksand {}: {} particles, {} walls, dt = {:.4g} s ({:.1f}% of Rayleigh {:.4g} s, {:.1f}% of Hertz "
-               "{:.4g} s), skin = {:.4g} m, {} steps\n",
-               QS_VERSION, s.particles.size(), s.walls.size(), s.settings.dt, 100 * s.settings.dt / e.rayleigh,
-               e.rayleigh, 100 * s.settings.dt / e.hertz, e.hertz, s.settings.skin, scene.steps);
+    fmt::print(
+        "quicksand {}: {} particles, {} walls, dt = {:.4g} s ({:.1f}% of Rayleigh {:.4g} s, {:.1f}% of Hertz "
+        "{:.4g} s), skin = {:.4g} m, {} steps\n",
+        QS_VERSION, s.particles.size(), s.walls.size(), s.settings.dt, 100 * s.settings.dt / e.rayleigh, e.rayleigh,
+        100 * s.settings.dt / e.hertz, e.hertz, s.settings.skin, scene.steps);
 
   if (out.liggghts) {
     LiggghtsExport le;

@@ -9,9 +9,9 @@
 namespace qs {
 
 struct RunOptions {
-  bool quiet = false;      // no progress lines
-  bool progress = true;    // progress line on a terminal
-  int threads = 0;         // OpenMP threads; 0 = OpenMP's default (OMP_NUM_THREADS or all cores)
+  bool quiet = false;    // no progress lines
+  bool progress = true;  // progress line on a terminal
+  int threads = 0;       // OpenMP threads; 0 = OpenMP's default (OMP_NUM_THREADS or all cores)
   // The scene text stored in checkpoints (resume re-reads the scene from it); empty:
   // the file scene.source is read.
   std::string scene_text;

@@ -53,8 +53,7 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
   double rmin, rmax;
   if (g.has("radius")) {
     rmin = rmax = g.positive("radius");
-    if (g.has("radius_min") || g.has("radius_max"))
-      g.fail("radius", "cannot be combined with radius_min / radius_max");
+    if (g.has("radius_min") || g.has("radius_max")) g.fail("radius", "cannot be combined with radius_min / radius_max");
   } else {
     rmin = g.positive("radius_min");
     rmax = g.positive("radius_max");
@@ -230,7 +229,8 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     const Vec3 x = p.vec3("position"), v = p.vec3("velocity", Vec3{}), w = p.vec3("angular_velocity", Vec3{});
     const std::string glued = p.string("glued", "none");
     std::int8_t g = kFree;
-    if (glued == "frozen") g = kFrozen;
+    if (glued == "frozen")
+      g = kFrozen;
     else if (glued != "none") {
       auto it = std::find_if(s.walls.begin(), s.walls.end(), [&](const Wall& wl) { return wl.name == glued; });
       if (it == s.walls.end()) p.fail("glued", "must be 'none', 'frozen' or a wall name, got '" + glued + "'");

@@ -14,8 +14,8 @@ namespace qs {
 
 struct OutputSettings {
   std::string directory = "out";
-  std::int64_t thermo_every = 100;  // steps between thermo rows; 0 = only first/last
-  bool liggghts = false;            // also write a LIGGGHTS data file + input script
+  std::int64_t thermo_every = 100;       // steps between thermo rows; 0 = only first/last
+  bool liggghts = false;                 // also write a LIGGGHTS data file + input script
   std::int64_t liggghts_dump_every = 0;  // 0 = thermo_every
   // Checkpoints of `run` (OUTDIR/checkpoint.h5, also always at the end):
   std::int64_t checkpoint_every = 0;  // steps between checkpoints; 0 = off

@@ -97,9 +97,12 @@ class Reader {
     Vec3 out;
     for (int a = 0; a < 3; ++a) {
       const auto& e = x.as_array()[static_cast<std::size_t>(a)];
-      if (e.is_floating()) out[a] = e.as_floating();
-      else if (e.is_integer()) out[a] = static_cast<double>(e.as_integer());
-      else throw Error(where(e) + ": key '" + key(k) + "' must be an array of 3 numbers");
+      if (e.is_floating())
+        out[a] = e.as_floating();
+      else if (e.is_integer())
+        out[a] = static_cast<double>(e.as_integer());
+      else
+        throw Error(where(e) + ": key '" + key(k) + "' must be an array of 3 numbers");
       if (!std::isfinite(out[a])) fail(k, "must be finite");
     }
     return out;
@@ -134,8 +137,7 @@ class Reader {
   // Refuses keys that were never looked up.
   void finish() const {
     for (const auto& [k, x] : v_.as_table())
-      if (!used_.count(k))
-        throw Error(where(x) + ": unknown key '" + key(k) + "'");
+      if (!used_.count(k)) throw Error(where(x) + ": unknown key '" + key(k) + "'");
   }
   [[noreturn]] void fail(const std::string& k, const std::string& why) {
     const auto& x = v_.as_table().count(k) ? v_.as_table().at(k) : v_;

@@ -205,7 +205,8 @@ std::string verify_hash(const std::string& file) {
   const std::uint64_t actual = fnv1a(f, bytes);
   std::fclose(f);
   if (bytes + kUserBlock != size)
-    return "file is " + std::to_string(bytes + kUserBlock) + " bytes, expected " + std::to_string(size) + " (truncated?)";
+    return "file is " + std::to_string(bytes + kUserBlock) + " bytes, expected " + std::to_string(size) +
+           " (truncated?)";
   if (actual != h) return "file checksum mismatch (flipped or modified bytes)";
   return "";
 }
@@ -229,8 +230,8 @@ struct Group {
 };
 
 // A 1-D (cols == 0) or rows x cols dataset, chunked, with the Fletcher32 checksum.
-void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t file_type, const void* data,
-               hsize_t rows, hsize_t cols) {
+void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t file_type, const void* data, hsize_t rows,
+               hsize_t cols) {
   const int rank = cols ? 2 : 1;
   const hsize_t dims[2] = {rows, cols}, maxdims[2] = {H5S_UNLIMITED, cols};
   Handle space(H5Screate_simple(rank, dims, maxdims), H5Sclose);
@@ -244,8 +245,7 @@ void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t fi
       (H5Pset_shuffle(dcpl.get()) < 0 || H5Pset_deflate(dcpl.get(), static_cast<unsigned>(loc.opt->gzip_level)) < 0))
     loc.fail("cannot set up compression of dataset " + loc.child(name));
   if (H5Pset_fletcher32(dcpl.get()) < 0) loc.fail("cannot set up the checksum of dataset " + loc.child(name));
-  Handle ds(H5Dcreate2(loc.id, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
-            H5Dclose);
+  Handle ds(H5Dcreate2(loc.id, name.c_str(), file_type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), H5Dclose);
   if (!ds.valid()) loc.fail("cannot create dataset " + loc.child(name));
   if (rows > 0 && H5Dwrite(ds.get(), mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data) < 0)
     loc.fail("cannot write dataset " + loc.child(name));
@@ -673,8 +673,7 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
 
   if (H5Aexists(root.id, "kind") <= 0) root.fail("not a quicksand checkpoint (no 'kind' attribute)");
   const std::string kind = read_attr_string(root, "kind");
-  if (kind != kCheckpointKind)
-    root.fail("kind is '" + kind + "', expected '" + std::string(kCheckpointKind) + "'");
+  if (kind != kCheckpointKind) root.fail("kind is '" + kind + "', expected '" + std::string(kCheckpointKind) + "'");
   if (!bad.empty()) root.fail(bad);
   info.format_version = read_attr<std::int32_t>(root, "format_version");
   if (info.format_version > kCheckpointFormatVersion)
@@ -706,9 +705,12 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     st.skin = read_attr<double>(g.loc, "skin");
     st.gravity = read_attr_vec3(g.loc, "gravity");
     const std::string lt = read_attr_string(g.loc, "lifetime");
-    if (lt == "contact") st.lifetime = HistoryLifetime::Contact;
-    else if (lt == "liggghts") st.lifetime = HistoryLifetime::Liggghts;
-    else g.loc.fail("unknown history lifetime '" + lt + "'");
+    if (lt == "contact")
+      st.lifetime = HistoryLifetime::Contact;
+    else if (lt == "liggghts")
+      st.lifetime = HistoryLifetime::Liggghts;
+    else
+      g.loc.fail("unknown history lifetime '" + lt + "'");
     const std::string rm = read_attr_string(g.loc, "rolling");
     bool found = false;
     for (RollingModel m : {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2, RollingModel::Epsd3})
@@ -722,9 +724,12 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     st.impact_velocity = read_attr<double>(g.loc, "impact_velocity");
     st.allow_large_dt = read_attr<std::uint8_t>(g.loc, "allow_large_dt") != 0;
     const std::string kn = read_attr_string(g.loc, "kernel");
-    if (kn == "scalar") st.kernel = KernelFlavour::Scalar;
-    else if (kn == "simd") st.kernel = KernelFlavour::Simd;
-    else g.loc.fail("unknown kernel flavour '" + kn + "'");
+    if (kn == "scalar")
+      st.kernel = KernelFlavour::Scalar;
+    else if (kn == "simd")
+      st.kernel = KernelFlavour::Simd;
+    else
+      g.loc.fail("unknown kernel flavour '" + kn + "'");
     st.light_kernels = read_attr<std::uint8_t>(g.loc, "light_kernels") != 0;
     st.parallel_min = read_attr<std::int64_t>(g.loc, "parallel_min");
     // The stability guards' settings (added within format version 1): older files
@@ -891,9 +896,10 @@ std::string xdmf_text(const System& sys, const std::string& h5_name) {
   std::string out;
   auto item = [&](const std::string& dims, const char* type, int precision, const std::string& dataset) {
     char buf[512];
-    std::snprintf(buf, sizeof buf,
-                  "        <DataItem Dimensions=\"%s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">%s:%s</DataItem>\n",
-                  dims.c_str(), type, precision, h5_name.c_str(), dataset.c_str());
+    std::snprintf(
+        buf, sizeof buf,
+        "        <DataItem Dimensions=\"%s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">%s:%s</DataItem>\n",
+        dims.c_str(), type, precision, h5_name.c_str(), dataset.c_str());
     return std::string(buf);
   };
   const std::string n1 = std::to_string(n), n3 = n1 + " 3";
@@ -948,8 +954,7 @@ std::string xdmf_path(const std::string& h5_path) {
   return h5_path + ".xdmf";
 }
 
-void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info,
-                      const WriteOptions& opt) {
+void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info, const WriteOptions& opt) {
   if (opt.compress && (opt.gzip_level < 1 || opt.gzip_level > 9))
     throw Error("checkpoint '" + path + "': gzip level " + std::to_string(opt.gzip_level) + " is not in 1..9");
   if (opt.compress && H5Zfilter_avail(H5Z_FILTER_DEFLATE) <= 0)
@@ -991,8 +996,8 @@ void expect_checkpoint(const std::string& path, const CheckpointInfo& info, cons
     throw Error(where + e.what());
   }
   if (diff.empty()) return;
-  std::string msg = where + "its configuration differs from the requested one in " + std::to_string(diff.size()) +
-                    " setting(s): ";
+  std::string msg =
+      where + "its configuration differs from the requested one in " + std::to_string(diff.size()) + " setting(s): ";
   for (std::size_t k = 0; k < diff.size(); ++k) msg += (k ? "; " : "") + diff[k];
   if (!want.allowed_overrides.empty()) {
     msg += " (allowed to differ:";

@@ -18,10 +18,10 @@ inline constexpr const char* kCheckpointKind = "quicksand-checkpoint";
 
 struct CheckpointInfo {
   int format_version = kCheckpointFormatVersion;  // on write: always the current one
-  std::string stage;           // e.g. "prepared", "shear"
-  std::string engine_version;  // version and git revision of the writer
-  std::string scene_text;      // the full scene/case configuration (may be empty)
-  std::string parent_hash;     // lineage: hash of the checkpoint this run started from
+  std::string stage;                              // e.g. "prepared", "shear"
+  std::string engine_version;                     // version and git revision of the writer
+  std::string scene_text;                         // the full scene/case configuration (may be empty)
+  std::string parent_hash;                        // lineage: hash of the checkpoint this run started from
   // The protocol's own state (stage, counters, servo integrators, RNG state, ...) as
   // text key/value pairs, stored as the string datasets /protocol/keys and
   // /protocol/values. Numbers are written so that they read back exactly.

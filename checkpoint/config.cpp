@@ -76,15 +76,33 @@ void flatten(const toml::value& v, const std::string& path, Flat& out) {
       for (std::size_t i = 0; i < a.size(); ++i) flatten(a[i], path + "[" + std::to_string(i) + "]", out);
       return;
     }
-    case toml::value_t::boolean: out[path] = v.as_boolean() ? "true" : "false"; return;
-    case toml::value_t::integer: out[path] = std::to_string(v.as_integer()); return;
-    case toml::value_t::floating: out[path] = number_text(v.as_floating()); return;
-    case toml::value_t::string: out[path] = quoted(v.as_string().str); return;
-    case toml::value_t::offset_datetime: out[path] = streamed(v.as_offset_datetime()); return;
-    case toml::value_t::local_datetime: out[path] = streamed(v.as_local_datetime()); return;
-    case toml::value_t::local_date: out[path] = streamed(v.as_local_date()); return;
-    case toml::value_t::local_time: out[path] = streamed(v.as_local_time()); return;
-    default: out[path] = "?"; return;
+    case toml::value_t::boolean:
+      out[path] = v.as_boolean() ? "true" : "false";
+      return;
+    case toml::value_t::integer:
+      out[path] = std::to_string(v.as_integer());
+      return;
+    case toml::value_t::floating:
+      out[path] = number_text(v.as_floating());
+      return;
+    case toml::value_t::string:
+      out[path] = quoted(v.as_string().str);
+      return;
+    case toml::value_t::offset_datetime:
+      out[path] = streamed(v.as_offset_datetime());
+      return;
+    case toml::value_t::local_datetime:
+      out[path] = streamed(v.as_local_datetime());
+      return;
+    case toml::value_t::local_date:
+      out[path] = streamed(v.as_local_date());
+      return;
+    case toml::value_t::local_time:
+      out[path] = streamed(v.as_local_time());
+      return;
+    default:
+      out[path] = "?";
+      return;
   }
 }
 

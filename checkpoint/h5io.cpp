@@ -136,7 +136,9 @@ hssize_t attr_points(const Node& n, const Id& a, const std::string& name) {
 }
 }  // namespace
 
-void Node::attr(const std::string& name, double v) const { write_attr_raw(*this, name, H5T_NATIVE_DOUBLE, &v, 0, nullptr); }
+void Node::attr(const std::string& name, double v) const {
+  write_attr_raw(*this, name, H5T_NATIVE_DOUBLE, &v, 0, nullptr);
+}
 void Node::attr(const std::string& name, std::int64_t v) const {
   write_attr_raw(*this, name, H5T_NATIVE_INT64, &v, 0, nullptr);
 }
@@ -344,7 +346,8 @@ Node open_file(const std::string& path, const std::string& what) {
   std::error_code ec;
   if (!std::filesystem::is_regular_file(path, ec)) throw Error(what + " '" + path + "': no such file");
   const QuietErrors q;
-  if (H5Fis_hdf5(path.c_str()) <= 0) throw Error(what + " '" + path + "': not an HDF5 file (truncated or another format?)");
+  if (H5Fis_hdf5(path.c_str()) <= 0)
+    throw Error(what + " '" + path + "': not an HDF5 file (truncated or another format?)");
   Id f(H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
   if (!f.valid()) {
     const std::string h = hdf5_message();

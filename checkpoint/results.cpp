@@ -182,5 +182,4 @@ SampleSummary read_sample_summary(const std::string& path) {
   return s;
 }
 
-
 }  // namespace qs::analysis

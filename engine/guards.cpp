@@ -181,9 +181,11 @@ void check_step(const System& s, double& prev_ke) {
   // (a) non-finite values: name the first particle (memory order) and the quantity.
   if (bad) {
     for (std::size_t i = 0; i < p.size(); ++i) {
-      const std::pair<const char*, const std::array<std::vector<double>, 3>*> q[] = {
-          {"position", &p.x}, {"velocity", &p.v}, {"angular velocity", &p.omega}, {"force", &p.force},
-          {"torque", &p.torque}};
+      const std::pair<const char*, const std::array<std::vector<double>, 3>*> q[] = {{"position", &p.x},
+                                                                                     {"velocity", &p.v},
+                                                                                     {"angular velocity", &p.omega},
+                                                                                     {"force", &p.force},
+                                                                                     {"torque", &p.torque}};
       for (const auto& [name, arr] : q)
         for (int a = 0; a < 3; ++a)
           if (!std::isfinite((*arr)[a][i]))
@@ -228,9 +230,9 @@ void check_step(const System& s, double& prev_ke) {
   if (g > 0.0 && prev_ke > 0.0 && ke > g * prev_ke && ke > floor) {
     const double before = prev_ke;
     prev_ke = ke;
-    throw InstabilityError(at_step(s) + "the kinetic energy grew from " + num(before) + " J to " + num(ke) +
-                           " J (x" + num(ke / before) + ") since the previous check " +
-                           std::to_string(st.guard_every) + " step(s) ago, beyond energy_growth_limit = " + num(g) +
+    throw InstabilityError(at_step(s) + "the kinetic energy grew from " + num(before) + " J to " + num(ke) + " J (x" +
+                           num(ke / before) + ") since the previous check " + std::to_string(st.guard_every) +
+                           " step(s) ago, beyond energy_growth_limit = " + num(g) +
                            ", and exceeds 0.5 M impact_velocity^2 = " + num(floor) + " J; " + likely_cause(s));
   }
   prev_ke = ke;

@@ -8,9 +8,8 @@
 
 namespace qs {
 
-void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<Wall>& walls,
-                            double skin, PairList& pairs, WallContactList& wall_list,
-                            NeighborStats& stats) {
+void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<Wall>& walls, double skin,
+                            PairList& pairs, WallContactList& wall_list, NeighborStats& stats) {
   const std::size_t n = p.size();
   pairs.clear();
   wall_list.clear();
@@ -34,9 +33,9 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
   for (int a = 0; a < 3; ++a) {
     if (dom.periodic[a]) {
       if (dom.length(a) <= 2.0 * cut_max)
-        throw Error("periodic length along " + std::string(1, "xyz"[a]) + " (" +
-                    std::to_string(dom.length(a)) + " m) must exceed twice the largest cut-off 2(2 r_max + skin) = " +
-                    std::to_string(2.0 * cut_max) + " m");
+        throw Error("periodic length along " + std::string(1, "xyz"[a]) + " (" + std::to_string(dom.length(a)) +
+                    " m) must exceed twice the largest cut-off 2(2 r_max + skin) = " + std::to_string(2.0 * cut_max) +
+                    " m");
       glo[a] = dom.lo[a];
       ghi[a] = dom.hi[a];
     } else {
@@ -55,8 +54,8 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
     h[a] = len / nc[a];
     stats.cells[static_cast<std::size_t>(a)] = nc[a];
   }
-  const std::size_t ncell = static_cast<std::size_t>(nc[0]) * static_cast<std::size_t>(nc[1]) *
-                            static_cast<std::size_t>(nc[2]);
+  const std::size_t ncell =
+      static_cast<std::size_t>(nc[0]) * static_cast<std::size_t>(nc[1]) * static_cast<std::size_t>(nc[2]);
   auto cell_coord = [&](int a, double xa) {
     int c = static_cast<int>(std::floor((xa - glo[a]) / h[a]));
     return std::clamp(c, 0, nc[a] - 1);
@@ -80,8 +79,10 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
     for (int cz = 0; cz < nc[2]; ++cz)
       for (int cy = 0; cy < nc[1]; ++cy)
         for (int cx = 0; cx < nc[0]; ++cx) {
-          const std::size_t c = (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + static_cast<std::size_t>(cy)) *
-                                    static_cast<std::size_t>(nc[0]) + static_cast<std::size_t>(cx);
+          const std::size_t c =
+              (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + static_cast<std::size_t>(cy)) *
+                  static_cast<std::size_t>(nc[0]) +
+              static_cast<std::size_t>(cx);
           code[c] = {spread(static_cast<std::uint64_t>(cx)) | spread(static_cast<std::uint64_t>(cy)) << 1 |
                          spread(static_cast<std::uint64_t>(cz)) << 2,
                      static_cast<std::uint32_t>(c)};
@@ -127,8 +128,10 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
         for (int c = 0; c < nc[a]; ++c) rg.push_back(static_cast<std::uint32_t>(c));
       } else {
         for (int c = ci[a] - k; c <= ci[a] + k; ++c) {
-          if (dom.periodic[a]) rg.push_back(static_cast<std::uint32_t>((c % nc[a] + nc[a]) % nc[a]));
-          else if (c >= 0 && c < nc[a]) rg.push_back(static_cast<std::uint32_t>(c));
+          if (dom.periodic[a])
+            rg.push_back(static_cast<std::uint32_t>((c % nc[a] + nc[a]) % nc[a]));
+          else if (c >= 0 && c < nc[a])
+            rg.push_back(static_cast<std::uint32_t>(c));
         }
       }
     }
@@ -136,7 +139,8 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
       for (std::uint32_t cy : range_[1])
         for (std::uint32_t cx : range_[0]) {
           const std::size_t c = rank_[(static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + cy) *
-                                          static_cast<std::size_t>(nc[0]) + cx];
+                                          static_cast<std::size_t>(nc[0]) +
+                                      cx];
           for (std::uint32_t jj = cell_start_[c]; jj < cell_start_[c + 1]; ++jj) {
             const std::size_t j = jj;
             if (j == i) continue;

@@ -28,8 +28,8 @@ class NeighborBuilder {
   // Sorts particles by cell (permuting every particle array), then fills the pair
   // and wall candidate lists (their histories zeroed). Throws qs::Error if a periodic
   // length is too short for the cut-off.
-  void build(Particles& p, const Domain& dom, const std::vector<Wall>& walls, double skin,
-             PairList& pairs, WallContactList& wall_list, NeighborStats& stats);
+  void build(Particles& p, const Domain& dom, const std::vector<Wall>& walls, double skin, PairList& pairs,
+             WallContactList& wall_list, NeighborStats& stats);
 
  private:
   std::vector<std::uint32_t> cell_of_, order_, cell_start_;

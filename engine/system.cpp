@@ -59,8 +59,7 @@ void System::setup() {
   if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0");
   if (settings.rolling == RollingModel::Epsd3 && !(settings.rolling_stiffness >= 1.0))
     throw Error("rolling_stiffness must be >= 1 (LIGGGHTS epsd3), got " + num(settings.rolling_stiffness));
-  if (!(settings.dt_fraction > 0.0 && settings.dt_fraction <= 1.0))
-    throw Error("dt_fraction must be in (0, 1]");
+  if (!(settings.dt_fraction > 0.0 && settings.dt_fraction <= 1.0)) throw Error("dt_fraction must be in (0, 1]");
   if (walls.size() > kMaxWalls) throw Error("at most 6 walls");
   if (settings.guard_every < 0) throw Error("guard_every must be >= 0 (0 = off)");
   if (!(settings.max_overlap_fraction >= 0.0 && settings.max_overlap_fraction < 1.0))
@@ -81,7 +80,8 @@ void System::setup() {
     if (!(particles.radius[i] > 0.0) || !std::isfinite(particles.radius[i])) throw Error(who + "radius must be > 0");
     if (particles.type[i] < 0 || particles.type[i] >= materials.ntypes()) throw Error(who + "unknown material");
     for (int a = 0; a < 3; ++a)
-      if (!std::isfinite(particles.x[a][i]) || !std::isfinite(particles.v[a][i]) || !std::isfinite(particles.omega[a][i]))
+      if (!std::isfinite(particles.x[a][i]) || !std::isfinite(particles.v[a][i]) ||
+          !std::isfinite(particles.omega[a][i]))
         throw Error(who + "non-finite position or velocity");
     const int g = particles.glue[i];
     if (g != kFree && g != kFrozen && (g < 0 || g >= static_cast<int>(walls.size())))
@@ -114,8 +114,8 @@ void System::setup() {
     const double lim = e.limit(settings.dt_fraction);
     if (settings.dt > lim) {
       const std::string msg = "time step dt = " + num(settings.dt) + " s exceeds " + num(settings.dt_fraction) +
-                              " x min(Rayleigh " + num(e.rayleigh) + " s, Hertz " + num(e.hertz) +
-                              " s at " + num(e.speed) + " m/s) = " + num(lim) + " s";
+                              " x min(Rayleigh " + num(e.rayleigh) + " s, Hertz " + num(e.hertz) + " s at " +
+                              num(e.speed) + " m/s) = " + num(lim) + " s";
       if (!settings.allow_large_dt) throw Error(msg + "; reduce dt (or set allow_large_dt = true to override)");
       dt_warning_ = "WARNING: " + msg + " -- allowed only because allow_large_dt = true; results may be unstable";
     }
@@ -265,8 +265,9 @@ void System::restore_from_checkpoint(RestartState state) {
   const std::size_t n = particles.size();
   auto bad = [](const std::string& what) { throw Error("checkpoint restore: " + what); };
   for (int a = 0; a < 3; ++a)
-    if (state.x_at_build[a].size() != n) bad("x_at_build has " + std::to_string(state.x_at_build[a].size()) +
-                                             " rows for " + std::to_string(n) + " particles");
+    if (state.x_at_build[a].size() != n)
+      bad("x_at_build has " + std::to_string(state.x_at_build[a].size()) + " rows for " + std::to_string(n) +
+          " particles");
   if (state.wall_at_build.size() != walls.size()) bad("wall_at_build does not match the walls");
   if (walls.size() > kMaxWalls) bad("at most 6 walls");
   for (std::size_t k = 0; k < pairs.size(); ++k)
@@ -288,8 +289,8 @@ void System::restore_from_checkpoint(RestartState state) {
   // Files written while the engine grouped the j-side outputs by particle hold them
   // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).
   const std::size_t np = pairs.size();
-  if (pairs.jslot.size() != np) bad("jslot has " + std::to_string(pairs.jslot.size()) + " rows for " +
-                                    std::to_string(np) + " pairs");
+  if (pairs.jslot.size() != np)
+    bad("jslot has " + std::to_string(pairs.jslot.size()) + " rows for " + std::to_string(np) + " pairs");
   bool identity = true;
   for (std::size_t k = 0; k < np; ++k) {
     if (pairs.jslot[k] >= np) bad("pair " + std::to_string(k) + ": jslot out of range");
@@ -364,13 +365,17 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 void System::compute_forces(bool setup_pass, bool then_kick) {
   const KernelParams kp = kernel_params(setup_pass);
   auto t0 = Clock::now();
-  if (settings.kernel == KernelFlavour::Simd) pair_forces_simd(particles, domain, materials, kp, pairs);
-  else pair_forces(particles, domain, materials, kp, pairs);
+  if (settings.kernel == KernelFlavour::Simd)
+    pair_forces_simd(particles, domain, materials, kp, pairs);
+  else
+    pair_forces(particles, domain, materials, kp, pairs);
   times.pair += since(t0);
   t0 = Clock::now();
   if (!walls.empty()) {
-    if (settings.kernel == KernelFlavour::Simd) wall_forces_simd(particles, walls, materials, kp, wall_contacts);
-    else wall_forces(particles, walls, materials, kp, wall_contacts);
+    if (settings.kernel == KernelFlavour::Simd)
+      wall_forces_simd(particles, walls, materials, kp, wall_contacts);
+    else
+      wall_forces(particles, walls, materials, kp, wall_contacts);
   }
   times.wall += since(t0);
   t0 = Clock::now();
@@ -557,8 +562,7 @@ void System::run(std::int64_t nsteps) {
 Vec3 System::pair_branch(std::size_t k) const {
   const auto i = pairs.i[k], j = pairs.j[k];
   Vec3 d;
-  for (int a = 0; a < 3; ++a)
-    d[a] = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * domain.length(a));
+  for (int a = 0; a < 3; ++a) d[a] = particles.x[a][i] - (particles.x[a][j] + pairs.image[a][k] * domain.length(a));
   return d;
 }
 

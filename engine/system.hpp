@@ -35,9 +35,9 @@ struct PhaseTimes {
 };
 
 struct Settings {
-  double dt = 1e-6;      // s
-  double skin = 0.0;     // m; 0 picks 0.5 r_min at set-up
-  Vec3 gravity{};        // m/s^2
+  double dt = 1e-6;   // s
+  double skin = 0.0;  // m; 0 picks 0.5 r_min at set-up
+  Vec3 gravity{};     // m/s^2
   HistoryLifetime lifetime = HistoryLifetime::Contact;
   RollingModel rolling = RollingModel::Epsd3;
   double rolling_stiffness = kDefaultRollingStiffness;  // K_r of EPSD3 (LIGGGHTS requires >= 1)
@@ -117,9 +117,9 @@ class System {
   Mat3 contact_stress(double volume = 0.0, bool include_walls = true) const;
   // Branch vector x_i - image(x_j) of listed pair k, formed as the kernels form it.
   Vec3 pair_branch(std::size_t k) const;
-  double kinetic_energy() const;     // translational, free particles
-  double rotational_energy() const;  // free particles
-  std::size_t contact_count() const;      // particle-particle contacts touching now
+  double kinetic_energy() const;      // translational, free particles
+  double rotational_energy() const;   // free particles
+  std::size_t contact_count() const;  // particle-particle contacts touching now
   std::size_t wall_contact_count() const;
   Vec3 total_momentum() const;
 
@@ -164,9 +164,9 @@ class System {
   double periodic_change_ = 0.0;  // sum |dL| since the last build
   double time_origin_ = 0.0;      // the clock (RestartState)
   std::int64_t step_origin_ = 0;
-  double clock_dt_ = -1.0;        // dt of the last step (< 0: none since construction or restore)
+  double clock_dt_ = -1.0;             // dt of the last step (< 0: none since construction or restore)
   std::vector<double> dtfm_, dtirot_;  // zero for glued and frozen particles
-  std::vector<std::uint32_t> glued_;  // indices of glued and frozen particles
+  std::vector<std::uint32_t> glued_;   // indices of glued and frozen particles
   // Per-particle contact ranges for the fixed-order force sums (build_adjacency).
   std::vector<std::uint32_t> istart_, jstart_, jadj_, wstart_, wadj_;
   KernelFeatures features_;

@@ -49,8 +49,8 @@ inline Normal hertz(const PairConstants& c, double reff, double meff, double del
 // `update` is false for a set-up re-evaluation (no increment, no projection).
 // Returns the tangential force on i; updates the spring s in place.   ~ 40 flops
 template <bool Damping = true>
-inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double gammat,
-                       double mu, double Fn, bool update) {
+inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double gammat, double mu, double Fn,
+                       bool update) {
   if (update) {
     s.x += vtr.x * dt;
     s.y += vtr.y * dt;
@@ -93,8 +93,8 @@ inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double 
 //   EPSD2: k_r = k_t R*^2, no dashpot.
 // Returns M: tau_i -= M, tau_j += M. Updates the stored torque Mh.   ~ 35 flops
 template <RollingModel R>
-inline Vec3 rolling(Vec3& Mh, Vec3 wr, Vec3 en, double dt, double kn, double kt, double reff,
-                    double Fn, double I_r, double mu_r, double eta_r, double K_r) {
+inline Vec3 rolling(Vec3& Mh, Vec3 wr, Vec3 en, double dt, double kn, double kt, double reff, double Fn, double I_r,
+                    double mu_r, double eta_r, double K_r) {
   const double wr_dot = wr.x * en.x + wr.y * en.y + wr.z * en.z;
   const Vec3 wt{wr.x - en.x * wr_dot, wr.y - en.y * wr_dot, wr.z - en.z * wr_dot};
   double kr;

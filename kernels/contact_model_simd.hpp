@@ -60,8 +60,7 @@ inline auto not_equal(const B& a, const B& b) {
 
 // model::hertz, lane-wise.   ~ 14 flops + 3 sqrt
 template <bool Damping, class B>
-inline NormalB<B> hertz(const PairConstantsB<B>& c, const B& reff, const B& meff, const B& deltan,
-                        const B& vn) {
+inline NormalB<B> hertz(const PairConstantsB<B>& c, const B& reff, const B& meff, const B& deltan, const B& vn) {
   const B sqrtval = xsimd::sqrt(reff * deltan);
   const B St = B(8.) * c.Geff * sqrtval;
   const B kn = B(4. / 3.) * c.Yeff * sqrtval;
@@ -109,8 +108,7 @@ inline Vec3B<B> tangential(Vec3B<B>& s, const Vec3B<B>& vtr, const Vec3B<B>& en,
     s.x = xsimd::select(rescale, flip_sign(Fc.x) / kt, s.x);
     s.y = xsimd::select(rescale, flip_sign(Fc.y) / kt, s.y);
     s.z = xsimd::select(rescale, flip_sign(Fc.z) / kt, s.z);
-    out = {xsimd::select(rescale, Fc.x, zero), xsimd::select(rescale, Fc.y, zero),
-           xsimd::select(rescale, Fc.z, zero)};
+    out = {xsimd::select(rescale, Fc.x, zero), xsimd::select(rescale, Fc.y, zero), xsimd::select(rescale, Fc.z, zero)};
   }
   // Sticking side: spring plus dashpot.
   if constexpr (Damping) {
@@ -129,9 +127,8 @@ inline Vec3B<B> tangential(Vec3B<B>& s, const Vec3B<B>& vtr, const Vec3B<B>& en,
 // model::rolling<R>, lane-wise. Returns M (tau_i -= M, tau_j += M); Mh receives the
 // torque the scalar code stores.   ~ 40 flops + 2 sqrt
 template <RollingModel R, class B>
-inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, double dt, const B& kn,
-                        const B& kt, const B& reff, const B& Fn, const B& I_r, const B& mu_r,
-                        const B& eta_r, double K_r) {
+inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, double dt, const B& kn, const B& kt,
+                        const B& reff, const B& Fn, const B& I_r, const B& mu_r, const B& eta_r, double K_r) {
   const B wr_dot = wr.x * en.x + wr.y * en.y + wr.z * en.z;
   const Vec3B<B> wt{wr.x - en.x * wr_dot, wr.y - en.y * wr_dot, wr.z - en.z * wr_dot};
   B kr;

@@ -56,13 +56,11 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
   if constexpr (Friction) {
     const Vec3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
     const double cri = radi - 0.5 * deltan, crj = radj - 0.5 * deltan;
-    const Vec3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv,
-                  (cri * wi.z + crj * wj.z) * rinv};
+    const Vec3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv, (cri * wi.z + crj * wj.z) * rinv};
     const Vec3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
                    vt.z - (d.y * wr.x - d.x * wr.y)};
     Vec3 s{pl.shear[0][k], pl.shear[1][k], pl.shear[2][k]};
-    const Vec3 Ft =
-        model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    const Vec3 Ft = model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
     pl.shear[0][k] = s.x;
     pl.shear[1][k] = s.y;
     pl.shear[2][k] = s.z;
@@ -78,8 +76,7 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     const double I_r = kRollingInertiaFactor * Ii * Ij / (Ii + Ij);
     const Vec3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
     Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
-    const Vec3 M =
-        model::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    const Vec3 M = model::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
     if (kp.update_history) {
       pl.roll[0][k] = Mh.x;
       pl.roll[1][k] = Mh.y;
@@ -138,8 +135,7 @@ inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, con
     const Vec3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
                    vt.z - (d.y * wr.x - d.x * wr.y)};
     Vec3 s{wl.shear[0][k], wl.shear[1][k], wl.shear[2][k]};
-    const Vec3 Ft =
-        model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    const Vec3 Ft = model::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
     for (int a = 0; a < 3; ++a) wl.shear[a][k] = s[a];
     F = F + Ft;
     const Vec3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};

@@ -11,18 +11,26 @@ template <class F>
 void dispatch_model(const KernelParams& kp, F&& f) {
   auto flags = [&]<RollingModel R>() {
     if (kp.friction) {
-      if (kp.damping) f.template operator()<R, true, true>();
-      else f.template operator()<R, true, false>();
+      if (kp.damping)
+        f.template operator()<R, true, true>();
+      else
+        f.template operator()<R, true, false>();
     } else {
-      if (kp.damping) f.template operator()<R, false, true>();
-      else f.template operator()<R, false, false>();
+      if (kp.damping)
+        f.template operator()<R, false, true>();
+      else
+        f.template operator()<R, false, false>();
     }
   };
   switch (kp.rolling) {
-    case RollingModel::None: return flags.template operator()<RollingModel::None>();
-    case RollingModel::Epsd: return flags.template operator()<RollingModel::Epsd>();
-    case RollingModel::Epsd2: return flags.template operator()<RollingModel::Epsd2>();
-    case RollingModel::Epsd3: return flags.template operator()<RollingModel::Epsd3>();
+    case RollingModel::None:
+      return flags.template operator()<RollingModel::None>();
+    case RollingModel::Epsd:
+      return flags.template operator()<RollingModel::Epsd>();
+    case RollingModel::Epsd2:
+      return flags.template operator()<RollingModel::Epsd2>();
+    case RollingModel::Epsd3:
+      return flags.template operator()<RollingModel::Epsd3>();
   }
 }
 

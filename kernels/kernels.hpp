@@ -49,19 +49,18 @@ struct KernelFeatures {
 };
 KernelFeatures kernel_features(const MaterialTable& mt);
 
-void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt,
-                 const KernelParams& kp, PairList& pl);
+void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl);
 
-void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                 const KernelParams& kp, WallContactList& wl);
+void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
+                 WallContactList& wl);
 
 // SIMD (xsimd) flavours of the same kernels; they agree with the scalar reference bit
 // for bit (tests/test_simd_kernels.cpp). The default build compiles them for three
 // x86-64 levels (SSE2, AVX2 + FMA, AVX-512) and runs the best one this CPU supports;
 // QS_NATIVE=ON builds one level, for the build machine. QS_SIMD (environment) or
 // select_simd_arch forces a level.
-void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt,
-                      const KernelParams& kp, PairList& pl);
+void pair_forces_simd(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
+                      PairList& pl);
 void wall_forces_simd(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
                       const KernelParams& kp, WallContactList& wl);
 

@@ -7,8 +7,7 @@ namespace qs {
 namespace {
 
 template <RollingModel R, bool Friction, bool Damping>
-void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-               PairList& pl) {
+void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
   const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
@@ -34,8 +33,7 @@ KernelFeatures kernel_features(const MaterialTable& mt) {
   return {friction, damping, rolling};
 }
 
-void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-                 PairList& pl) {
+void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { pair_loop<R, Fr, Da>(p, dom, mt, kp, pl); });
 }
 

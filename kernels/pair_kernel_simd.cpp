@@ -80,8 +80,8 @@ inline B gatherp(const double* pk, const PackedLanes& l, int field) {
 #if XSIMD_WITH_AVX512F
   return _mm512_mask_i64gather_pd(_mm512_setzero_pd(), 0xFF, l.b, pk + field, sizeof(double));
 #elif XSIMD_WITH_AVX2
-  return _mm256_mask_i64gather_pd(_mm256_setzero_pd(), pk + field, l.b,
-                                  _mm256_castsi256_pd(_mm256_set1_epi64x(-1)), sizeof(double));
+  return _mm256_mask_i64gather_pd(_mm256_setzero_pd(), pk + field, l.b, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)),
+                                  sizeof(double));
 #else
   alignas(kAlign) double buf[W];
   for (std::size_t q = 0; q < W; ++q) buf[q] = pk[l.idx[q] + field];
@@ -184,7 +184,7 @@ inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
   }
   const __m512i lo = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
   const __m512i hi = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
-  for (int h = 0; h < 2; ++h) {  // rows 0-3, rows 4-7
+  for (int h = 0; h < 2; ++h) {                                                         // rows 0-3, rows 4-7
     u[4 * h + 0] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 0], lo, t[4 * h + 2]);  // c0 | c4
     u[4 * h + 1] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 0], hi, t[4 * h + 2]);  // c2 | c6
     u[4 * h + 2] = _mm512_maskz_permutex2var_pd(0xFF, t[4 * h + 1], lo, t[4 * h + 3]);  // c1 | c5
@@ -262,7 +262,7 @@ const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
   const std::size_t n = p.size();
   if (n > buf.capacity) {
     ::operator delete[](buf.data, std::align_val_t{64});
-    buf.data = static_cast<double*>(::operator new[](n * kPackStride * sizeof(double), std::align_val_t{64}));
+    buf.data = static_cast<double*>(::operator new[](n* kPackStride * sizeof(double), std::align_val_t{64}));
     buf.capacity = n;
   }
   double* pk = buf.data;
@@ -342,8 +342,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
     std::int64_t ti, tj;
     std::memcpy(&ti, ri + kPtype, sizeof ti);
     std::memcpy(&tj, rj + kPtype, sizeof tj);
-    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(ti) * nt +
-                                                             static_cast<std::size_t>(tj));
+    lc.idx[l] =
+        kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(ti) * nt + static_cast<std::size_t>(tj));
     glued_i |= static_cast<unsigned>(ri[kPglued] != 0.0) << l;
     glued_j |= static_cast<unsigned>(rj[kPglued] != 0.0) << l;
   }
@@ -379,13 +379,10 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   if constexpr (Friction) {
     const V3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
     const B cri = radi - B(0.5) * deltan, crj = radj - B(0.5) * deltan;
-    const V3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv,
-                (cri * wi.z + crj * wj.z) * rinv};
-    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
-                 vt.z - (d.y * wr.x - d.x * wr.y)};
+    const V3 wr{(cri * wi.x + crj * wj.x) * rinv, (cri * wi.y + crj * wj.y) * rinv, (cri * wi.z + crj * wj.z) * rinv};
+    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x), vt.z - (d.y * wr.x - d.x * wr.y)};
     V3 s = s_old;
-    const V3 Ft =
-        model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    const V3 Ft = model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
     store3(pl.shear, k, select3(closed, s, shear_open));
     F.x = F.x + Ft.x;
     F.y = F.y + Ft.y;
@@ -421,8 +418,7 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
 constexpr std::int64_t kRecordPrefetch = 2;  // batches ahead
 
 template <RollingModel R, bool Friction, bool Damping, bool Stream>
-void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-               PairList& pl) {
+void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
   const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
@@ -431,28 +427,28 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
   const double* pk = pack_particles(p, kp.parallel_min);
   // Contacts are independent: any thread count gives the same bits.
-#pragma omp parallel if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
+#pragma omp parallel if (nb * static_cast <std::int64_t>(W) > kp.parallel_min)
   {
 #pragma omp for schedule(static) nowait
-  for (std::int64_t b = 0; b < nb; ++b) {
-    // The partners' records are scattered (neighbours in space, near but not next in
-    // memory): fetch those of the batch after next now, so that their loads do not
-    // stall. (-17% of the run time at N = 59319, none at 2197 where they are cached;
-    // the i records stream and the hardware prefetches them.) No effect on values.
-    if (b + kRecordPrefetch < nb) {
-      const std::uint32_t* jn = pl.j.data() + static_cast<std::size_t>(b + kRecordPrefetch) * W;
-      for (std::size_t l = 0; l < W; ++l) {
-        const double* r = pk + kPackStride * static_cast<std::size_t>(jn[l]);
-        __builtin_prefetch(r);
-        __builtin_prefetch(r + 8);
+    for (std::int64_t b = 0; b < nb; ++b) {
+      // The partners' records are scattered (neighbours in space, near but not next in
+      // memory): fetch those of the batch after next now, so that their loads do not
+      // stall. (-17% of the run time at N = 59319, none at 2197 where they are cached;
+      // the i records stream and the hardware prefetches them.) No effect on values.
+      if (b + kRecordPrefetch < nb) {
+        const std::uint32_t* jn = pl.j.data() + static_cast<std::size_t>(b + kRecordPrefetch) * W;
+        for (std::size_t l = 0; l < W; ++l) {
+          const double* r = pk + kPackStride * static_cast<std::size_t>(jn[l]);
+          __builtin_prefetch(r);
+          __builtin_prefetch(r + 8);
+        }
       }
+      pair_batch<R, Friction, Damping, Stream>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
     }
-    pair_batch<R, Friction, Damping, Stream>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
-  }
 #if XSIMD_WITH_AVX512F
-  // Non-temporal stores are weakly ordered: make this thread's visible before the
-  // region's closing barrier (the force sums read them).
-  if constexpr (Stream) _mm_sfence();
+    // Non-temporal stores are weakly ordered: make this thread's visible before the
+    // region's closing barrier (the force sums read them).
+    if constexpr (Stream) _mm_sfence();
 #endif
   }
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
@@ -466,8 +462,8 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
 // Contacts k .. k+W-1: wall_contact lane-wise. The wall's data (axis, side, position,
 // velocity, material) are per lane, read in a scalar pass; particle state is gathered.
 template <RollingModel R, bool Friction, bool Damping>
-inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const PairConstants* pc,
-                       std::size_t nt, const KernelParams& kp, double K_r, WallContactList& wl, std::size_t k) {
+inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const PairConstants* pc, std::size_t nt,
+                       const KernelParams& kp, double K_r, WallContactList& wl, std::size_t k) {
   const double dt = kp.dt;
   const B zero(0.0);
   const V3 zero3{zero, zero, zero};
@@ -479,8 +475,8 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
     const Wall& w = walls[wl.wall[k + l]];
     const std::uint32_t i = wl.i[k + l];
     li.idx[l] = i;
-    lc.idx[l] = kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt +
-                                                             static_cast<std::size_t>(w.type));
+    lc.idx[l] = kConstantsStride *
+                static_cast<std::int64_t>(static_cast<std::size_t>(p.type[i]) * nt + static_cast<std::size_t>(w.type));
     xa[l] = p.x[static_cast<std::size_t>(w.axis)][i];
     pos[l] = w.position;
     sign[l] = w.normal_sign();
@@ -495,7 +491,7 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
   const B bxa = B::load_aligned(xa), bpos = B::load_aligned(pos);
   const B dist = xsimd::select(mask_from_bits(upper), bpos - bxa, bxa - bpos);
   const BB closed = !(dist > radi);  // walls touch at zero overlap already
-  if (!xsimd::any(closed)) {  // wall history is always reset when open
+  if (!xsimd::any(closed)) {         // wall history is always reset when open
     for (std::size_t l = 0; l < W; ++l) wl.touching[k + l] = 0;
     store3(wl.shear, k, zero3);
     store3(wl.roll, k, zero3);
@@ -528,11 +524,9 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
   V3 ti = zero3;
   if constexpr (Friction) {
     const V3 vt{vr.x - vn * en.x, vr.y - vn * en.y, vr.z - vn * en.z};
-    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x),
-                 vt.z - (d.y * wr.x - d.x * wr.y)};
+    const V3 vtr{vt.x - (d.z * wr.y - d.y * wr.z), vt.y - (d.x * wr.z - d.z * wr.x), vt.z - (d.y * wr.x - d.x * wr.y)};
     V3 s = load3(wl.shear, k);
-    const V3 Ft =
-        model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
+    const V3 Ft = model::simd::tangential<Damping>(s, vtr, en, dt, nm.kt, nm.gammat, c.mu, nm.Fn, kp.update_history);
     store3(wl.shear, k, select3(closed, s, zero3));
     F = {F.x + Ft.x, F.y + Ft.y, F.z + Ft.z};
     const V3 tor{en.y * Ft.z - en.z * Ft.y, en.z * Ft.x - en.x * Ft.z, en.x * Ft.y - en.y * Ft.x};
@@ -557,30 +551,31 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
 }
 
 template <RollingModel R, bool Friction, bool Damping>
-void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-               const KernelParams& kp, WallContactList& wl) {
+void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
+               WallContactList& wl) {
   const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = wl.size();
   const std::int64_t nb = static_cast<std::int64_t>(n / W);
-#pragma omp parallel for schedule(static) if (nb * static_cast<std::int64_t>(W) > kp.parallel_min)
+#pragma omp parallel for schedule(static) if (nb * static_cast <std::int64_t>(W) > kp.parallel_min)
   for (std::int64_t b = 0; b < nb; ++b)
     wall_batch<R, Friction, Damping>(p, walls, pc, nt, kp, K_r, wl, static_cast<std::size_t>(b) * W);
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     detail::wall_contact<R, Friction, Damping>(p, walls, mt, kp, K_r, wl, k);
 }
 
-void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp,
-                 PairList& pl) {
+void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() {
-    if (kp.stream_jside) pair_loop<R, Fr, Da, true>(p, dom, mt, kp, pl);
-    else pair_loop<R, Fr, Da, false>(p, dom, mt, kp, pl);
+    if (kp.stream_jside)
+      pair_loop<R, Fr, Da, true>(p, dom, mt, kp, pl);
+    else
+      pair_loop<R, Fr, Da, false>(p, dom, mt, kp, pl);
   });
 }
 
-void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                 const KernelParams& kp, WallContactList& wl) {
+void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
+                 WallContactList& wl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { wall_loop<R, Fr, Da>(p, walls, mt, kp, wl); });
 }
 

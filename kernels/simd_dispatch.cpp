@@ -8,9 +8,9 @@
 #include "state/error.hpp"
 
 // The levels built in (kernels/CMakeLists.txt defines QS_SIMD_LEVEL_<name>).
-#define QS_DECLARE_LEVEL(level) \
+#define QS_DECLARE_LEVEL(level)     \
   namespace qs::simd_level::level { \
-  SimdKernels kernels(); \
+  SimdKernels kernels();            \
   }
 #ifdef QS_SIMD_LEVEL_native
 QS_DECLARE_LEVEL(native)

@@ -7,8 +7,8 @@ namespace qs {
 namespace {
 
 template <RollingModel R, bool Friction, bool Damping>
-void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-               const KernelParams& kp, WallContactList& wl) {
+void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
+               WallContactList& wl) {
   const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
   const std::int64_t n = static_cast<std::int64_t>(wl.size());
 #pragma omp parallel for schedule(static) if (n > kp.parallel_min)
@@ -18,8 +18,8 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
 
 }  // namespace
 
-void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt,
-                 const KernelParams& kp, WallContactList& wl) {
+void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
+                 WallContactList& wl) {
   detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { wall_loop<R, Fr, Da>(p, walls, mt, kp, wl); });
 }
 

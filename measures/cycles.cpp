@@ -46,7 +46,7 @@ double CycleCounter::add(double gamma_in, int dir_in) {
   }
   const double pos = static_cast<double>(r);
   if (prev_dir_ != 0 && d != 0 && d != prev_dir_) {  // reversal between rows r-1 and r
-    const bool positive = prev_dir_ > 0;               // was moving +x: positive amplitude
+    const bool positive = prev_dir_ > 0;             // was moving +x: positive amplitude
     const double extreme = positive ? std::max(prev_gamma_, g) : std::min(prev_gamma_, g);
     const double at = (extreme == g) ? pos : pos - 1.0;
     quarter_ = next_index(quarter_, positive ? 1 : 3);
@@ -82,10 +82,14 @@ double CycleCounter::add(double gamma_in, int dir_in) {
 namespace {
 const char* kind_name(CycleEvent::Kind k) {
   switch (k) {
-    case CycleEvent::Kind::Start: return "start";
-    case CycleEvent::Kind::PositiveAmplitude: return "pos";
-    case CycleEvent::Kind::Zero: return "zero";
-    case CycleEvent::Kind::NegativeAmplitude: return "neg";
+    case CycleEvent::Kind::Start:
+      return "start";
+    case CycleEvent::Kind::PositiveAmplitude:
+      return "pos";
+    case CycleEvent::Kind::Zero:
+      return "zero";
+    case CycleEvent::Kind::NegativeAmplitude:
+      return "neg";
   }
   return "?";
 }
@@ -119,7 +123,8 @@ CycleCounter CycleCounter::load(const std::map<std::string, std::string>& st) {
     const std::string& s = get(key);
     char* end = nullptr;
     const double v = std::strtod(s.c_str(), &end);
-    if (s.empty() || *end != '\0') throw Error(std::string("cycle counter state: 'cycles.") + key + "' = '" + s + "' is not a number");
+    if (s.empty() || *end != '\0')
+      throw Error(std::string("cycle counter state: 'cycles.") + key + "' = '" + s + "' is not a number");
     return v;
   };
   auto integer = [&](const char* key) {
@@ -147,11 +152,16 @@ CycleCounter CycleCounter::load(const std::map<std::string, std::string>& st) {
     if (std::sscanf(ev.substr(at, end - at).c_str(), "%15s %lf %lf %lf", kind, &e.position, &e.gamma, &e.mark) != 4)
       throw Error("cycle counter state: malformed event '" + ev.substr(at, end - at) + "'");
     const std::string k = kind;
-    if (k == "start") e.kind = CycleEvent::Kind::Start;
-    else if (k == "pos") e.kind = CycleEvent::Kind::PositiveAmplitude;
-    else if (k == "zero") e.kind = CycleEvent::Kind::Zero;
-    else if (k == "neg") e.kind = CycleEvent::Kind::NegativeAmplitude;
-    else throw Error("cycle counter state: unknown event kind '" + k + "'");
+    if (k == "start")
+      e.kind = CycleEvent::Kind::Start;
+    else if (k == "pos")
+      e.kind = CycleEvent::Kind::PositiveAmplitude;
+    else if (k == "zero")
+      e.kind = CycleEvent::Kind::Zero;
+    else if (k == "neg")
+      e.kind = CycleEvent::Kind::NegativeAmplitude;
+    else
+      throw Error("cycle counter state: unknown event kind '" + k + "'");
     c.events_.push_back(e);
     at = end + 1;
   }
@@ -161,7 +171,8 @@ CycleCounter CycleCounter::load(const std::map<std::string, std::string>& st) {
 namespace {
 void check_sizes(std::size_t a, std::size_t b, const char* what) {
   if (a != b)
-    throw Error(std::string(what) + ": gamma has " + std::to_string(a) + " rows but direction has " + std::to_string(b));
+    throw Error(std::string(what) + ": gamma has " + std::to_string(a) + " rows but direction has " +
+                std::to_string(b));
 }
 }  // namespace
 
@@ -208,8 +219,9 @@ std::vector<CyclePeak> cycle_peaks(const std::vector<double>& gamma, const std::
     peaks[static_cast<std::size_t>(k)].gamma_min = std::min(peaks[static_cast<std::size_t>(k)].gamma_min, gamma[r]);
   }
   // A cycle that held no row (a jump over a whole cycle) has no peaks.
-  peaks.erase(std::remove_if(peaks.begin(), peaks.end(), [](const CyclePeak& p) { return !std::isfinite(p.gamma_max); }),
-              peaks.end());
+  peaks.erase(
+      std::remove_if(peaks.begin(), peaks.end(), [](const CyclePeak& p) { return !std::isfinite(p.gamma_max); }),
+      peaks.end());
   return peaks;
 }
 

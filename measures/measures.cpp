@@ -100,7 +100,8 @@ StressParts stress_parts(const System& sys, double volume, bool include_walls) {
 double solid_volume(const Particles& p, bool include_glued) {
   double v = 0.0;
   for (std::size_t i = 0; i < p.size(); ++i)
-    if (include_glued || p.glue[i] == kFree) v += 4.0 / 3.0 * std::numbers::pi * p.radius[i] * p.radius[i] * p.radius[i];
+    if (include_glued || p.glue[i] == kFree)
+      v += 4.0 / 3.0 * std::numbers::pi * p.radius[i] * p.radius[i] * p.radius[i];
   return v;
 }
 
@@ -173,7 +174,8 @@ Fabric fabric(const std::vector<Vec3>& normals) {
   if (normals.empty()) return f;
   for (std::size_t k = 0; k < normals.size(); ++k) {
     const double len = norm(normals[k]);
-    if (!(len > 0.0) || !std::isfinite(len)) throw Error("fabric: contact normal " + std::to_string(k) + " has no direction");
+    if (!(len > 0.0) || !std::isfinite(len))
+      throw Error("fabric: contact normal " + std::to_string(k) + " has no direction");
     const Vec3 n = (1.0 / len) * normals[k];
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) f.phi[a][b] += n[a] * n[b];

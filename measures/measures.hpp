@@ -22,8 +22,8 @@ inline constexpr double kEMax = 0.669, kEMin = 0.510;
 // ---- stress (paper eq. 5: sigma = (1/V) sum l (x) f; compression positive) ----------
 
 struct StressSummary {
-  double p = 0;    // tr(sigma) / 3
-  double q = 0;    // sqrt(3/2 s:s), s the deviator of the symmetric part of sigma
+  double p = 0;  // tr(sigma) / 3
+  double q = 0;  // sqrt(3/2 s:s), s the deviator of the symmetric part of sigma
   // Shear stress in the sense of the top wall's motion: -sigma_xz (row x, column z; not
   // symmetrised). With compression positive, sigma_xz < 0 while the top wall drags the
   // specimen in +x (contact normals align with the compressive (1, 0, -1) direction),
@@ -74,10 +74,10 @@ double relative_density(double e, double e_max = kEMax, double e_min = kEMin);
 inline constexpr double kCoreMargin = 2.0;  // mean diameters at each wall
 struct CoreMeasures {
   bool defined = false;
-  double margin = kNaN;          // mean diameters
-  double lo = kNaN, hi = kNaN;   // z bounds of the slab (m)
+  double margin = kNaN;         // mean diameters
+  double lo = kNaN, hi = kNaN;  // z bounds of the slab (m)
   double volume = kNaN, solid_volume = kNaN, e = kNaN;
-  std::size_t n_particles = 0;   // counted particles with their centre in the slab
+  std::size_t n_particles = 0;  // counted particles with their centre in the slab
   std::size_t n_p0 = 0, n_p1 = 0;
   double z_m = kNaN;
   double a_c = kNaN;
@@ -93,12 +93,12 @@ double sphere_slab_volume(double z, double r, double a, double b);
 // free particle's contacts with them are left out of its count (so a free particle
 // touching only the glued layer is a rattler). Wall contacts are not counted.
 struct Coordination {
-  std::size_t n_particles = 0;  // N_p
-  std::size_t n_contacts = 0;   // N_c
+  std::size_t n_particles = 0;     // N_p
+  std::size_t n_contacts = 0;      // N_c
   std::size_t n_p0 = 0, n_p1 = 0;  // counted particles with 0 and 1 counted contacts
-  std::size_t n_excluded = 0;   // glued and frozen particles left out
-  double z_m = kNaN;            // (2 N_c - N_p1) / (N_p - N_p0 - N_p1); NaN if no denominator
-  double z = kNaN;              // 2 N_c / N_p
+  std::size_t n_excluded = 0;      // glued and frozen particles left out
+  double z_m = kNaN;               // (2 N_c - N_p1) / (N_p - N_p0 - N_p1); NaN if no denominator
+  double z = kNaN;                 // 2 N_c / N_p
   std::size_t rattlers() const { return n_p0 + n_p1; }
 };
 // From the number of counted contacts of each counted particle (N_c = sum / 2).
@@ -109,8 +109,8 @@ Coordination coordination(const System& sys);
 
 struct Fabric {
   std::size_t n_contacts = 0;
-  Mat3 phi{};  // (1/N_c) sum n (x) n
-  Mat3 a{};    // (15/2) (phi - I/3)
+  Mat3 phi{};         // (1/N_c) sum n (x) n
+  Mat3 a{};           // (15/2) (phi - I/3)
   double a_c = kNaN;  // sqrt(3/2 a:a)
   // Principal values of a, descending, and their unit directions (directions[k] belongs
   // to principal[k]; phi has the same directions, values 2/15 a_k + 1/3). Eigen.
@@ -161,7 +161,7 @@ class CycleCounter {
  public:
   explicit CycleCounter(double first_amplitude = 0.0) : first_amplitude_(first_amplitude) {}
   double add(double gamma, int direction);
-  double count() const { return live_; }       // value returned by the last add()
+  double count() const { return live_; }  // value returned by the last add()
   std::size_t rows() const { return rows_; }
   const std::vector<CycleEvent>& events() const { return events_; }
   // Every field as text key/value pairs (numbers round-trip exactly), for checkpoints.
@@ -172,11 +172,11 @@ class CycleCounter {
   void push_event(CycleEvent::Kind k, double position, double gamma);
   double first_amplitude_ = 0;
   std::size_t rows_ = 0;
-  int sign_ = 0;        // +1, or -1 when mirrored; fixed by the first nonzero direction
-  int quarter_ = 0;     // events passed: the current segment starts at mark quarter_/4
-  double prev_gamma_ = 0;  // mirrored
-  int prev_dir_ = 0;       // mirrored
-  double seg_gamma_ = 0;   // mirrored strain at the segment's start event
+  int sign_ = 0;                                // +1, or -1 when mirrored; fixed by the first nonzero direction
+  int quarter_ = 0;                             // events passed: the current segment starts at mark quarter_/4
+  double prev_gamma_ = 0;                       // mirrored
+  int prev_dir_ = 0;                            // mirrored
+  double seg_gamma_ = 0;                        // mirrored strain at the segment's start event
   double last_pos_amp_ = 0, last_neg_amp_ = 0;  // mirrored, 0 if none yet
   double live_ = 0;
   std::vector<CycleEvent> events_;  // gamma not mirrored
@@ -204,11 +204,11 @@ struct LiquefactionCriteria {
 };
 struct InitialLiquefaction {
   bool reached = false;
-  std::size_t row = 0;       // first row meeting a criterion
-  double fraction = 0;       // crossing at row - 1 + fraction (linear in r_u or p between rows)
-  double n_il = kNaN;        // cycle count at the crossing (linear between the two rows)
-  double time = kNaN;        // s, at the crossing
-  std::string criterion;     // "r_u" or "p" (the one crossed first)
+  std::size_t row = 0;    // first row meeting a criterion
+  double fraction = 0;    // crossing at row - 1 + fraction (linear in r_u or p between rows)
+  double n_il = kNaN;     // cycle count at the crossing (linear between the two rows)
+  double time = kNaN;     // s, at the crossing
+  std::string criterion;  // "r_u" or "p" (the one crossed first)
 };
 InitialLiquefaction initial_liquefaction(const std::vector<double>& r_u, const std::vector<double>& p,
                                          const std::vector<double>& cycles, const std::vector<double>& time,
@@ -222,7 +222,7 @@ InitialLiquefaction initial_liquefaction(const std::vector<double>& r_u, const s
 struct Instability {
   bool found = false;
   enum class Kind { None, StrainReversal, RunEnded } kind = Kind::None;
-  double cycle = kNaN;        // cycle count at the start of that half-cycle
+  double cycle = kNaN;  // cycle count at the start of that half-cycle
   std::size_t row_start = 0, row_end = 0;
   double tau_peak_ratio = kNaN;  // peak tau (signed with the loading) / tau_amp
 };

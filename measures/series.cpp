@@ -45,5 +45,4 @@ void ShearSeries::check() const {
                   std::to_string(direction[r]) + ", must be +1, -1 or 0");
 }
 
-
 }  // namespace qs::analysis

@@ -11,15 +11,14 @@
 
 namespace qs::analysis {
 
-
 struct ShearSeries {
-  std::string sample;  // e.g. "PA-D"
+  std::string sample;                                     // e.g. "PA-D"
   double p0 = 0, tau_amp = 0, gamma_dot = 0, height = 0;  // Pa, Pa, 1/s, m (h = wall gap)
-  double stress_volume = 0;  // m^3 of the stress rows (0: not recorded; older series)
+  double stress_volume = 0;                               // m^3 of the stress rows (0: not recorded; older series)
   std::vector<std::int64_t> step;
   std::vector<double> time, gamma, tau, p, q, r_u, cycle, z_m;  // s, -, Pa, Pa, Pa, -, cycles, -
-  std::vector<std::array<double, 9>> sigma;  // full stress tensor, row-major, Pa
-  std::vector<std::int8_t> direction;        // +1 / -1: top-wall direction at the row
+  std::vector<std::array<double, 9>> sigma;                     // full stress tensor, row-major, Pa
+  std::vector<std::int8_t> direction;                           // +1 / -1: top-wall direction at the row
 
   double csr() const { return p0 > 0 ? tau_amp / p0 : 0.0; }
   std::size_t size() const { return step.size(); }
@@ -34,6 +33,5 @@ struct ShearSeries {
   // direction that is not +1/-1 (0 allowed: not moving).
   void check() const;
 };
-
 
 }  // namespace qs::analysis

@@ -61,8 +61,10 @@ void run_kernel(benchmark::State& state, bool simd) {
   // Keep the mix: the history is not stored, the rest of the work is the same.
   kp.update_history = mix == Sticking;
   for (auto _ : state) {
-    if (simd) qs::pair_forces_simd(s.particles, s.domain, s.materials, kp, pl);
-    else qs::pair_forces(s.particles, s.domain, s.materials, kp, pl);
+    if (simd)
+      qs::pair_forces_simd(s.particles, s.domain, s.materials, kp, pl);
+    else
+      qs::pair_forces(s.particles, s.domain, s.materials, kp, pl);
     benchmark::ClobberMemory();
   }
   const double touching = static_cast<double>(s.contact_count());
@@ -71,7 +73,8 @@ void run_kernel(benchmark::State& state, bool simd) {
       benchmark::Counter(listed, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
   state.counters["ns_per_contact"] =
       benchmark::Counter(touching, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
-  state.counters["flops"] = benchmark::Counter(touching * kFlopsPerContact, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["flops"] =
+      benchmark::Counter(touching * kFlopsPerContact, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["listed_pairs"] = listed;
   state.counters["touching"] = touching;
   state.counters["simd_width"] = simd ? static_cast<double>(qs::simd_width()) : 1.0;

@@ -64,7 +64,8 @@ std::vector<double> f65_diameters(std::size_t n) {
   double acc = 0;
   for (int c = 0; c < classes; ++c) {
     acc += num[static_cast<std::size_t>(c)] / tot;
-    const std::size_t upto = (c == classes - 1) ? n : static_cast<std::size_t>(std::llround(acc * static_cast<double>(n)));
+    const std::size_t upto =
+        (c == classes - 1) ? n : static_cast<std::size_t>(std::llround(acc * static_cast<double>(n)));
     while (d.size() < upto) d.push_back(dc[static_cast<std::size_t>(c)]);
   }
   return d;
@@ -90,7 +91,8 @@ int prepare(std::size_t n, const std::string& out) {
   std::shuffle(sites.begin(), sites.end(), rng);
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t c = sites[k];
-    const qs::Vec3 x{(c % side + 0.5) * spacing, ((c / side) % side + 0.5) * spacing, (c / (side * side) + 0.5) * spacing};
+    const qs::Vec3 x{(c % side + 0.5) * spacing, ((c / side) % side + 0.5) * spacing,
+                     (c / (side * side) + 0.5) * spacing};
     s.particles.add(static_cast<std::int64_t>(k + 1), 0, 0.5 * d[k], 2650 * mscale, x);
   }
   // Preparation friction mu_1 = 0.1 (as PA-D), then the paper's 0.5 in the result.
@@ -168,13 +170,14 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
   }
   std::sort(sps.begin(), sps.end());
   const double med = sps[sps.size() / 2];
-  fmt::print("{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
-             "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
-             "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
-             "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}]}}\n",
-             n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
-             1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
-             phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "));
+  fmt::print(
+      "{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
+      "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
+      "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
+      "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}]}}\n",
+      n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
+      1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
+      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "));
   return 0;
 }
 
@@ -195,7 +198,8 @@ qs::System replicate(const qs::System& base, int k) {
   qs::System s = paper_system(1.0);
   s.domain = base.domain;
   const double L[3] = {base.domain.length(0), base.domain.length(1), base.domain.length(2)};
-  for (int a = 0; a < 3; ++a) s.domain.hi[static_cast<std::size_t>(a)] = s.domain.lo[static_cast<std::size_t>(a)] + k * L[a];
+  for (int a = 0; a < 3; ++a)
+    s.domain.hi[static_cast<std::size_t>(a)] = s.domain.lo[static_cast<std::size_t>(a)] + k * L[a];
   const auto& p = base.particles;
   std::int64_t id = 1;
   for (int cz = 0; cz < k; ++cz)
@@ -223,8 +227,9 @@ int scale(const std::string& state, int threads, std::vector<int> copies) {
   // Timing the small sizes over many more steps instead lets them relax away from the
   // loaded state (fewer contacts) while the large ones do not.
   constexpr std::int64_t kWindow = 20;
-  fmt::print("| N | timed steps | ns per particle-step | relative to the first row | memory per particle (bytes) | "
-             "contacts per particle | pair / gather / integrate / neighbour ns |\n");
+  fmt::print(
+      "| N | timed steps | ns per particle-step | relative to the first row | memory per particle (bytes) | "
+      "contacts per particle | pair / gather / integrate / neighbour ns |\n");
   fmt::print("|---|---|---|---|---|---|---|\n");
   std::string json = "[";
   double first = 0;
@@ -255,15 +260,17 @@ int scale(const std::string& state, int threads, std::vector<int> copies) {
     std::sort(ns.begin(), ns.end());
     const double med = ns[ns.size() / 2];
     if (first == 0) first = med;
-    const double per = 1e9 / (static_cast<double>(reps) * n * static_cast<double>(kWindow));  // s -> ns per particle-step
+    const double per =
+        1e9 / (static_cast<double>(reps) * n * static_cast<double>(kWindow));  // s -> ns per particle-step
     fmt::print("| {} | {} x {} | {:.2f} | {:.2f} | {:.0f} | {:.3f} | {:.1f} / {:.1f} / {:.1f} / {:.1f} |\n",
                warm.particles.size(), reps, kWindow, med, med / first, mem, z, sum.pair * per, sum.gather * per,
                sum.integrate * per, sum.neighbor * per);
-    json += fmt::format("{}{{\"particles\": {}, \"steps\": {}, \"repetitions\": {}, \"ns_per_particle_step\": {:.4g}, "
-                        "\"relative\": {:.4g}, \"bytes_per_particle\": {:.0f}, \"contacts_per_particle\": {:.4f}, "
-                        "\"pair_ns\": {:.4g}, \"gather_ns\": {:.4g}, \"integrate_ns\": {:.4g}, \"neighbor_ns\": {:.4g}}}",
-                        json.size() > 1 ? ", " : "", warm.particles.size(), kWindow, reps, med, med / first, mem, z,
-                        sum.pair * per, sum.gather * per, sum.integrate * per, sum.neighbor * per);
+    json += fmt::format(
+        "{}{{\"particles\": {}, \"steps\": {}, \"repetitions\": {}, \"ns_per_particle_step\": {:.4g}, "
+        "\"relative\": {:.4g}, \"bytes_per_particle\": {:.0f}, \"contacts_per_particle\": {:.4f}, "
+        "\"pair_ns\": {:.4g}, \"gather_ns\": {:.4g}, \"integrate_ns\": {:.4g}, \"neighbor_ns\": {:.4g}}}",
+        json.size() > 1 ? ", " : "", warm.particles.size(), kWindow, reps, med, med / first, mem, z, sum.pair * per,
+        sum.gather * per, sum.integrate * per, sum.neighbor * per);
   }
   json += "]";
   fmt::print("JSON {}\n", json);
@@ -283,7 +290,8 @@ int features(const std::string& state, std::int64_t steps, int threads) {
                         {"mu = 0, light kernel (no tangential history)", {0.8, 0.0, 0.1, 0.3}, true},
                         {"e = 1, light kernel (no dashpots)", {1.0, 0.5, 0.1, 0.3}, true},
                         {"mu = mu_r = 0, e = 1 (Hertz only)", {1.0, 0.0, 0.0, 0.3}, true}};
-  fmt::print("| scene | steps/s (median of 3) | pair kernel ns per listed pair | relative to full |\n|---|---|---|---|\n");
+  fmt::print(
+      "| scene | steps/s (median of 3) | pair kernel ns per listed pair | relative to full |\n|---|---|---|---|\n");
   double full = 0;
   for (const auto& c : cases) {
     std::vector<double> sps;
@@ -296,7 +304,8 @@ int features(const std::string& state, std::int64_t steps, int threads) {
       s.times = {};
       const auto t0 = std::chrono::steady_clock::now();
       s.run(steps);
-      sps.push_back(static_cast<double>(steps) / std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      sps.push_back(static_cast<double>(steps) /
+                    std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
       pair_ns = 1e9 * s.times.pair / (static_cast<double>(steps) * static_cast<double>(s.pairs.size()));
     }
     std::sort(sps.begin(), sps.end());
@@ -382,12 +391,13 @@ void write_lammps(const qs::System& s, const std::string& dir, std::int64_t step
   auto out = fmt::output_file((std::filesystem::path(dir) / "in.lammps").string());
   out.print("# LAMMPS input written by qs_bench export: the same state ({}), dt, skin and steps as in.lmp.\n",
             data_file);
-  out.print("# Model mapping (perf/qs_bench.cpp, write_lammps): LIGGGHTS e = {} -> tsuji e_L = {:.10g} (same normal\n"
-            "# dashpot); x_gamma_t = {:.10g} (same tangential dashpot); EPSD3 K_r = {}, mu_r = {}, eta_r = {} ->\n"
-            "# sds k_roll = {:.6g} N/m, gamma_roll = {:.6g} kg/s, the medians of the per-contact equivalents over\n"
-            "# {} touching contacts (k_roll from {:.4g} to {:.4g} N/m).\n",
-            c.restitution, e_l, x_gamma_t, Kr, c.rolling_friction, c.rolling_damping, kroll, groll, k_roll.size(),
-            *std::min_element(k_roll.begin(), k_roll.end()), *std::max_element(k_roll.begin(), k_roll.end()));
+  out.print(
+      "# Model mapping (perf/qs_bench.cpp, write_lammps): LIGGGHTS e = {} -> tsuji e_L = {:.10g} (same normal\n"
+      "# dashpot); x_gamma_t = {:.10g} (same tangential dashpot); EPSD3 K_r = {}, mu_r = {}, eta_r = {} ->\n"
+      "# sds k_roll = {:.6g} N/m, gamma_roll = {:.6g} kg/s, the medians of the per-contact equivalents over\n"
+      "# {} touching contacts (k_roll from {:.4g} to {:.4g} N/m).\n",
+      c.restitution, e_l, x_gamma_t, Kr, c.rolling_friction, c.rolling_damping, kroll, groll, k_roll.size(),
+      *std::min_element(k_roll.begin(), k_roll.end()), *std::max_element(k_roll.begin(), k_roll.end()));
   out.print("units si\natom_style sphere\n");
   out.print("boundary {} {} {}\n", s.domain.periodic[0] ? "p" : "f", s.domain.periodic[1] ? "p" : "f",
             s.domain.periodic[2] ? "p" : "f");
@@ -396,9 +406,11 @@ void write_lammps(const qs::System& s, const std::string& dir, std::int64_t step
   out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", s.settings.skin);
   out.print("variable e_tsuji index {:.17g}\n", e_l);
   out.print("pair_style granular\n");
-  out.print("pair_coeff * * hertz/material {:.17g} ${{e_tsuji}} {:.17g} damping tsuji tangential mindlin NULL {:.17g} {:.17g} "
-            "rolling sds {:.17g} {:.17g} {:.17g}\n",
-            m.youngs_modulus, m.poisson_ratio, x_gamma_t, c.friction, kroll, groll, c.rolling_friction);
+  out.print(
+      "pair_coeff * * hertz/material {:.17g} ${{e_tsuji}} {:.17g} damping tsuji tangential mindlin NULL {:.17g} "
+      "{:.17g} "
+      "rolling sds {:.17g} {:.17g} {:.17g}\n",
+      m.youngs_modulus, m.poisson_ratio, x_gamma_t, c.friction, kroll, groll, c.rolling_friction);
   out.print("timestep {:.17g}\n", s.settings.dt);
   out.print("fix integr all nve/sphere\n");
   out.print("compute pv all pressure NULL virial\n");
@@ -441,8 +453,10 @@ int main(int argc, char** argv) {
       return scale(a[1], std::stoi(a[2]), copies);
     }
     if (a.size() >= 4 && a[0] == "features") return features(a[1], std::stoll(a[2]), std::stoi(a[3]));
-    fmt::print(stderr, "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS [K] | "
-               "scale STATE THREADS [K...] | features STATE STEPS THREADS\n");
+    fmt::print(
+        stderr,
+        "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS [K] | "
+        "scale STATE THREADS [K...] | features STATE STEPS THREADS\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "qs_bench: {}\n", e.what());

@@ -11,21 +11,21 @@
 namespace qs::protocols {
 
 struct MaterialConfig {
-  double density = 2650;           // kg/m^3
-  double youngs_modulus = 70e9;    // Pa
+  double density = 2650;         // kg/m^3
+  double youngs_modulus = 70e9;  // Pa
   double poisson_ratio = 0.25;
   double restitution = 0.8;
-  double friction = 0.5;           // mu of the final stages and of shearing
-  double rolling_friction = 0.1;   // mu_r
-  double rolling_damping = 0.3;    // eta_r (EPSD3 dashpot; not given by the paper)
+  double friction = 0.5;                                // mu of the final stages and of shearing
+  double rolling_friction = 0.1;                        // mu_r
+  double rolling_damping = 0.3;                         // eta_r (EPSD3 dashpot; not given by the paper)
   double rolling_stiffness = kDefaultRollingStiffness;  // K_r (not given by the paper)
-  double wall_friction = 0.0;      // particle-wall mu (not given; frictionless walls)
+  double wall_friction = 0.0;                           // particle-wall mu (not given; frictionless walls)
   double wall_rolling_friction = 0.0;
 };
 
 struct SampleConfig {
   std::int64_t count = 15625;
-  std::string gradation = "F65";  // "F65" or "classes"
+  std::string gradation = "F65";            // "F65" or "classes"
   double d_min = 0.11e-3, d_max = 0.44e-3;  // m (F65)
   int classes = 10;
   std::vector<double> class_diameters;  // m ("classes")
@@ -36,10 +36,10 @@ struct SampleConfig {
 };
 
 struct EngineConfig {
-  double dt = 2e-9;            // s
-  double skin = 0.0;           // m; 0 = 0.5 r_min
+  double dt = 2e-9;   // s
+  double skin = 0.0;  // m; 0 = 0.5 r_min
   double dt_fraction = 0.2;
-  int threads = 0;             // 0 = OpenMP default
+  int threads = 0;  // 0 = OpenMP default
 };
 
 // Servo law (the same for walls and periodic lengths): every `interval` steps the
@@ -57,17 +57,17 @@ struct ServoConfig {
   double max_strain_rate = 10.0;  // 1/s
   // While an axis carries almost no stress (a granular gas, before the packing jams)
   // it may close faster: nothing that forms the packing happens there. 0 = max_strain_rate.
-  double free_rate = 0.0;         // 1/s
-  double free_below = 0.01;       // fraction of the target below which the rate is free_rate
-  double gain = 1.0;              // 1/s
+  double free_rate = 0.0;    // 1/s
+  double free_below = 0.01;  // fraction of the target below which the rate is free_rate
+  double gain = 1.0;         // 1/s
   // Gain of stages 3-5, where the packing is formed and only brought to its targets
   // (0 = gain): stage 2's gain decides how the packing settles after it jams.
-  double loaded_gain = 0.0;       // 1/s
-  double fast_below = 0.5;        // fraction of the target below which the rate is max_strain_rate
-  std::int64_t interval = 10;     // steps between stress evaluations
-  double tolerance = 0.01;        // |sigma - target| / target for every axis
-  double quiet_ratio = 1e-4;      // kinetic / elastic energy below this ...
-  std::int64_t hold_steps = 10000;  // ... with the stresses in tolerance, for this many steps in a row
+  double loaded_gain = 0.0;             // 1/s
+  double fast_below = 0.5;              // fraction of the target below which the rate is max_strain_rate
+  std::int64_t interval = 10;           // steps between stress evaluations
+  double tolerance = 0.01;              // |sigma - target| / target for every axis
+  double quiet_ratio = 1e-4;            // kinetic / elastic energy below this ...
+  std::int64_t hold_steps = 10000;      // ... with the stresses in tolerance, for this many steps in a row
   std::int64_t max_steps = 50'000'000;  // per stage; beyond: checkpoint and a clear error
 };
 
@@ -77,27 +77,27 @@ struct PreparationConfig {
   double mu_1 = 0.1;            // friction of stages 1-3
   double mu_r_1 = -1.0;         // rolling friction of stages 1-3; < 0: the material's (mu_r in every stage)
   double stage1_void_ratio = 1.2;
-  double stage1_wall_velocity = 0.25;  // m/s, each wall, towards the centre
-  double stage2_ratio = 0.1, stage3_ratio = 0.2;  // p / p0
+  double stage1_wall_velocity = 0.25;                    // m/s, each wall, towards the centre
+  double stage2_ratio = 0.1, stage3_ratio = 0.2;         // p / p0
   double vertical_ratio = 1.5, horizontal_ratio = 0.75;  // stage 4 (K_c = 0.5)
-  double density_scale = 1.0;   // mass scaling during preparation (restored at the end)
+  double density_scale = 1.0;                            // mass scaling during preparation (restored at the end)
   // PB stage 5
   double lambda = 1.0005;
-  double pb_v1 = 0.02;          // m/s
+  double pb_v1 = 0.02;  // m/s
   // PC stage 2
-  double pc_v1 = 0.13;          // m/s
+  double pc_v1 = 0.13;               // m/s
   std::int64_t pc_n_stage = 100000;  // steps between injections (case files: default 0.2 ms, the paper's
                                      // 1e5 steps of 2e-9 s, in steps of the case's dt)
-  std::int64_t pc_kicks = 10;   // velocity injections before stage 2 may end
+  std::int64_t pc_kicks = 10;        // velocity injections before stage 2 may end
   ServoConfig servo;
 };
 
 struct ShearConfig {
-  double csr = 0.2;             // tau_amp / p0
-  double gamma_dot = 1.0;       // 1/s
-  double glue_thickness = 1.0;  // x d_max: particles whose centre is this close to a wall are glued
-  std::string p0_source = "nominal";   // "nominal" (preparation p0, the paper's CSR = tau_amp / p0) or
-                                       // "measured" (the specimen's p at the start of shear)
+  double csr = 0.2;                   // tau_amp / p0
+  double gamma_dot = 1.0;             // 1/s
+  double glue_thickness = 1.0;        // x d_max: particles whose centre is this close to a wall are glued
+  std::string p0_source = "nominal";  // "nominal" (preparation p0, the paper's CSR = tau_amp / p0) or
+                                      // "measured" (the specimen's p at the start of shear)
   // Volume of the specimen's stress (paper eq. 5): "between_layers" = Lx Ly h_eff, h_eff
   // the distance between the glued layers' planes of action (each layer's centre heights
   // weighted by the normal force it exerts on free particles at the start), so the sum
@@ -105,12 +105,12 @@ struct ShearConfig {
   // Lx Ly h (it holds the glued layers, whose contacts are not in the sum: p reads low).
   std::string stress_volume = "between_layers";
   double density_scale = 1.0;
-  double dt = 0.0;              // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
-  double skin = 0.0;            // m; neighbour-list skin of the shear test, 0 = the prepared sample's
-  std::int64_t control_interval = 10;  // steps between stress evaluations (reversal check)
-  std::int64_t record_interval = 1000; // steps between recorded rows
+  double dt = 0.0;                      // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
+  double skin = 0.0;                    // m; neighbour-list skin of the shear test, 0 = the prepared sample's
+  std::int64_t control_interval = 10;   // steps between stress evaluations (reversal check)
+  std::int64_t record_interval = 1000;  // steps between recorded rows
   double ru_threshold = 0.99, p_threshold = 1e3;  // initial liquefaction: r_u >= or p < (Pa)
-  double cycles_after_liquefaction = 1.0;  // stop this many cycles after initial liquefaction
+  double cycles_after_liquefaction = 1.0;         // stop this many cycles after initial liquefaction
   double max_cycles = 100;
   double strain_limit = 0.05;  // |gamma| at which the wall reverses even without tau_amp
   std::int64_t max_steps = 2'000'000'000;
@@ -127,8 +127,8 @@ struct CaseConfig {
   PreparationConfig preparation;
   ShearConfig shear;
   std::string output = "out";
-  std::string text;   // the case file text, stored in checkpoints
-  std::string source; // file name, for messages
+  std::string text;    // the case file text, stored in checkpoints
+  std::string source;  // file name, for messages
 };
 
 }  // namespace qs::protocols

@@ -16,7 +16,8 @@ int find_wall(const System& s, int axis, bool upper) {
 
 double specimen_length(const System& s, int a) {
   const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
-  if (lo >= 0 && hi >= 0) return s.walls[static_cast<std::size_t>(hi)].position - s.walls[static_cast<std::size_t>(lo)].position;
+  if (lo >= 0 && hi >= 0)
+    return s.walls[static_cast<std::size_t>(hi)].position - s.walls[static_cast<std::size_t>(lo)].position;
   return s.domain.length(a);
 }
 
@@ -32,7 +33,8 @@ std::array<double, 3> axis_stresses(const System& s) {
     }
     const double area = V / specimen_length(s, a);
     // Force of the particles on the wall: -e_a on the lower, +e_a on the upper wall.
-    const double f = 0.5 * (-s.walls[static_cast<std::size_t>(lo)].force[a] + s.walls[static_cast<std::size_t>(hi)].force[a]);
+    const double f =
+        0.5 * (-s.walls[static_cast<std::size_t>(lo)].force[a] + s.walls[static_cast<std::size_t>(hi)].force[a]);
     out[static_cast<std::size_t>(a)] = f / area;
   }
   if (need_tensor) {

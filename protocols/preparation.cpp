@@ -14,9 +14,7 @@
 
 namespace qs::protocols {
 
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 void random_velocities(System& s, std::mt19937_64& rng, double v1) {
   std::vector<std::uint32_t> order(s.particles.size());
@@ -73,7 +71,8 @@ Preparation::Preparation(const CaseConfig& c) : c_(c), rng_(c.sample.seed ^ 0x9e
   if (p.protocol != "PA" && p.protocol != "PB" && p.protocol != "PC")
     throw Error("preparation.protocol must be PA, PB or PC, got '" + p.protocol + "'");
   if (p.protocol == "PC" && p.pc_n_stage % p.servo.interval != 0)
-    throw Error(fmt::format("pc.n_stage ({}) must be a multiple of servo.interval ({})", p.pc_n_stage, p.servo.interval));
+    throw Error(
+        fmt::format("pc.n_stage ({}) must be a multiple of servo.interval ({})", p.pc_n_stage, p.servo.interval));
 }
 
 int Preparation::stage_count() const { return c_.preparation.protocol == "PB" ? 5 : 4; }
@@ -81,15 +80,19 @@ int Preparation::stage_count() const { return c_.preparation.protocol == "PB" ? 
 std::string Preparation::stage_description(int k) const {
   const auto& p = c_.preparation;
   switch (k) {
-    case 1: return fmt::format("stage 1: walls in at {} m/s to e = {}", p.stage1_wall_velocity, p.stage1_void_ratio);
+    case 1:
+      return fmt::format("stage 1: walls in at {} m/s to e = {}", p.stage1_wall_velocity, p.stage1_void_ratio);
     case 2:
-      return fmt::format("stage 2: isotropic servo to {:g} kPa{}", p.stage2_ratio * p.p0 / 1e3,
-                         p.protocol == "PC" ? fmt::format(", velocities +-{} m/s every {} steps", p.pc_v1, p.pc_n_stage) : "");
-    case 3: return fmt::format("stage 3: periodic x, y; isotropic {:g} kPa", p.stage3_ratio * p.p0 / 1e3);
+      return fmt::format(
+          "stage 2: isotropic servo to {:g} kPa{}", p.stage2_ratio * p.p0 / 1e3,
+          p.protocol == "PC" ? fmt::format(", velocities +-{} m/s every {} steps", p.pc_v1, p.pc_n_stage) : "");
+    case 3:
+      return fmt::format("stage 3: periodic x, y; isotropic {:g} kPa", p.stage3_ratio * p.p0 / 1e3);
     case 4:
       return fmt::format("stage 4: mu = {}, sigma_v = {:g} kPa, sigma_h = {:g} kPa", c_.material.friction,
                          p.vertical_ratio * p.p0 / 1e3, p.horizontal_ratio * p.p0 / 1e3);
-    case 5: return fmt::format("stage 5: expansion x {}, velocities +-{} m/s, servo back", p.lambda, p.pb_v1);
+    case 5:
+      return fmt::format("stage 5: expansion x {}, velocities +-{} m/s, servo back", p.lambda, p.pb_v1);
   }
   return "done";
 }
@@ -156,7 +159,7 @@ bool Preparation::control(System& s, Progress& pr) {
       const double err = (t - sig) / t;
       in_tol = in_tol && std::abs(err) <= sv.tolerance;
       const double rate = sig < sv.free_below * t && sv.free_rate > 0.0 ? sv.free_rate
-                          : sig < sv.fast_below * t ? sv.max_strain_rate
+                          : sig < sv.fast_below * t                     ? sv.max_strain_rate
                                                     : std::clamp(gain * err, -sv.max_strain_rate, sv.max_strain_rate);
       const double L = specimen_length(s, a);
       const int lo = find_wall(s, a, false), hi = find_wall(s, a, true);
@@ -170,7 +173,8 @@ bool Preparation::control(System& s, Progress& pr) {
     const double ratio = energy_ratio(s);
     pr.extra = ratio;
     const bool kicks_done = !(stage_ == 2 && p.protocol == "PC") || kicks_ >= p.pc_kicks;
-    pr.note = fmt::format("Ek/Ee = {:.2e}{}", ratio, p.protocol == "PC" && stage_ == 2 ? fmt::format(", kicks {}/{}", kicks_, p.pc_kicks) : "");
+    pr.note = fmt::format("Ek/Ee = {:.2e}{}", ratio,
+                          p.protocol == "PC" && stage_ == 2 ? fmt::format(", kicks {}/{}", kicks_, p.pc_kicks) : "");
     if (in_tol && ratio < sv.quiet_ratio && kicks_done) {
       if (hold_start_ < 0) hold_start_ = s.step;
       if (s.step - hold_start_ >= sv.hold_steps) return true;
@@ -179,16 +183,18 @@ bool Preparation::control(System& s, Progress& pr) {
     }
   }
   if (rel >= sv.max_steps) {
-    throw Error(fmt::format("{} {} did not converge within servo.max_steps = {} steps: stresses {:.4g}, {:.4g}, "
-                            "{:.4g} Pa (targets {:.4g}, {:.4g}, {:.4g}); {}. The state is in checkpoint.h5; raise "
-                            "max_steps, the tolerance or quiet_ratio, or check the rates",
-                            p.protocol, stage_description(stage_), sv.max_steps, pr.stress[0], pr.stress[1],
-                            pr.stress[2], pr.target[0], pr.target[1], pr.target[2], pr.note));
+    throw Error(
+        fmt::format("{} {} did not converge within servo.max_steps = {} steps: stresses {:.4g}, {:.4g}, "
+                    "{:.4g} Pa (targets {:.4g}, {:.4g}, {:.4g}); {}. The state is in checkpoint.h5; raise "
+                    "max_steps, the tolerance or quiet_ratio, or check the rates",
+                    p.protocol, stage_description(stage_), sv.max_steps, pr.stress[0], pr.stress[1], pr.stress[2],
+                    pr.target[0], pr.target[1], pr.target[2], pr.note));
   }
   return false;
 }
 
-void Preparation::write(const System& s, const RunControl& rc, const std::string& file, const std::string& stage) const {
+void Preparation::write(const System& s, const RunControl& rc, const std::string& file,
+                        const std::string& stage) const {
   CheckpointInfo info;
   info.stage = stage;
   info.engine_version = rc.engine_version;
@@ -218,9 +224,12 @@ std::string Preparation::run(System& s, const RunControl& rc) {
     if (const int sig = stop_requested()) {
       write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
       throw Interrupted(fmt::format("stopped by signal {} at step {}; {}/checkpoint.h5 written (`quicksand resume {}` "
-                                    "continues)", sig, s.step, rc.directory, rc.directory), sig);
+                                    "continues)",
+                                    sig, s.step, rc.directory, rc.directory),
+                        sig);
     }
-    if (cad.checkpoint_due(s.step)) write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
+    if (cad.checkpoint_due(s.step))
+      write(s, rc, "checkpoint.h5", fmt::format("{}_stage{}_running", c_.preparation.protocol, stage_));
     Progress pr;
     bool done;
     try {

@@ -78,7 +78,8 @@ void characterize(Gradation& g) {
 Gradation f65_gradation(std::int64_t total, double d_min, double d_max, int nclasses) {
   if (!(d_min > 0 && d_max > d_min))
     throw Error(fmt::format("gradation: need 0 < d_min < d_max, got d_min = {} m, d_max = {} m", d_min, d_max));
-  if (nclasses < 1 || nclasses > 1000) throw Error("gradation: classes must be in [1, 1000], got " + std::to_string(nclasses));
+  if (nclasses < 1 || nclasses > 1000)
+    throw Error("gradation: classes must be in [1, 1000], got " + std::to_string(nclasses));
   Gradation g;
   for (int k = 0; k < nclasses; ++k) {
     const double x0 = static_cast<double>(k) / nclasses, x1 = static_cast<double>(k + 1) / nclasses;
@@ -92,8 +93,8 @@ Gradation f65_gradation(std::int64_t total, double d_min, double d_max, int ncla
   return g;
 }
 
-Gradation user_gradation(std::int64_t total, const std::vector<double>& diameters,
-                         const std::vector<double>& values, bool counts_given) {
+Gradation user_gradation(std::int64_t total, const std::vector<double>& diameters, const std::vector<double>& values,
+                         bool counts_given) {
   if (diameters.empty()) throw Error("gradation: no classes given");
   if (diameters.size() != values.size())
     throw Error(fmt::format("gradation: {} diameters but {} {}", diameters.size(), values.size(),

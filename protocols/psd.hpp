@@ -9,8 +9,8 @@
 namespace qs::protocols {
 
 struct SizeClass {
-  double diameter = 0;        // m
-  double volume_fraction = 0; // of the solid volume, sums to 1 over the classes
+  double diameter = 0;         // m
+  double volume_fraction = 0;  // of the solid volume, sums to 1 over the classes
   std::int64_t count = 0;
 };
 

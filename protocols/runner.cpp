@@ -12,8 +12,12 @@ void request_stop(int signal) noexcept { g_stop_signal = signal; }
 int stop_requested() noexcept { return g_stop_signal; }
 
 Cadence::Cadence(const RunControl& rc, std::int64_t step)
-    : rc_(rc), last_ck_step_(step), last_ck_(std::chrono::steady_clock::now()), last_progress_(last_ck_),
-      t0_(last_ck_), step0_(step) {}
+    : rc_(rc),
+      last_ck_step_(step),
+      last_ck_(std::chrono::steady_clock::now()),
+      last_progress_(last_ck_),
+      t0_(last_ck_),
+      step0_(step) {}
 
 bool Cadence::checkpoint_due(std::int64_t step) {
   const auto now = std::chrono::steady_clock::now();

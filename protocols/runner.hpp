@@ -12,20 +12,20 @@
 namespace qs::protocols {
 
 struct Progress {
-  std::string stage;           // e.g. "PA stage 2 (isotropic servo, 0.1 p0)"
+  std::string stage;  // e.g. "PA stage 2 (isotropic servo, 0.1 p0)"
   std::int64_t step = 0;
-  double time = 0;             // simulated s
+  double time = 0;                 // simulated s
   std::array<double, 3> stress{};  // Pa, the measured axis stresses (or p, tau, gamma for shear)
   std::array<double, 3> target{};
-  double extra = 0;            // protocol-specific (energy ratio, r_u)
-  std::string note;            // free text, e.g. "e = 1.84"
+  double extra = 0;  // protocol-specific (energy ratio, r_u)
+  std::string note;  // free text, e.g. "e = 1.84"
   double steps_per_second = 0;
 };
 
 struct RunControl {
-  std::string directory;              // output folder (created)
-  std::int64_t checkpoint_interval = 0;  // steps between resume checkpoints, 0 = off
-  double checkpoint_minutes = 30;        // wall-clock minutes between them, 0 = off
+  std::string directory;                          // output folder (created)
+  std::int64_t checkpoint_interval = 0;           // steps between resume checkpoints, 0 = off
+  double checkpoint_minutes = 30;                 // wall-clock minutes between them, 0 = off
   std::function<void(const Progress&)> progress;  // called every progress_seconds (may be empty)
   double progress_seconds = 1.0;
   std::string engine_version;

@@ -9,8 +9,7 @@
 namespace qs::protocols {
 
 std::vector<std::int64_t> draw_sites(std::mt19937_64& rng, std::int64_t sites, std::int64_t count) {
-  if (count > sites)
-    throw Error(fmt::format("{} particles do not fit on {} lattice sites", count, sites));
+  if (count > sites) throw Error(fmt::format("{} particles do not fit on {} lattice sites", count, sites));
   std::vector<std::int64_t> site(static_cast<std::size_t>(sites));
   for (std::int64_t k = 0; k < sites; ++k) site[static_cast<std::size_t>(k)] = k;
   for (std::int64_t k = 0; k < count; ++k) {
@@ -73,7 +72,7 @@ System build_sample(const CaseConfig& c, const Gradation& g, double friction, do
   s.settings.skin = c.engine.skin;
   s.settings.dt_fraction = c.engine.dt_fraction;
   s.settings.rolling = c.material.rolling_friction > 0 || c.material.wall_rolling_friction > 0 ? RollingModel::Epsd3
-                                                                                                 : RollingModel::None;
+                                                                                               : RollingModel::None;
   s.settings.rolling_stiffness = c.material.rolling_stiffness;
   s.settings.lifetime = HistoryLifetime::Contact;
 

@@ -39,8 +39,10 @@ double between_layers_height(const System& s) {
   }
   for (int l = 0; l < 2; ++l)
     if (!(wsum[l] > 0.0))
-      throw Error(fmt::format("the glued layer at the {} wall exerts no compressive force on the free particles: "
-                              "not a prepared sample under stress", l == 0 ? "lower" : "upper"));
+      throw Error(
+          fmt::format("the glued layer at the {} wall exerts no compressive force on the free particles: "
+                      "not a prepared sample under stress",
+                      l == 0 ? "lower" : "upper"));
   return zsum[1] / wsum[1] - zsum[0] / wsum[0];
 }
 
@@ -55,8 +57,9 @@ void Shear::begin(System& s, double nominal_p0) {
   const auto& sh = c_.shear;
   const int lo = find_wall(s, 2, false), hi = find_wall(s, 2, true);
   if (lo != 0 || hi != 1 || s.walls.size() != 2 || !s.domain.periodic[0] || !s.domain.periodic[1])
-    throw Error("cyclic shear needs a prepared sample: periodic x and y, a lower and an upper z wall "
-                "(the state of preparation stage 3 or later)");
+    throw Error(
+        "cyclic shear needs a prepared sample: periodic x and y, a lower and an upper z wall "
+        "(the state of preparation stage 3 or later)");
   for (auto& w : s.walls) w.velocity = Vec3{};
   double dmax = 0;
   for (double r : s.particles.radius) dmax = std::max(dmax, 2 * r);
@@ -85,7 +88,8 @@ void Shear::begin(System& s, double nominal_p0) {
   const double p_meas = (sig[0][0] + sig[1][1] + sig[2][2]) / 3.0;
   p_start_ = p_meas;
   p0_ = sh.p0_source == "nominal" ? nominal_p0 : p_meas;
-  if (!(p0_ > 0)) throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
+  if (!(p0_ > 0))
+    throw Error(fmt::format("the sample carries no mean stress (p = {} Pa): not a prepared sample", p_meas));
   tau_amp_ = sh.csr * p0_;
   dir_ = 1;
   s.walls[1].velocity[0] = sh.gamma_dot * h_;
@@ -135,7 +139,9 @@ bool Shear::run(System& s, const RunControl& rc) {
     if (const int sig = stop_requested()) {
       write_checkpoint_files(s, rc, "checkpoint.h5", "shear_running");
       throw Interrupted(fmt::format("stopped by signal {} at step {}; {}/checkpoint.h5 written (`quicksand resume {}` "
-                                    "continues)", sig, s.step, rc.directory, rc.directory), sig);
+                                    "continues)",
+                                    sig, s.step, rc.directory, rc.directory),
+                        sig);
     }
     if (cad.checkpoint_due(s.step)) write_checkpoint_files(s, rc, "checkpoint.h5", "shear_running");
     const std::int64_t rel = s.step - start_;
@@ -165,10 +171,12 @@ bool Shear::run(System& s, const RunControl& rc) {
       r.coordination = analysis::coordination(s).z_m;
       rows_.push_back(r);
     }
-    if (static_cast<double>(quarters_) >= 4.0 * sh.max_cycles) stop_reason_ = fmt::format("max_cycles = {} reached", sh.max_cycles);
+    if (static_cast<double>(quarters_) >= 4.0 * sh.max_cycles)
+      stop_reason_ = fmt::format("max_cycles = {} reached", sh.max_cycles);
     else if (liq_step_ >= 0 && static_cast<double>(quarters_ - liq_quarters_) >= 4.0 * sh.cycles_after_liquefaction)
       stop_reason_ = fmt::format("{} cycles after initial liquefaction", sh.cycles_after_liquefaction);
-    else if (rel >= sh.max_steps) stop_reason_ = fmt::format("max_steps = {} reached", sh.max_steps);
+    else if (rel >= sh.max_steps)
+      stop_reason_ = fmt::format("max_steps = {} reached", sh.max_steps);
     if (cad.progress_due()) {
       Progress pr;
       pr.stage = fmt::format("shear CSR {}", sh.csr);
@@ -306,7 +314,8 @@ void Shear::load_rows(const std::string& dir, std::int64_t step) {
     while (*c) {
       char* end = nullptr;
       f.push_back(std::strtod(c, &end));  // also reads "nan" (z_m without contacts)
-      if (end == c || (*end != ',' && *end != '\0')) throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
+      if (end == c || (*end != ',' && *end != '\0'))
+        throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
       c = *end ? end + 1 : end;
     }
     if (f.size() != 19) throw Error(fmt::format("{}:{}: expected 19 columns, got {}", path.string(), lineno, f.size()));

@@ -25,8 +25,8 @@ struct ShearRow {
   double time = 0, gamma = 0, tau = 0, p = 0, q = 0, r_u = 0;
   std::array<double, 9> sigma{};  // row-major, compression positive
   int direction = 1;
-  std::int64_t quarters = 0;      // quarter-cycle events so far
-  double coordination = 0;        // z_m (analysis::coordination)
+  std::int64_t quarters = 0;  // quarter-cycle events so far
+  double coordination = 0;    // z_m (analysis::coordination)
 };
 
 // The stress is sum l (x) f over the listed contacts (the engine lists no glued-glued
@@ -74,7 +74,8 @@ class Shear {
 
  private:
   ShearRow measure(const System& s) const;
-  void write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file, const std::string& stage) const;
+  void write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file,
+                              const std::string& stage) const;
 
   CaseConfig c_;
   double p0_ = 0, tau_amp_ = 0, h_ = 0, x_wall_ = 0, prev_gamma_ = 0;

@@ -18,10 +18,12 @@ struct LineAllocator {
   LineAllocator() = default;
   template <class U>
   LineAllocator(const LineAllocator<U>&) {}
-  T* allocate(std::size_t n) { return static_cast<T*>(::operator new(n * sizeof(T), std::align_val_t{kLine})); }
-  void deallocate(T* p, std::size_t) { ::operator delete(p, std::align_val_t{kLine}); }
+  T* allocate(std::size_t n) { return static_cast<T*>(::operator new (n * sizeof(T), std::align_val_t{kLine})); }
+  void deallocate(T* p, std::size_t) { ::operator delete (p, std::align_val_t{kLine}); }
   template <class U>
-  bool operator==(const LineAllocator<U>&) const { return true; }
+  bool operator==(const LineAllocator<U>&) const {
+    return true;
+  }
 };
 
 // When pair history is forgotten.
@@ -31,12 +33,12 @@ struct LineAllocator {
 enum class HistoryLifetime { Contact, Liggghts };
 
 struct PairList {
-  std::vector<std::uint32_t> i, j;                 // memory indices
-  std::array<std::vector<std::int8_t>, 3> image;   // x_j image: x_j + image * L
-  std::array<std::vector<double>, 3> shear;        // tangential spring s (relative to i)
-  std::array<std::vector<double>, 3> roll;         // rolling torque history M_h
-  std::array<std::vector<double>, 3> force;        // force on i, at index k
-  std::array<std::vector<double>, 3> torque_i;     // torque on i, at index k
+  std::vector<std::uint32_t> i, j;                // memory indices
+  std::array<std::vector<std::int8_t>, 3> image;  // x_j image: x_j + image * L
+  std::array<std::vector<double>, 3> shear;       // tangential spring s (relative to i)
+  std::array<std::vector<double>, 3> roll;        // rolling torque history M_h
+  std::array<std::vector<double>, 3> force;       // force on i, at index k
+  std::array<std::vector<double>, 3> torque_i;    // torque on i, at index k
   // The j-side outputs of pair k (force_j = -force, torque_j) as one 64-byte record at
   // jside[kJside * jslot[k]]: fx fy fz tx ty tz 0 0. The engine keeps jslot the
   // identity (System::build_adjacency): the kernels write both sides at k, and the
@@ -48,7 +50,7 @@ struct PairList {
   std::vector<double, LineAllocator<double>> jside;
   double force_j(int a, std::size_t k) const { return jside[kJside * k + static_cast<std::size_t>(a)]; }
   double torque_j(int a, std::size_t k) const { return jside[kJside * k + 3 + static_cast<std::size_t>(a)]; }
-  std::vector<std::uint8_t> touching;              // in contact at the last evaluation
+  std::vector<std::uint8_t> touching;  // in contact at the last evaluation
 
   std::size_t size() const { return i.size(); }
   void clear();

@@ -9,10 +9,14 @@ namespace qs {
 
 const char* to_string(RollingModel m) {
   switch (m) {
-    case RollingModel::None: return "none";
-    case RollingModel::Epsd: return "epsd";
-    case RollingModel::Epsd2: return "epsd2";
-    case RollingModel::Epsd3: return "epsd3";
+    case RollingModel::None:
+      return "none";
+    case RollingModel::Epsd:
+      return "epsd";
+    case RollingModel::Epsd2:
+      return "epsd2";
+    case RollingModel::Epsd3:
+      return "epsd3";
   }
   return "?";
 }
@@ -24,8 +28,7 @@ double effective_youngs(const Material& a, const Material& b) {
 
 double effective_shear(const Material& a, const Material& b) {
   const double na = a.poisson_ratio, nb = b.poisson_ratio;
-  return 1.0 / (2.0 * (2.0 - na) * (1.0 + na) / a.youngs_modulus +
-                2.0 * (2.0 - nb) * (1.0 + nb) / b.youngs_modulus);
+  return 1.0 / (2.0 * (2.0 - na) * (1.0 + na) / a.youngs_modulus + 2.0 * (2.0 - nb) * (1.0 + nb) / b.youngs_modulus);
 }
 
 double damping_beta(double e) {
@@ -70,10 +73,8 @@ void MaterialTable::validate() const {
   for (const auto& m : materials_) {
     const std::string who = "material '" + m.name + "': ";
     if (!(m.density > 0) || !std::isfinite(m.density)) throw Error(who + "density must be > 0");
-    if (!(m.youngs_modulus > 0) || !std::isfinite(m.youngs_modulus))
-      throw Error(who + "youngs_modulus must be > 0");
-    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5))
-      throw Error(who + "poisson_ratio must be in (-1, 0.5)");
+    if (!(m.youngs_modulus > 0) || !std::isfinite(m.youngs_modulus)) throw Error(who + "youngs_modulus must be > 0");
+    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5)) throw Error(who + "poisson_ratio must be in (-1, 0.5)");
   }
   for (int a = 0; a < ntypes(); ++a)
     for (int b = a; b < ntypes(); ++b) {

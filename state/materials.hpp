@@ -8,8 +8,8 @@ namespace qs {
 
 struct Material {
   std::string name;
-  double density = 2650;          // kg/m^3
-  double youngs_modulus = 7e10;   // Pa
+  double density = 2650;         // kg/m^3
+  double youngs_modulus = 7e10;  // Pa
   double poisson_ratio = 0.25;
 };
 

@@ -5,8 +5,8 @@
 
 namespace qs {
 
-void Particles::add(std::int64_t pid, std::int32_t ptype, double r, double density, Vec3 pos,
-                    Vec3 vel, Vec3 w, std::int8_t glued) {
+void Particles::add(std::int64_t pid, std::int32_t ptype, double r, double density, Vec3 pos, Vec3 vel, Vec3 w,
+                    std::int8_t glued) {
   id.push_back(pid);
   type.push_back(ptype);
   radius.push_back(r);

@@ -27,8 +27,8 @@ struct Particles {
   std::size_t size() const { return id.size(); }
 
   // Appends one particle; mass = 4/3 pi r^3 rho evaluated as LIGGGHTS does.
-  void add(std::int64_t pid, std::int32_t ptype, double r, double density, Vec3 pos,
-           Vec3 vel = {}, Vec3 w = {}, std::int8_t glued = kFree);
+  void add(std::int64_t pid, std::int32_t ptype, double r, double density, Vec3 pos, Vec3 vel = {}, Vec3 w = {},
+           std::int8_t glued = kFree);
 
   Vec3 pos(std::size_t i) const { return {x[0][i], x[1][i], x[2][i]}; }
   Vec3 vel(std::size_t i) const { return {v[0][i], v[1][i], v[2][i]}; }

@@ -11,10 +11,10 @@
 namespace qs {
 
 struct Wall {
-  int axis = 2;         // 0, 1, 2 = x, y, z
-  bool upper = false;   // false: normal +e_axis; true: normal -e_axis
-  double position = 0;  // along axis
-  Vec3 velocity{};      // full velocity; the normal component moves the wall
+  int axis = 2;           // 0, 1, 2 = x, y, z
+  bool upper = false;     // false: normal +e_axis; true: normal -e_axis
+  double position = 0;    // along axis
+  Vec3 velocity{};        // full velocity; the normal component moves the wall
   std::int32_t type = 0;  // material index
   std::string name;
   // Accumulated at every force evaluation: the force the particles exert on the

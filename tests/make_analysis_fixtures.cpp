@@ -61,7 +61,8 @@ int main(int argc, char** argv) {
     std::int64_t id = 0;
     for (int i = 0; i < m; ++i)
       for (int j = 0; j < m; ++j)
-        for (int k = 0; k < m; ++k) s.particles.add(id++, 0, r, 2650, qs::Vec3{(i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d});
+        for (int k = 0; k < m; ++k)
+          s.particles.add(id++, 0, r, 2650, qs::Vec3{(i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d});
     s.setup();
     qs::CheckpointInfo info;
     info.stage = "prepared";

@@ -13,9 +13,9 @@ namespace qs_test {
 struct Lattice {
   int nx = 10, ny = 10, nz = 10;  // sites along x, y, z
   double rmin = 0.5e-3, rmax = 1e-3;
-  double spacing = 2.1 * 1e-3;    // m between lattice sites (>= 2 rmax)
-  double vmax = 0.05;             // velocity components uniform in [-vmax, vmax]
-  double spin_scale = 0.0;        // spins: components uniform in [-vmax, vmax] times this (0: none)
+  double spacing = 2.1 * 1e-3;             // m between lattice sites (>= 2 rmax)
+  double vmax = 0.05;                      // velocity components uniform in [-vmax, vmax]
+  double spin_scale = 0.0;                 // spins: components uniform in [-vmax, vmax] times this (0: none)
   std::function<int(int, int, int)> type;  // material of site (i, j, k); empty: 0
 };
 

@@ -266,10 +266,10 @@ TEST(Fabric, AnisotropicDistributionMatchesAnalytic) {
   EXPECT_NEAR(f.principal[1], -a0 / 2, tol / 1.5);
   EXPECT_NEAR(f.principal[2], -a0 / 2, tol / 1.5);
   EXPECT_GT(std::abs(qs::dot(f.directions[0], axis)), 0.999);
-  std::printf("[fabric] a_c measured %.5f, analytic %.5f (sd %.4f, N = %zu); principal %.4f %.4f %.4f; "
-              "major direction . axis = %.6f\n",
-              f.a_c, expected, sd, N, f.principal[0], f.principal[1], f.principal[2],
-              std::abs(qs::dot(f.directions[0], axis)));
+  std::printf(
+      "[fabric] a_c measured %.5f, analytic %.5f (sd %.4f, N = %zu); principal %.4f %.4f %.4f; "
+      "major direction . axis = %.6f\n",
+      f.a_c, expected, sd, N, f.principal[0], f.principal[1], f.principal[2], std::abs(qs::dot(f.directions[0], axis)));
 }
 
 TEST(Coordination, RattlersAndGluedExcluded) {
@@ -286,11 +286,11 @@ TEST(Coordination, RattlersAndGluedExcluded) {
   s.particles.add(2, 0, r, 2650, B);
   s.particles.add(3, 0, r, 2650, C);
   s.particles.add(4, 0, r, 2650, D);
-  s.particles.add(5, 0, r, 2650, A - Vec3{a, 0, 0});                     // E
+  s.particles.add(5, 0, r, 2650, A - Vec3{a, 0, 0});                       // E
   s.particles.add(6, 0, r, 2650, B + Vec3{a, 0, 0}, {}, {}, qs::kFrozen);  // F
-  s.particles.add(7, 0, r, 2650, B + Vec3{a, 0, -a});                    // G touches F only
-  s.particles.add(8, 0, r, 2650, D + Vec3{0, 0, a}, {}, {}, 0);          // H glued to wall 0
-  s.particles.add(9, 0, r, 2650, Vec3{-0.012, 0.012, -0.012});            // I
+  s.particles.add(7, 0, r, 2650, B + Vec3{a, 0, -a});                      // G touches F only
+  s.particles.add(8, 0, r, 2650, D + Vec3{0, 0, a}, {}, {}, 0);            // H glued to wall 0
+  s.particles.add(9, 0, r, 2650, Vec3{-0.012, 0.012, -0.012});             // I
   s.setup();
   ASSERT_EQ(s.contact_count(), 10u);  // the engine sees 6 + E-A + F-B + G-F + H-D
   const auto c = an::coordination(s);
@@ -359,7 +359,7 @@ TEST(Cycles, SineGivesExactFractionalCounts) {
   }
   EXPECT_LT(worst, 1e-12);
   EXPECT_LT(worst_live, 1e-12);  // constant amplitude: the live estimate is exact too
-  an::CycleCounter blind;  // without it the first quarter holds at 0 until the reversal
+  an::CycleCounter blind;        // without it the first quarter holds at 0 until the reversal
   EXPECT_EQ(blind.add(g[0], d[0]), 0.0);
   EXPECT_EQ(blind.add(g[50], d[50]), 0.0);
   EXPECT_NEAR(n[per_cycle / 8], 0.25 * std::sin(kPi / 4), 1e-12);  // t = T/8
@@ -484,7 +484,7 @@ an::ShearSeries synthetic_series(double p0, double tau_amp, double T, double A, 
     const double t = k * T / rows_per_cycle;
     const double ru = std::min(1.0, ru_rate * t);
     const double p = p0 * (1 - ru);
-    const double tau = tau_amp * g[uk] / A;  // reaches +-tau_amp at the reversals
+    const double tau = tau_amp * g[uk] / A;                 // reaches +-tau_amp at the reversals
     qs::Mat3 sig{{{p, 0, -tau}, {0, p, 0}, {-tau, 0, p}}};  // tau = -sigma_xz
     s.append_row(k, t, g[uk], sig, d[uk], live.add(g[uk], d[uk]), std::nan(""));
   }
@@ -571,8 +571,9 @@ TEST(Fits, PowerLawRecoversParameters) {
     if (k == 0) {
       EXPECT_NEAR(f.b, b, 0.05);
       EXPECT_GT(f.r2, 0.8);
-      std::printf("[power law] one noisy fit: a = %.4f (0.3), b = %.4f +- %.4f (0.25), R2 = %.4f, CRR = %.4f +- %.1f%%\n",
-                  f.a, f.b, f.se_b, f.r2, f.crr(), 100 * f.se_log_crr());
+      std::printf(
+          "[power law] one noisy fit: a = %.4f (0.3), b = %.4f +- %.4f (0.25), R2 = %.4f, CRR = %.4f +- %.1f%%\n", f.a,
+          f.b, f.se_b, f.r2, f.crr(), 100 * f.se_log_crr());
     }
   }
   EXPECT_NEAR(mean_b, b, 0.005);
@@ -644,9 +645,7 @@ TEST(Files, SeriesRoundTripAndRefusals) {
     }
   };
   expect_error([&] { an::read_series((tmp.path / "none.h5").string()); }, "no such file");
-  {
-    std::ofstream(tmp.path / "text.h5") << "not hdf5\n";
-  }
+  { std::ofstream(tmp.path / "text.h5") << "not hdf5\n"; }
   expect_error([&] { an::read_series((tmp.path / "text.h5").string()); }, "not an HDF5 file");
   an::SampleSummary sum;
   an::write_sample_summary((tmp.path / "sample.h5").string(), sum);

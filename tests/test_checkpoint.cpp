@@ -142,8 +142,7 @@ class Threads {
 // start from the dense state at step 4000 (reached on one thread) and run N = 1000
 // steps a half: on a busy 2-core machine every forked loop can wait for a descheduled
 // thread (3000-step halves from step 0 took minutes there).
-void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1,
-                         int threads_second = 1) {
+void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1, int threads_second = 1) {
   const bool threaded = threads_first != 1 || threads_second != 1;
   const std::int64_t N = threaded ? 1000 : 3000, start = threaded ? 4000 : 0;
   qs::System init = scene(lifetime);
@@ -540,7 +539,8 @@ TEST(Checkpoint, XdmfReferencesExistingDatasets) {
   ASSERT_TRUE(fs::exists(xdmf));
   EXPECT_FALSE(fs::exists(xdmf + ".tmp"));
   const std::string text = file_bytes(xdmf);
-  const std::regex item(R"re(<DataItem Dimensions="([0-9 ]+)" NumberType="(\w+)" Precision="(\d)" Format="HDF">([^:<]+):([^<]+)</DataItem>)re");
+  const std::regex item(
+      R"re(<DataItem Dimensions="([0-9 ]+)" NumberType="(\w+)" Precision="(\d)" Format="HDF">([^:<]+):([^<]+)</DataItem>)re");
   const hid_t f = H5Fopen(h5.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
   ASSERT_GE(f, 0);
   std::set<std::string> seen;
@@ -734,8 +734,7 @@ rate = 0.1
   const auto d = qs::config_differences(kSceneA, req);
   const std::vector<std::string> want = {"run.dt changed (checkpoint 1e-06, requested 2e-06)",
                                          "run.steps changed (checkpoint 1000, requested 5000)",
-                                         "shear.rate added (requested 0.1)",
-                                         "wall[1].name added (requested \"lid\")",
+                                         "shear.rate added (requested 0.1)", "wall[1].name added (requested \"lid\")",
                                          "wall[1].position added (requested 0.05)"};
   EXPECT_EQ(d, want);
   const auto back = qs::config_differences(req, kSceneA);
@@ -783,8 +782,9 @@ TEST(Checkpoint, ExpectCheckpointRefusesOtherStageCommandOrConfiguration) {
   std::string other = kSceneA;
   other.replace(other.find("density = 2650"), 14, "density = 2700");
   want.scene_text = other;
-  refused(want, "differs from the requested one in 1 setting(s): material[0].density changed (checkpoint 2650, "
-                "requested 2700)");
+  refused(want,
+          "differs from the requested one in 1 setting(s): material[0].density changed (checkpoint 2650, "
+          "requested 2700)");
   want.allowed_overrides = {"material"};
   EXPECT_NO_THROW(qs::expect_checkpoint("ck.h5", info, want));
   info.protocol.clear();

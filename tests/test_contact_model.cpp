@@ -64,9 +64,9 @@ double ystar_same(double E, double nu) { return E / (2.0 * (1.0 - nu * nu)); }
 // What a simulated normal impact produced.
 struct ImpactRun {
   double delta_max = 0, f_max = 0;
-  double t_c = 0;                  // from interpolated zero crossings of the overlap
-  std::int64_t touching_steps = 0; // force evaluations with the contact closed
-  double v_out = 0;                // rebound relative normal speed (positive)
+  double t_c = 0;                   // from interpolated zero crossings of the overlap
+  std::int64_t touching_steps = 0;  // force evaluations with the contact closed
+  double v_out = 0;                 // rebound relative normal speed (positive)
   double dt = 0;
 };
 
@@ -134,8 +134,7 @@ ImpactRun run_two_sphere_impact(const qs::Material& mat, double r, double v, dou
 }
 
 // A sphere falling at speed v onto a lower z wall of material `wall_mat`.
-ImpactRun run_sphere_wall_impact(const qs::Material& mat, const qs::Material& wall_mat, double r, double v,
-                                 double dt) {
+ImpactRun run_sphere_wall_impact(const qs::Material& mat, const qs::Material& wall_mat, double r, double v, double dt) {
   qs::System s;
   s.domain.lo = {-1, -1, 0};
   s.domain.hi = {1, 1, 1};
@@ -403,8 +402,9 @@ TEST(ContactModelRestitution, MatchesRecordedLiggghtsNumbers) {
     const Restitution r = measure_restitution(row.e);
     const double e_lig_pair = -row.v1_pair / 5.0, e_lig_wall = row.vz_wall / 10.0;
     const double e_our_pair = -r.v1_pair / 5.0;
-    std::printf("  e = %.1f  pair: ours %.17g  LIGGGHTS %.17g  diff %.3e | wall: ours %.17g  LIGGGHTS %.17g  diff %.3e\n",
-                row.e, e_our_pair, e_lig_pair, e_our_pair - e_lig_pair, r.e_wall, e_lig_wall, r.e_wall - e_lig_wall);
+    std::printf(
+        "  e = %.1f  pair: ours %.17g  LIGGGHTS %.17g  diff %.3e | wall: ours %.17g  LIGGGHTS %.17g  diff %.3e\n",
+        row.e, e_our_pair, e_lig_pair, e_our_pair - e_lig_pair, r.e_wall, e_lig_wall, r.e_wall - e_lig_wall);
     // 1e-6 as asked: the model and the step order are LIGGGHTS', so agreement is expected
     // at rounding level (<1e-13); a single wrong term in the damping or integrator would
     // move e by far more than 1e-6 (e.g. dropping the damping's sqrt(5/6): ~1e-2).
@@ -449,9 +449,7 @@ TEST(ContactModelRestitution, MatchesLiveLiggghts) {
       master += "include " + opt.input_file + "\n";
       scenes.push_back({e, wall, opt.dump_file});
     }
-  {
-    std::ofstream(fs::path(dir) / "in.all") << master;
-  }
+  { std::ofstream(fs::path(dir) / "in.all") << master; }
   const int rc = qs::run_liggghts(dir, "in.all", "log.all");
   ASSERT_EQ(rc, 0) << "LIGGGHTS failed; see " << dir << "/screen.txt";
 
@@ -463,15 +461,19 @@ TEST(ContactModelRestitution, MatchesLiveLiggghts) {
     ASSERT_EQ(f.step, kRestitutionSteps) << sc.dump;
     ASSERT_EQ(f.size(), sc.wall ? 1u : 2u) << sc.dump << ": LIGGGHTS lost atoms";
     double e_lig;
-    if (sc.wall) e_lig = f.col.at("vz")[0] / 10.0;
-    else e_lig = (f.col.at("vx")[1] - f.col.at("vx")[0]) / 10.0;  // rows sorted by id
+    if (sc.wall)
+      e_lig = f.col.at("vz")[0] / 10.0;
+    else
+      e_lig = (f.col.at("vx")[1] - f.col.at("vx")[0]) / 10.0;  // rows sorted by id
 
     qs::System s = restitution_scene(sc.e, sc.wall);
     s.setup();
     s.run(kRestitutionSteps);
     double e_our;
-    if (sc.wall) e_our = s.particles.v[2][0] / 10.0;
-    else e_our = (s.particles.v[0][index_of(s, 2)] - s.particles.v[0][index_of(s, 1)]) / 10.0;
+    if (sc.wall)
+      e_our = s.particles.v[2][0] / 10.0;
+    else
+      e_our = (s.particles.v[0][index_of(s, 2)] - s.particles.v[0][index_of(s, 1)]) / 10.0;
     std::printf("  %s e_in = %.1f: ours %.17g  LIGGGHTS %.17g  diff %+.3e\n", sc.wall ? "wall" : "pair", sc.e, e_our,
                 e_lig, e_our - e_lig);
     // 1e-6: see MatchesRecordedLiggghtsNumbers.
@@ -737,8 +739,8 @@ void expect_vec(const char* what, Vec3 got, Vec3 want, double rel) {
   const double err = norm(got - want), scale_ = norm(want);
   std::printf("    %-26s engine (% .15e, % .15e, % .15e)\n    %-26s ref    (% .15e, % .15e, % .15e)  rel %.2e\n", what,
               got.x, got.y, got.z, "", want.x, want.y, want.z, scale_ > 0 ? err / scale_ : err);
-  EXPECT_LE(err, rel * scale_) << what << ": engine (" << got.x << ", " << got.y << ", " << got.z << ") ref ("
-                               << want.x << ", " << want.y << ", " << want.z << ")";
+  EXPECT_LE(err, rel * scale_) << what << ": engine (" << got.x << ", " << got.y << ", " << got.z << ") ref (" << want.x
+                               << ", " << want.y << ", " << want.z << ")";
 }
 
 // 1e-12 relative (asked): the engine and the reference evaluate the same formulas with
@@ -796,10 +798,14 @@ void compare_pair(qs::System& s, const RefOut& ref) {
   const double sign = s.particles.id[s.pairs.i[k]] == 1 ? 1.0 : -1.0;
   const Vec3 sh{s.pairs.shear[0][k], s.pairs.shear[1][k], s.pairs.shear[2][k]};
   const Vec3 mh{s.pairs.roll[0][k], s.pairs.roll[1][k], s.pairs.roll[2][k]};
-  if (norm(ref.s) == 0.0) EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
-  else expect_vec("stored spring s", sh, scale(sign, ref.s), kRel);
-  if (norm(ref.Mh) == 0.0) EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
-  else expect_vec("stored rolling torque M_h", mh, scale(sign, ref.Mh), kRel);
+  if (norm(ref.s) == 0.0)
+    EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
+  else
+    expect_vec("stored spring s", sh, scale(sign, ref.s), kRel);
+  if (norm(ref.Mh) == 0.0)
+    EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
+  else
+    expect_vec("stored rolling torque M_h", mh, scale(sign, ref.Mh), kRel);
 }
 
 // Mirrors the engine's first half kick and drift (fix nve/sphere expressions), from the
@@ -917,17 +923,21 @@ void compare_wall(qs::System& s, const RefOut& ref) {
   while (!s.wall_contacts.touching[k]) ++k;
   const Vec3 sh{s.wall_contacts.shear[0][k], s.wall_contacts.shear[1][k], s.wall_contacts.shear[2][k]};
   const Vec3 mh{s.wall_contacts.roll[0][k], s.wall_contacts.roll[1][k], s.wall_contacts.roll[2][k]};
-  if (norm(ref.s) == 0.0) EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
-  else expect_vec("stored spring s", sh, ref.s, kRel);
-  if (norm(ref.Mh) == 0.0) EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
-  else expect_vec("stored rolling torque M_h", mh, ref.Mh, kRel);
+  if (norm(ref.s) == 0.0)
+    EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
+  else
+    expect_vec("stored spring s", sh, ref.s, kRel);
+  if (norm(ref.Mh) == 0.0)
+    EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
+  else
+    expect_vec("stored rolling torque M_h", mh, ref.Mh, kRel);
 }
 
 TEST(ContactModelSingleContact, WallSetupStickingElasticRolling) {
   // delta/r = 1e-3: the rolling quirk factor (r - delta/2)/(r - delta) = 1 + 5e-4 is
   // far above the 1e-12 tolerance, so using w instead would fail.
-  WallScene ws = make_wall_scene(1e-5, {0.1, 0.2, -0.5}, {3, -4, 2}, {0.3, -0.2, 0.0},
-                                 qs::PairCoefficients{0.6, 0.4, 0.05, 0.25});
+  WallScene ws =
+      make_wall_scene(1e-5, {0.1, 0.2, -0.5}, {3, -4, 2}, {0.3, -0.2, 0.0}, qs::PairCoefficients{0.6, 0.4, 0.05, 0.25});
   const RefOut ref = ref_wall(ws.a, 0.0, ws.vw, ws.k, kDt, false);
   ASSERT_FALSE(ref.sliding);
   ASSERT_FALSE(ref.capped);

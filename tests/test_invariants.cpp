@@ -82,18 +82,15 @@ void rsa_fill(Rng& rng, qs::Particles& p, const qs::Domain& dom, int n, double r
 // quantity (r^2, R*, m*, Y*, G*, v_n, the rotational part (c_i w_i + c_j w_j)/r, k_r)
 // is formed with commutative single operations, so F_ji = -F_ij, s_ji = -s_ij and
 // M_h,ji = -M_h,ij hold exactly (bitwise, except that +0 and -0 count as equal), and
-// torque_i of one orientation equals torque_j of the other. One exception: the rolling dashpot's I_r = 1.4 I_i I_j / (I_i + I_j) is
-// evaluated left to right, (1.4 I_i) I_j vs (1.4 I_j) I_i, which may differ by an ulp
-// when I_i != I_j; the torques are therefore compared to 1e-14 relative (the
-// dashpot term carries a relative error of ~1e-16) and the number of bitwise
-// matches is printed. With equal particles, or a model without that dashpot (None,
-// EPSD2), the torques must match bitwise too. Across a periodic boundary the image is
-// added to the other particle in each orientation, which is not antisymmetric in
-// rounding: there the bound is ~ eps L / delta (printed, ~1e-12 here).
-// These are kernel-level trials (two orientations of one PairList entry): through the
-// engine the orientation is fixed by the radii (larger member first), so arbitrary
-// radii cannot be flipped by ids; SystemOrientationFlip below covers the engine with
-// equal radii.
+// torque_i of one orientation equals torque_j of the other. One exception: the rolling dashpot's I_r = 1.4 I_i I_j /
+// (I_i + I_j) is evaluated left to right, (1.4 I_i) I_j vs (1.4 I_j) I_i, which may differ by an ulp when I_i != I_j;
+// the torques are therefore compared to 1e-14 relative (the dashpot term carries a relative error of ~1e-16) and the
+// number of bitwise matches is printed. With equal particles, or a model without that dashpot (None, EPSD2), the
+// torques must match bitwise too. Across a periodic boundary the image is added to the other particle in each
+// orientation, which is not antisymmetric in rounding: there the bound is ~ eps L / delta (printed, ~1e-12 here). These
+// are kernel-level trials (two orientations of one PairList entry): through the engine the orientation is fixed by the
+// radii (larger member first), so arbitrary radii cannot be flipped by ids; SystemOrientationFlip below covers the
+// engine with equal radii.
 
 struct SwapStats {
   int evaluations = 0, touching = 0, sliding_seen = 0, torque_bitwise = 0;
@@ -170,8 +167,8 @@ void swap_trials(qs::RollingModel model, bool periodic, SwapStats& st, bool expe
       bool torque_bits = true;
       for (int a = 0; a < 3; ++a) {
         if (!periodic) {
-          EXPECT_TRUE(exact(f2[a], -f1[a])) << "trial " << trial << " call " << call << " axis " << a << ": "
-                                                << f1[a] << " vs " << f2[a];
+          EXPECT_TRUE(exact(f2[a], -f1[a]))
+              << "trial " << trial << " call " << call << " axis " << a << ": " << f1[a] << " vs " << f2[a];
           EXPECT_TRUE(exact(l2.shear[a][0], -l1.shear[a][0])) << "trial " << trial << " shear";
           EXPECT_TRUE(exact(l2.roll[a][0], -l1.roll[a][0])) << "trial " << trial << " rolling history";
         }
@@ -206,16 +203,18 @@ void swap_trials(qs::RollingModel model, bool periodic, SwapStats& st, bool expe
 }
 
 TEST(InvariantSwap, PairKernelAntisymmetric) {
-  for (auto model : {qs::RollingModel::Epsd3, qs::RollingModel::Epsd, qs::RollingModel::Epsd2, qs::RollingModel::None}) {
+  for (auto model :
+       {qs::RollingModel::Epsd3, qs::RollingModel::Epsd, qs::RollingModel::Epsd2, qs::RollingModel::None}) {
     const bool bitwise_torque = model == qs::RollingModel::None || model == qs::RollingModel::Epsd2;
     SwapStats st;
     swap_trials(model, false, st, bitwise_torque);
     EXPECT_GT(st.sliding_seen, 30) << "trials must reach the Coulomb limit";
     EXPECT_LT(st.sliding_seen, 290) << "and some must stick";
-    std::printf("[swap %s] %d evaluations (%d of 300 pairs reached sliding): forces and histories bitwise "
-                "antisymmetric; torques bitwise in %d (%.1f%%), max relative torque difference %.2e\n",
-                qs::to_string(model), st.touching, st.sliding_seen, st.torque_bitwise, 100.0 * st.torque_bitwise / st.touching,
-                st.max_torque_rel);
+    std::printf(
+        "[swap %s] %d evaluations (%d of 300 pairs reached sliding): forces and histories bitwise "
+        "antisymmetric; torques bitwise in %d (%.1f%%), max relative torque difference %.2e\n",
+        qs::to_string(model), st.touching, st.sliding_seen, st.torque_bitwise, 100.0 * st.torque_bitwise / st.touching,
+        st.max_torque_rel);
     SwapStats sp;
     swap_trials(model, true, sp, false);
     std::printf("[swap %s, periodic image] max relative force difference %.2e, torque %.2e\n", qs::to_string(model),
@@ -323,11 +322,12 @@ TEST(InvariantMomentum, ConservedInPeriodicBox) {
     contact_steps += s.contact_count();
   }
   const double bound = 1e-12;
-  std::printf("[momentum] %zu particles, 2000 steps, %zu contact-steps, kinetic energy %.3g -> %.3g J; "
-              "max |P - P0| / sum|m v| = %.2e (bound %.0e)\n",
-              s.particles.size(), contact_steps, ke0, s.kinetic_energy(), max_dev, bound);
+  std::printf(
+      "[momentum] %zu particles, 2000 steps, %zu contact-steps, kinetic energy %.3g -> %.3g J; "
+      "max |P - P0| / sum|m v| = %.2e (bound %.0e)\n",
+      s.particles.size(), contact_steps, ke0, s.kinetic_energy(), max_dev, bound);
   EXPECT_LT(max_dev, bound);
-  EXPECT_GT(contact_steps, 20000u);           // many collisions
+  EXPECT_GT(contact_steps, 20000u);          // many collisions
   EXPECT_LT(s.kinetic_energy(), 0.8 * ke0);  // and dissipative ones
 }
 
@@ -425,8 +425,9 @@ TEST(InvariantEnergy, ElasticFrictionlessSecondOrder) {
   for (std::size_t k = 0; k < runs.size(); ++k) {
     std::printf("[energy] dt %.3e s: %d onsets, max |E - E0| / E0 = %.3e, final %.3e", dts[k], runs[k].collisions,
                 runs[k].max_err / runs[k].e0, runs[k].final_err / runs[k].e0);
-    if (k) std::printf(", ratio to previous %.2f, order %.3f", runs[k - 1].max_err / runs[k].max_err,
-                       std::log2(runs[k - 1].max_err / runs[k].max_err));
+    if (k)
+      std::printf(", ratio to previous %.2f, order %.3f", runs[k - 1].max_err / runs[k].max_err,
+                  std::log2(runs[k - 1].max_err / runs[k].max_err));
     std::printf("\n");
   }
   const EnergyRun &r1 = runs[3], &r2 = runs[4], &r4 = runs[5];

@@ -104,8 +104,8 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   const qs::RollingModel model = GetParam();
   std::printf("rolling model %s\n", qs::to_string(model));
   const qs::System dense = make_dense_state(model);
-  const fs::path dir = fs::temp_directory_path() /
-                       ("qs_parity_" + std::to_string(::getpid()) + "_" + qs::to_string(model));
+  const fs::path dir =
+      fs::temp_directory_path() / ("qs_parity_" + std::to_string(::getpid()) + "_" + qs::to_string(model));
   fs::remove_all(dir);
 
   // --- LIGGGHTS: one process for step 1 (dump every step), one for 2000 steps.
@@ -166,8 +166,10 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
     const double reff = s.particles.radius[i] * s.particles.radius[j] / (s.particles.radius[i] + s.particles.radius[j]);
     if (qs::norm(M) >= c.mu_r * reff * std::abs(Fn) * (1 - 1e-9)) ++capped;
   }
-  std::printf("parity scene: %zu particles, coordination %.2f, %zu touching pairs, %zu sliding, %zu capped rolling, %zu wall contacts\n",
-              n, 2.0 * touching / n, touching, sliding, capped, s.wall_contact_count());
+  std::printf(
+      "parity scene: %zu particles, coordination %.2f, %zu touching pairs, %zu sliding, %zu capped rolling, %zu wall "
+      "contacts\n",
+      n, 2.0 * touching / n, touching, sliding, capped, s.wall_contact_count());
   EXPECT_GT(2 * touching, 4 * n) << "mean coordination below 4: the packing is not dense";
   EXPECT_GT(sliding, 10u);
   if (model != qs::RollingModel::None) {

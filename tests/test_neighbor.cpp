@@ -93,8 +93,8 @@ struct PairCheckSummary {
 // `rel_tol` is the relative band on d^2 around the cut-off in which either answer is
 // accepted (rounding of the two ways of forming d); 0 for exactly representable
 // (dyadic) configurations, where the answer is unambiguous.
-PairCheckSummary check_pair_list(const qs::Particles& p, const qs::Domain& dom, double skin,
-                                 const qs::PairList& pl, double rel_tol, const std::string& label) {
+PairCheckSummary check_pair_list(const qs::Particles& p, const qs::Domain& dom, double skin, const qs::PairList& pl,
+                                 double rel_tol, const std::string& label) {
   Failures fail;
   PairCheckSummary sum;
   const std::size_t n = p.size();
@@ -117,17 +117,16 @@ PairCheckSummary check_pair_list(const qs::Particles& p, const qs::Domain& dom, 
       // The listed image must reproduce the minimum-image component up to the rounding
       // of the two ways of forming it (a few ulps of the coordinates).
       const double dm = min_image(dom, a, p.x[a][i] - p.x[a][j]);
-      const double ulps = 8.0 * std::numeric_limits<double>::epsilon() *
-                          (std::abs(p.x[a][i]) + std::abs(p.x[a][j]) + dom.length(a));
+      const double ulps =
+          8.0 * std::numeric_limits<double>::epsilon() * (std::abs(p.x[a][i]) + std::abs(p.x[a][j]) + dom.length(a));
       if (std::abs(da - dm) > ulps)
-        fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) + ": axis " +
-                 std::to_string(a) + " image " + std::to_string(im) + " gives " + fmt_g(da) +
-                 ", minimum image " + fmt_g(dm));
+        fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) + ": axis " + std::to_string(a) +
+                 " image " + std::to_string(im) + " gives " + fmt_g(da) + ", minimum image " + fmt_g(dm));
     }
     const double cut = p.radius[i] + p.radius[j] + skin;
     if (dsq > cut * cut * (1.0 + rel_tol))
-      fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) + " listed beyond the cut-off: d = " +
-               fmt_g(std::sqrt(dsq)) + ", cut = " + fmt_g(cut));
+      fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) +
+               " listed beyond the cut-off: d = " + fmt_g(std::sqrt(dsq)) + ", cut = " + fmt_g(cut));
   }
   sum.listed = pl.size();
   for (std::size_t i = 0; i < n; ++i)
@@ -145,10 +144,9 @@ PairCheckSummary check_pair_list(const qs::Particles& p, const qs::Domain& dom, 
       } else if (dsq <= c2 * (1.0 - rel_tol)) {
         ++sum.required;
         if (times != 1)
-          fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) + " (d = " +
-                   fmt_g(std::sqrt(dsq)) + ", cut = " + fmt_g(cut) + ", r = " +
-                   std::to_string(p.radius[i]) + "/" + std::to_string(p.radius[j]) + ") listed " +
-                   std::to_string(times) + " times");
+          fail.add("pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) +
+                   " (d = " + fmt_g(std::sqrt(dsq)) + ", cut = " + fmt_g(cut) + ", r = " + std::to_string(p.radius[i]) +
+                   "/" + std::to_string(p.radius[j]) + ") listed " + std::to_string(times) + " times");
       } else if (dsq <= c2 * (1.0 + rel_tol)) {
         ++sum.borderline;
         if (times > 1) fail.add("borderline pair listed twice");
@@ -166,7 +164,8 @@ qs::Particles random_particles(Rng& rng, const qs::Domain& dom, int n, double rm
   qs::Particles p;
   std::vector<std::int64_t> ids(static_cast<std::size_t>(n));
   for (int k = 0; k < n; ++k) ids[static_cast<std::size_t>(k)] = 3 + 7 * static_cast<std::int64_t>(k);
-  for (int k = n - 1; k > 0; --k) std::swap(ids[static_cast<std::size_t>(k)], ids[static_cast<std::size_t>(rng.integer(k + 1))]);
+  for (int k = n - 1; k > 0; --k)
+    std::swap(ids[static_cast<std::size_t>(k)], ids[static_cast<std::size_t>(rng.integer(k + 1))]);
   for (int k = 0; k < n; ++k) {
     double r = rmin * std::pow(ratio, rng.uniform());
     if (k == 0 || rng.uniform() < 0.1) r = rmin;
@@ -241,8 +240,8 @@ void snap_to_boundaries(Rng& rng, qs::Particles& p, const qs::Domain& dom, std::
 // 1. Pair list against brute force on static configurations.
 
 TEST(NeighborPairList, MatchesBruteForceRandomPolydisperse) {
-  const std::array<std::array<bool, 3>, 4> periodicities{{{true, true, true}, {true, true, false}, {true, false, false},
-                                                          {false, false, false}}};
+  const std::array<std::array<bool, 3>, 4> periodicities{
+      {{true, true, true}, {true, true, false}, {true, false, false}, {false, false, false}}};
   std::size_t total_required = 0;
   int configs = 0;
   for (std::uint64_t seed : {11u, 23u, 47u})
@@ -357,8 +356,8 @@ TEST(NeighborPairList, ExactCutoffDyadic) {
       EXPECT_EQ(listed.count(kk), must ? 1u : 0u) << "designed pair " << kk.first << "," << kk.second;
       exact += must;
     }
-    std::printf("[dyadic %s] %zu pairs required, %d designed at or inside the exact cut-off\n",
-                per_name(per).c_str(), s.required, exact);
+    std::printf("[dyadic %s] %zu pairs required, %d designed at or inside the exact cut-off\n", per_name(per).c_str(),
+                s.required, exact);
   }
 }
 
@@ -372,7 +371,7 @@ TEST(NeighborPairList, PeriodicBoundaryRemap) {
     qs::Particles p;
     // Rows of touching particles straddling the boundary on every axis.
     // (Shifted in y per x so that no two particles coincide after the wrap.)
-    const std::array<double, 6> coords{hi, lo, std::nextafter(hi, lo), std::nextafter(lo, lo - 1.0),
+    const std::array<double, 6> coords{hi,           lo,          std::nextafter(hi, lo), std::nextafter(lo, lo - 1.0),
                                        hi - 1.5 * r, lo + 1.5 * r};
     std::int64_t id = 1;
     for (std::size_t ix = 0; ix < coords.size(); ++ix)
@@ -416,8 +415,8 @@ TEST(NeighborPairList, PeriodicBoundaryRemap) {
 struct DynamicOptions {
   std::uint64_t seed = 1;
   int steps = 300;
-  bool walls = false;        // z bounded by two walls (else fully periodic)
-  double wall_speed = 0.0;   // m/s, the upper wall moving down
+  bool walls = false;          // z bounded by two walls (else fully periodic)
+  double wall_speed = 0.0;     // m/s, the upper wall moving down
   bool change_length = false;  // x length changed every step, with jumps
   double speed = 1.0;          // m/s, particle speed
   double top_gap = 0.0;        // m, particles placed below Lz - top_gap
@@ -523,9 +522,9 @@ void run_dynamic(const DynamicOptions& o) {
         const bool listed = touching.count(key(p.id[i], p.id[j])) > 0;
         brute += overl;
         if (overl != listed)
-          fail.add("step " + std::to_string(step) + ": pair ids " + std::to_string(p.id[i]) + "," +
-                   std::to_string(p.id[j]) + (overl ? " overlaps but is not touching in the list"
-                                                    : " is touching in the list but does not overlap"));
+          fail.add(
+              "step " + std::to_string(step) + ": pair ids " + std::to_string(p.id[i]) + "," + std::to_string(p.id[j]) +
+              (overl ? " overlaps but is not touching in the list" : " is touching in the list but does not overlap"));
       }
     if (touching.size() != brute && fail.count == 0)
       fail.add("step " + std::to_string(step) + ": " + std::to_string(touching.size()) + " touching vs " +
@@ -545,7 +544,8 @@ void run_dynamic(const DynamicOptions& o) {
         wall_touch += t;
         if (t != (wt.count({static_cast<int>(w), p.id[i]}) > 0))
           fail.add("step " + std::to_string(step) + ": wall " + std::to_string(w) + " particle id " +
-                   std::to_string(p.id[i]) + (t ? " touches but is not listed touching" : " listed touching but apart"));
+                   std::to_string(p.id[i]) +
+                   (t ? " touches but is not listed touching" : " listed touching but apart"));
       }
   }
   fail.report(label);
@@ -556,13 +556,11 @@ void run_dynamic(const DynamicOptions& o) {
     EXPECT_GT(wall_touch, 50u) << label;
   }
   std::printf("[dynamic %s] %d steps, %lld rebuilds, mean %.1f / max %zu pair contacts, %zu wall contact-steps\n",
-              label.c_str(), o.steps, static_cast<long long>(rebuilds),
-              static_cast<double>(sum_touch) / o.steps, max_touch, wall_touch);
+              label.c_str(), o.steps, static_cast<long long>(rebuilds), static_cast<double>(sum_touch) / o.steps,
+              max_touch, wall_touch);
 }
 
-TEST(NeighborDynamic, TouchingPairsMatchBruteForcePeriodic) {
-  run_dynamic({.seed = 3, .steps = 300});
-}
+TEST(NeighborDynamic, TouchingPairsMatchBruteForcePeriodic) { run_dynamic({.seed = 3, .steps = 300}); }
 
 TEST(NeighborDynamic, TouchingPairsMatchBruteForceChangingPeriodicLength) {
   run_dynamic({.seed = 4, .steps = 300, .walls = false, .wall_speed = 0.0, .change_length = true});
@@ -576,7 +574,12 @@ TEST(NeighborDynamic, TouchingPairsMatchBruteForceMovingWall) {
   // A wall faster than the particles, starting 2 mm above them: until it hits them,
   // its own displacement must trigger the rebuilds (the slow particles alone would
   // rebuild ~7x less often, and the first wall contacts would be missed).
-  run_dynamic({.seed = 8, .steps = 350, .walls = true, .wall_speed = 1.5, .change_length = false, .speed = 0.2,
+  run_dynamic({.seed = 8,
+               .steps = 350,
+               .walls = true,
+               .wall_speed = 1.5,
+               .change_length = false,
+               .speed = 0.2,
                .top_gap = 2e-3});
 }
 
@@ -608,8 +611,9 @@ void check_wall_list(const qs::Particles& p, const std::vector<qs::Wall>& walls,
         if (times) fail.add(who + " is not free but listed");
       } else if (dist <= cut - rel_tol * cut) {
         ++required;
-        if (times != 1) fail.add(who + " at distance " + std::to_string(dist) + " (r + skin = " +
-                                 std::to_string(cut) + ") listed " + std::to_string(times) + " times");
+        if (times != 1)
+          fail.add(who + " at distance " + std::to_string(dist) + " (r + skin = " + std::to_string(cut) + ") listed " +
+                   std::to_string(times) + " times");
       } else if (dist > cut + rel_tol * cut) {
         if (times) fail.add(who + " beyond r + skin but listed");
       } else if (times > 1) {
@@ -624,10 +628,18 @@ TEST(NeighborWalls, CandidatesMatchBruteForce) {
   // Periodic x; walls on y and z (two on z, one on y, one upper y).
   const qs::Domain dom = make_domain({0, 0, 0}, {1, 1, 1}, {true, false, false});
   std::vector<qs::Wall> walls(4);
-  walls[0].axis = 2; walls[0].upper = false; walls[0].position = 0.0;
-  walls[1].axis = 2; walls[1].upper = true;  walls[1].position = 0.9;
-  walls[2].axis = 1; walls[2].upper = false; walls[2].position = 0.05;
-  walls[3].axis = 1; walls[3].upper = true;  walls[3].position = 1.0;
+  walls[0].axis = 2;
+  walls[0].upper = false;
+  walls[0].position = 0.0;
+  walls[1].axis = 2;
+  walls[1].upper = true;
+  walls[1].position = 0.9;
+  walls[2].axis = 1;
+  walls[2].upper = false;
+  walls[2].position = 0.05;
+  walls[3].axis = 1;
+  walls[3].upper = true;
+  walls[3].position = 1.0;
   std::size_t total = 0;
   for (std::uint64_t seed : {1u, 2u, 3u})
     for (double ratio : {1.0, 4.0, 10.0}) {
@@ -666,8 +678,12 @@ TEST(NeighborWalls, ExactDistanceDyadic) {
   const qs::Domain dom = make_domain({0, 0, 0}, {1, 1, 1}, {true, true, false});
   const double g = 1.0 / 1024, skin = 8 * g;
   std::vector<qs::Wall> walls(2);
-  walls[0].axis = 2; walls[0].upper = false; walls[0].position = 128 * g;
-  walls[1].axis = 2; walls[1].upper = true;  walls[1].position = 896 * g;
+  walls[0].axis = 2;
+  walls[0].upper = false;
+  walls[0].position = 128 * g;
+  walls[1].axis = 2;
+  walls[1].upper = true;
+  walls[1].position = 896 * g;
   qs::Particles p;
   std::int64_t id = 1;
   for (int ru : {16, 32, 64})
@@ -732,10 +748,11 @@ TEST(NeighborCost, PolydisperseCandidatesPerParticle) {
   const CostResult poly10 = cost_of(10.0, n, phi, 3);
   const CostResult bi4 = cost_of(4.0, n, phi, 4, true);
   auto show = [](const char* name, const CostResult& c) {
-    std::printf("[cost] %-10s candidates/particle %7.1f  listed pairs/particle %6.2f  candidates/pair %5.2f  "
-                "cells %dx%dx%d  build %.2f ms\n",
-                name, c.candidates_per_particle, c.pairs_per_particle, c.candidates_per_particle / c.pairs_per_particle,
-                c.cells[0], c.cells[1], c.cells[2], c.ms);
+    std::printf(
+        "[cost] %-10s candidates/particle %7.1f  listed pairs/particle %6.2f  candidates/pair %5.2f  "
+        "cells %dx%dx%d  build %.2f ms\n",
+        name, c.candidates_per_particle, c.pairs_per_particle, c.candidates_per_particle / c.pairs_per_particle,
+        c.cells[0], c.cells[1], c.cells[2], c.ms);
   };
   show("mono", mono);
   show("ratio 4", poly4);
@@ -743,12 +760,13 @@ TEST(NeighborCost, PolydisperseCandidatesPerParticle) {
   show("bimodal 4", bi4);
   auto per_particle = [&](const CostResult& c) { return c.candidates_per_particle / mono.candidates_per_particle; };
   auto per_pair = [&](const CostResult& c) {
-    return (c.candidates_per_particle / c.pairs_per_particle) / (mono.candidates_per_particle / mono.pairs_per_particle);
+    return (c.candidates_per_particle / c.pairs_per_particle) /
+           (mono.candidates_per_particle / mono.pairs_per_particle);
   };
-  std::printf("[cost] relative to mono, per particle / per listed pair: ratio 4 %.2f / %.2f, bimodal 4 %.2f / %.2f, "
-              "ratio 10 %.2f / %.2f (bounds 1.5 / 3.0 for ratio 4)\n",
-              per_particle(poly4), per_pair(poly4), per_particle(bi4), per_pair(bi4), per_particle(poly10),
-              per_pair(poly10));
+  std::printf(
+      "[cost] relative to mono, per particle / per listed pair: ratio 4 %.2f / %.2f, bimodal 4 %.2f / %.2f, "
+      "ratio 10 %.2f / %.2f (bounds 1.5 / 3.0 for ratio 4)\n",
+      per_particle(poly4), per_pair(poly4), per_particle(bi4), per_pair(bi4), per_particle(poly10), per_pair(poly10));
   // Bounds (size ratio 4, same solid fraction): at most 1.5x the monodisperse distance
   // tests per particle, at most 3x per listed pair. A search sized by r_max for every
   // particle would cost ~ (2 * 8.5 / 2.5)^3 / 27 ~ 10x per particle.

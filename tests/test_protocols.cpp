@@ -84,7 +84,8 @@ void expect_same_state(const qs::System& a, const qs::System& b) {
   for (int d = 0; d < 3; ++d) {
     EXPECT_EQ(0, std::memcmp(a.particles.x[d].data(), b.particles.x[d].data(), a.particles.size() * sizeof(double)));
     EXPECT_EQ(0, std::memcmp(a.particles.v[d].data(), b.particles.v[d].data(), a.particles.size() * sizeof(double)));
-    EXPECT_EQ(0, std::memcmp(a.particles.omega[d].data(), b.particles.omega[d].data(), a.particles.size() * sizeof(double)));
+    EXPECT_EQ(
+        0, std::memcmp(a.particles.omega[d].data(), b.particles.omega[d].data(), a.particles.size() * sizeof(double)));
     EXPECT_EQ(a.domain.lo[d], b.domain.lo[d]);
     EXPECT_EQ(a.domain.hi[d], b.domain.hi[d]);
   }
@@ -224,12 +225,14 @@ TEST(Protocols, ShearStartsAtThePreparedStress) {
   c.shear.stress_volume = "wall_gap";
   pr::Shear gap(c);
   gap.begin(t, c.preparation.p0);
-  const qs::Mat3 sig_prepared = qs::analysis::specimen_stress(u), sig_between = s.contact_stress(between.stress_volume());
+  const qs::Mat3 sig_prepared = qs::analysis::specimen_stress(u),
+                 sig_between = s.contact_stress(between.stress_volume());
   const double p_between = qs::analysis::stress_summary(sig_between).p;
   std::printf("sigma prepared %.1f %.1f %.1f, between %.1f %.1f %.1f Pa\n", sig_prepared[0][0], sig_prepared[1][1],
               sig_prepared[2][2], sig_between[0][0], sig_between[1][1], sig_between[2][2]);
   const double p_gap = qs::analysis::stress_summary(t.contact_stress(gap.stress_volume())).p;
-  std::printf("p prepared %.1f Pa, between the layers %.1f Pa, over the wall gap %.1f Pa\n", p_prepared, p_between, p_gap);
+  std::printf("p prepared %.1f Pa, between the layers %.1f Pa, over the wall gap %.1f Pa\n", p_prepared, p_between,
+              p_gap);
   // sigma_zz is the force the layers carry over the cross-section (exact in equilibrium;
   // the prepared sample is quiet, so within 0.1%); the lateral stresses are the free
   // specimen's, which differ from the whole box's by the wall zones' share (5% on these

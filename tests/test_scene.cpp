@@ -143,7 +143,7 @@ radius = 0.0005
 
 TEST(Scene, GluedLayerSelectsByThickness) {
   qs::Scene sc = qs::parse_scene(with(kTwo) + "\n[[glued_layer]]\nwall = \"bottom\"\nthickness = 0.0025\n", "s.toml");
-  EXPECT_EQ(sc.system.particles.glue[0], 0);      // z = 2 mm: within 2.5 mm of the floor
+  EXPECT_EQ(sc.system.particles.glue[0], 0);          // z = 2 mm: within 2.5 mm of the floor
   EXPECT_EQ(sc.system.particles.glue[1], qs::kFree);  // z = 3.5 mm
 }
 
@@ -156,9 +156,7 @@ TEST(Scene, MissingFileRefused) {
   }
 }
 
-TEST(Scene, MalformedTomlRefused) {
-  expect_refused("[run\ndt = 1\n", {"cannot parse scene.toml"});
-}
+TEST(Scene, MalformedTomlRefused) { expect_refused("[run\ndt = 1\n", {"cannot parse scene.toml"}); }
 
 TEST(Scene, TimeStepAboveLimitRefusedWithBothEstimates) {
   std::string t = with(kTwo);
@@ -172,13 +170,13 @@ TEST(Scene, TimeStepAboveLimitRefusedWithBothEstimates) {
 }
 
 TEST(Scene, ParticleOutsideWallRefused) {
-  expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.02]\nradius = 0.0005\n"),
-                 {"outside wall 'top'"});
+  expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.02]\nradius = 0.0005\n"), {"outside wall 'top'"});
 }
 
 TEST(Scene, GenerateIsSeededAndNonOverlapping) {
-  const std::string g = "\n[[generate]]\ncount = 50\nmaterial = \"sand\"\nradius_min = 2e-4\nradius_max = 4e-4\n"
-                        "region_lo = [0, 0, 0.0005]\nregion_hi = [0.01, 0.01, 0.0095]\nseed = 3\n";
+  const std::string g =
+      "\n[[generate]]\ncount = 50\nmaterial = \"sand\"\nradius_min = 2e-4\nradius_max = 4e-4\n"
+      "region_lo = [0, 0, 0.0005]\nregion_hi = [0.01, 0.01, 0.0095]\nseed = 3\n";
   qs::Scene a = qs::parse_scene(with(g), "a.toml");
   qs::Scene b = qs::parse_scene(with(g), "b.toml");
   ASSERT_EQ(a.system.particles.size(), 50u);

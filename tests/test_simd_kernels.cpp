@@ -25,8 +25,7 @@
 namespace qs {
 namespace {
 
-constexpr RollingModel kModels[] = {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2,
-                                    RollingModel::Epsd3};
+constexpr RollingModel kModels[] = {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2, RollingModel::Epsd3};
 constexpr double kDt = 2e-9;  // s (the paper's step)
 
 // Four materials and type pairs that include mu = 0, e = 1 and mu_r = 0.
@@ -36,11 +35,11 @@ MaterialTable test_materials() {
                                 {"steel", 7800, 2.1e11, 0.29},
                                 {"rubber", 1100, 5e7, 0.45}};
   MaterialTable mt(mats, PairCoefficients{0.8, 0.5, 0.1, 0.3});
-  mt.set_pair(0, 1, {1.0, 0.3, 0.1, 0.3});   // e = 1 (beta = 0)
-  mt.set_pair(1, 1, {0.6, 0.0, 0.2, 0.5});   // mu = 0
-  mt.set_pair(1, 2, {0.9, 0.7, 0.0, 0.3});   // mu_r = 0
-  mt.set_pair(2, 2, {0.1, 1.0, 0.3, 0.0});   // eta_r = 0
-  mt.set_pair(0, 2, {1.0, 0.0, 0.0, 0.0});   // frictionless, elastic, no rolling
+  mt.set_pair(0, 1, {1.0, 0.3, 0.1, 0.3});  // e = 1 (beta = 0)
+  mt.set_pair(1, 1, {0.6, 0.0, 0.2, 0.5});  // mu = 0
+  mt.set_pair(1, 2, {0.9, 0.7, 0.0, 0.3});  // mu_r = 0
+  mt.set_pair(2, 2, {0.1, 1.0, 0.3, 0.0});  // eta_r = 0
+  mt.set_pair(0, 2, {1.0, 0.0, 0.0, 0.0});  // frictionless, elastic, no rolling
   mt.set_pair(3, 3, {0.3, 0.9, 0.05, 1.0});
   return mt;
 }
@@ -71,8 +70,7 @@ std::int8_t random_glue(std::mt19937_64& g) {
 // Spring and rolling histories around the Coulomb / rolling caps of a contact with
 // overlap delta: from 1% to ~30x the cap, a few exactly zero, random directions
 // (not tangent: the kernels project them).
-void random_histories(std::mt19937_64& g, const PairConstants& c, double reff, double delta, Vec3& s,
-                      Vec3& M) {
+void random_histories(std::mt19937_64& g, const PairConstants& c, double reff, double delta, Vec3& s, Vec3& M) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   const double d = std::max(delta, 1e-12);
   const double s_cap = std::max(c.mu, 0.05) * c.Yeff / (6.0 * c.Geff) * d;
@@ -141,8 +139,10 @@ PairScene make_pair_scene(std::size_t n, std::uint64_t seed) {
     const bool open = (k >= open_block && k < open_block + 2000) || u(g) < 0.2;
     double delta;
     const double c = u(g);
-    if (open) delta = c < 0.05 ? 0.0 : -radsum * log_uniform(g, 1e-6, 0.2);
-    else delta = c < 0.02 ? 0.0 : std::min(a.r, b.r) * log_uniform(g, 1e-9, 0.05);
+    if (open)
+      delta = c < 0.05 ? 0.0 : -radsum * log_uniform(g, 1e-6, 0.2);
+    else
+      delta = c < 0.02 ? 0.0 : std::min(a.r, b.r) * log_uniform(g, 1e-9, 0.05);
     const Vec3 en = unit_vector(g);
     Vec3 xi{u(g) * sc.dom.length(0), u(g) * sc.dom.length(1), u(g) * sc.dom.length(2)};
     if (u(g) < 0.1) xi.x = u(g) * radsum;  // near the periodic boundary
@@ -229,8 +229,10 @@ WallScene make_wall_scene(std::size_t n, std::uint64_t seed) {
     const bool open = (k >= n / 2 && k < n / 2 + 2000) || u(g) < 0.2;
     const double c = u(g);
     double delta;
-    if (open) delta = -a.r * log_uniform(g, 1e-6, 0.2);
-    else delta = c < 0.02 ? 0.0 : a.r * log_uniform(g, 1e-9, 0.05);
+    if (open)
+      delta = -a.r * log_uniform(g, 1e-6, 0.2);
+    else
+      delta = c < 0.02 ? 0.0 : a.r * log_uniform(g, 1e-9, 0.05);
     const double dist = a.r - delta;
     a.x = {u(g) * hi[0], u(g) * hi[1], u(g) * hi[2]};
     a.x[w.axis] = w.upper ? w.position - dist : w.position + dist;
@@ -286,8 +288,7 @@ void compare(const std::vector<double, A>& ref, const std::vector<double, A>& go
     d.max_ulp = std::max(d.max_ulp, a > b ? a - b : b - a);
   }
 }
-void compare(const std::array<std::vector<double>, 3>& ref, const std::array<std::vector<double>, 3>& got,
-             Diff& d) {
+void compare(const std::array<std::vector<double>, 3>& ref, const std::array<std::vector<double>, 3>& got, Diff& d) {
   for (int a = 0; a < 3; ++a) compare(ref[a], got[a], d);
 }
 std::size_t touching_mismatches(const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
@@ -328,8 +329,8 @@ struct Coverage {
 // Counts the branches of one closed contact (spring s and stored torque Mh as read).
 void count_branches(Coverage& cov, const KernelParams& kp, const PairConstants& c, double reff, double meff,
                     double deltan, double vn, Vec3 vtr, Vec3 wr, Vec3 en, Vec3 s, Vec3 Mh) {
-  const model::Normal nm = kp.damping ? model::hertz<true>(c, reff, meff, deltan, vn)
-                                      : model::hertz<false>(c, reff, meff, deltan, vn);
+  const model::Normal nm =
+      kp.damping ? model::hertz<true>(c, reff, meff, deltan, vn) : model::hertz<false>(c, reff, meff, deltan, vn);
   cov.attractive += nm.Fn < 0.0;
   if (kp.friction) {
     if (kp.update_history) {
@@ -342,8 +343,8 @@ void count_branches(Coverage& cov, const KernelParams& kp, const PairConstants& 
   if (kp.rolling != RollingModel::None) {
     const Vec3 wt = wr - dot(wr, en) * en;
     const double K_r = kp.rolling == RollingModel::Epsd ? 2.25 : kp.rolling_stiffness;
-    const double kr = kp.rolling == RollingModel::Epsd2 ? nm.kt * reff * reff
-                                                        : K_r * nm.kn * c.mu_r * c.mu_r * reff * reff;
+    const double kr =
+        kp.rolling == RollingModel::Epsd2 ? nm.kt * reff * reff : K_r * nm.kn * c.mu_r * c.mu_r * reff * reff;
     const Vec3 M = Mh + (kp.dt * kr) * wt;
     (norm(M) > std::fabs(nm.Fn) * reff * c.mu_r ? cov.capped : cov.rolling_free)++;
   }
@@ -378,8 +379,8 @@ Coverage pair_coverage(const PairScene& sc, const KernelParams& kp) {
     const Vec3 vtr = vr - vn * en - cross(wc, d);
     const Vec3 s{pl.shear[0][k], pl.shear[1][k], pl.shear[2][k]};
     const Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
-    count_branches(cov, kp, sc.mt.constants(p.type[i], p.type[j]), reff, meff, deltan, vn, vtr,
-                   p.ang(i) - p.ang(j), en, s, Mh);
+    count_branches(cov, kp, sc.mt.constants(p.type[i], p.type[j]), reff, meff, deltan, vn, vtr, p.ang(i) - p.ang(j), en,
+                   s, Mh);
   }
   return cov;
 }
@@ -415,9 +416,9 @@ Coverage wall_coverage(const WallScene& sc, const KernelParams& kp) {
 
 std::string describe(const KernelParams& kp) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s stream=%d", to_string(kp.rolling),
-                kp.friction, kp.damping, kp.update_history,
-                kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts", kp.stream_jside);
+  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s stream=%d", to_string(kp.rolling), kp.friction,
+                kp.damping, kp.update_history, kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts",
+                kp.stream_jside);
   return buf;
 }
 
@@ -443,10 +444,11 @@ std::vector<KernelParams> all_flag_combinations() {
 }
 
 void print_line(const char* what, const KernelParams& kp, const Coverage& c, const Diff& d, std::size_t touch) {
-  std::printf("  %s %s open=%zu stick=%zu slide=%zu roll_free=%zu roll_capped=%zu Fn<0=%zu glued=%zu | "
-              "mismatch=%zu (+-0: %zu) max_ulp=%llu touching_mismatch=%zu\n",
-              what, describe(kp).c_str(), c.open, c.sticking, c.sliding, c.rolling_free, c.capped, c.attractive,
-              c.glued, d.mismatches, d.signed_zeros, static_cast<unsigned long long>(d.max_ulp), touch);
+  std::printf(
+      "  %s %s open=%zu stick=%zu slide=%zu roll_free=%zu roll_capped=%zu Fn<0=%zu glued=%zu | "
+      "mismatch=%zu (+-0: %zu) max_ulp=%llu touching_mismatch=%zu\n",
+      what, describe(kp).c_str(), c.open, c.sticking, c.sliding, c.rolling_free, c.capped, c.attractive, c.glued,
+      d.mismatches, d.signed_zeros, static_cast<unsigned long long>(d.max_ulp), touch);
 }
 
 // 100003 contacts: not a multiple of any SIMD width, so the scalar tail runs too.
@@ -642,9 +644,10 @@ TEST(SimdKernel, DensePackingBitwiseIdenticalToScalar) {
       total.add(d);
       touch_total += touch;
     }
-    std::printf("  dense packing, %d material(s): %zu pairs, %zu values compared, %zu mismatches, %zu differ only in "
-                "the sign of zero\n",
-                types, sc.pl.size(), total.values, total.mismatches, total.signed_zeros);
+    std::printf(
+        "  dense packing, %d material(s): %zu pairs, %zu values compared, %zu mismatches, %zu differ only in "
+        "the sign of zero\n",
+        types, sc.pl.size(), total.values, total.mismatches, total.signed_zeros);
   }
 }
 
@@ -657,8 +660,8 @@ TEST(SimdKernel, DISABLED_TimingOneThread) {
   kp.dt = kDt;
   kp.lifetime = HistoryLifetime::Liggghts;  // keeps the histories of the timing scenes
   constexpr int kRuns = 9;
-  std::printf("  timing: 1 thread, %s (%zu doubles per batch), thread CPU time, median of %d runs\n",
-              simd_arch_name(), simd_width(), kRuns);
+  std::printf("  timing: 1 thread, %s (%zu doubles per batch), thread CPU time, median of %d runs\n", simd_arch_name(),
+              simd_width(), kRuns);
   for (int types : {1, 4}) {
     DenseScene sc = make_dense_scene(26, 3, types);  // 70304 particles
     pair_forces(sc.p, sc.dom, sc.mt, kp, sc.pl);

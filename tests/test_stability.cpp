@@ -247,9 +247,10 @@ TEST(Stability, SizeRatio10ContactsMatchBruteForce) {
     ++checks;
   }
   const auto big = std::count_if(seen.begin(), seen.end(), [](const auto& p) { return p.first == 1; });
-  std::printf("size ratio 10: %zu checks against brute force (every 5 steps), up to %zu contacts at once, %zu "
-              "distinct pairs, %zu of them with the big sphere\n",
-              checks, most, seen.size(), static_cast<std::size_t>(big));
+  std::printf(
+      "size ratio 10: %zu checks against brute force (every 5 steps), up to %zu contacts at once, %zu "
+      "distinct pairs, %zu of them with the big sphere\n",
+      checks, most, seen.size(), static_cast<std::size_t>(big));
   EXPECT_GT(big, 30);  // the small spheres did reach the big one, across the boundaries
 }
 
@@ -322,11 +323,12 @@ void check_impact(bool wall) {
   const double mstar = wall ? m : 0.5 * m, rstar = wall ? r : 0.5 * r;
   const double Y = wall ? s.materials.constants(0, 0).Yeff : s.materials.constants(0, 0).Yeff;
   const double dmax = std::pow(15 * mstar * 100.0 * 100.0 / (16 * Y * std::sqrt(rstar)), 0.4);
-  std::printf("100 m/s %s: dt = %.4g s (0.99 x 0.2 x min(Rayleigh %.4g, Hertz %.4g at %.4g m/s)), %lld steps in "
-              "contact, max overlap %.4g m = %.3f%% of r (Hertz %.4g m), v_out/v_in = %.6f, KE_out/KE_in - 1 = %.3g\n",
-              wall ? "sphere on wall" : "sphere on sphere", s.settings.dt, e.rayleigh, e.hertz, e.speed,
-              static_cast<long long>(im.steps_in_contact), im.max_overlap, 100 * im.max_overlap / r, dmax,
-              -im.v_out / im.v_in, im.ke_out / im.ke_in - 1.0);
+  std::printf(
+      "100 m/s %s: dt = %.4g s (0.99 x 0.2 x min(Rayleigh %.4g, Hertz %.4g at %.4g m/s)), %lld steps in "
+      "contact, max overlap %.4g m = %.3f%% of r (Hertz %.4g m), v_out/v_in = %.6f, KE_out/KE_in - 1 = %.3g\n",
+      wall ? "sphere on wall" : "sphere on sphere", s.settings.dt, e.rayleigh, e.hertz, e.speed,
+      static_cast<long long>(im.steps_in_contact), im.max_overlap, 100 * im.max_overlap / r, dmax, -im.v_out / im.v_in,
+      im.ke_out / im.ke_in - 1.0);
   EXPECT_LT(im.v_out, 0.0);  // rebounded (relative velocity reversed)
   EXPECT_LT(im.max_overlap, s.settings.max_overlap_fraction * r);
   EXPECT_NEAR(im.max_overlap / dmax, 1.0, 0.05);
@@ -345,9 +347,10 @@ TEST(Stability, Impact100WithTheDefaultImpactVelocityIsRayleighLimited) {
   // speed into the Hertz estimate whatever impact_velocity says).
   qs::System s = impact_system(100.0, false, 1.0);
   const qs::TimeStepEstimate e100 = s.estimate_time_step();
-  std::printf("glass r = 1 mm: Rayleigh %.4g s, Hertz %.4g s at 1 m/s, %.4g s at 100 m/s: Hertz limits only above "
-              "%.3g m/s\n",
-              e1.rayleigh, e1.hertz, e100.hertz, std::pow(e1.hertz / e1.rayleigh, 5.0));
+  std::printf(
+      "glass r = 1 mm: Rayleigh %.4g s, Hertz %.4g s at 1 m/s, %.4g s at 100 m/s: Hertz limits only above "
+      "%.3g m/s\n",
+      e1.rayleigh, e1.hertz, e100.hertz, std::pow(e1.hertz / e1.rayleigh, 5.0));
   // The Rayleigh time is the smaller at both speeds, so both limits are the same dt:
   // the check does not refuse, and the guards do not trip (the impact is resolved in
   // about 12 steps, Impact100SphereOnSphere).
@@ -383,7 +386,8 @@ TEST(Stability, NearCoincidentCentresAreRefusedNamingBothIds) {
   // Also exactly coincident: refused, no division by zero reaches the forces.
   qs::System t = s;
   t.particles.x[0][1] = t.particles.x[0][0];
-  EXPECT_TRUE(contains(message_of([&] { t.setup(); }), "beyond max_overlap_fraction")) << message_of([&] { t.setup(); });
+  EXPECT_TRUE(contains(message_of([&] { t.setup(); }), "beyond max_overlap_fraction"))
+      << message_of([&] { t.setup(); });
 }
 
 // ---------------------------------------------------------------------------------
@@ -416,8 +420,8 @@ void check_on_boundary(bool at_hi) {
   EXPECT_TRUE(all_finite(s));
   EXPECT_EQ(s.contact_count(), 0u);  // they pushed apart
   const Vec3 p = s.total_momentum();
-  std::printf("on the boundary (x == %s): |P - P0| = %.3g kg m/s, sum m|v| = %.3g\n", at_hi ? "hi" : "lo",
-              norm(p - p0), scale);
+  std::printf("on the boundary (x == %s): |P - P0| = %.3g kg m/s, sum m|v| = %.3g\n", at_hi ? "hi" : "lo", norm(p - p0),
+              scale);
   EXPECT_LT(norm(p - p0), 1e-12 * scale);
 }
 
@@ -452,8 +456,9 @@ TEST(Stability, WallFasterThanHalfTheSkinPerStepIsRefused) {
   qs::System bad = wall_system(-101.0);
   bad.settings.allow_large_dt = true;
   const std::string msg = message_of([&] { bad.setup(); });
-  EXPECT_TRUE(contains(msg, "at set-up: wall 'piston' moves at 101 m/s along its normal, above the limit "
-                            "skin/(2 dt) = 0.0002 m / (2 x 1e-06 s) = 100 m/s"))
+  EXPECT_TRUE(contains(msg,
+                       "at set-up: wall 'piston' moves at 101 m/s along its normal, above the limit "
+                       "skin/(2 dt) = 0.0002 m / (2 x 1e-06 s) = 100 m/s"))
       << msg;
 
   // Changed during a run (as a servo would): refused at the next step, before it moves.
@@ -490,7 +495,8 @@ TEST(Stability, QuietPackingMomentumDriftIsRoundOff) {
   // Start with zero total momentum up to round-off.
   Vec3 p{};
   double msum = 0;
-  for (std::size_t i = 0; i < s.particles.size(); ++i) p = p + s.particles.mass[i] * s.particles.vel(i), msum += s.particles.mass[i];
+  for (std::size_t i = 0; i < s.particles.size(); ++i)
+    p = p + s.particles.mass[i] * s.particles.vel(i), msum += s.particles.mass[i];
   for (std::size_t i = 0; i < s.particles.size(); ++i)
     for (int a = 0; a < 3; ++a) s.particles.v[a][i] -= p[a] / msum;
   s.setup();
@@ -509,10 +515,11 @@ TEST(Stability, QuietPackingMomentumDriftIsRoundOff) {
   }
   double fsum = 0.0;
   for (std::size_t k = 0; k < s.pairs.size(); ++k) fsum += std::abs(s.pairs.force[0][k]);
-  std::printf("quiet packing, %lld steps, %zu contacts, KE %.3g J: max |P - P0| = %.3g kg m/s, bound B = %.3g "
-              "(ratio %.2g); dt * sum|F_x| = %.3g\n",
-              static_cast<long long>(N), s.contact_count(), s.kinetic_energy(), max_drift, bound, max_drift / bound,
-              s.settings.dt * fsum);
+  std::printf(
+      "quiet packing, %lld steps, %zu contacts, KE %.3g J: max |P - P0| = %.3g kg m/s, bound B = %.3g "
+      "(ratio %.2g); dt * sum|F_x| = %.3g\n",
+      static_cast<long long>(N), s.contact_count(), s.kinetic_energy(), max_drift, bound, max_drift / bound,
+      s.settings.dt * fsum);
   EXPECT_GT(s.contact_count(), 20u);
   EXPECT_LE(max_drift, bound);
   EXPECT_TRUE(all_finite(s));
@@ -597,7 +604,7 @@ Orders convergence_table(double e) {
   const double r = 1e-3, m = 4.0 / 3.0 * std::numbers::pi * r * r * r * 2500;
   const double Y = mt.constants(0, 0).Yeff;
   const double tc = 2.87 * std::pow(0.25 * m * m / (0.5 * r * Y * Y * 1.0), 0.2);
-  const int samples = 12;      // t_m up to 12/16 t_c
+  const int samples = 12;  // t_m up to 12/16 t_c
   const double T = tc / 16.0;
   const double dt0 = T / 2.0;  // coarsest: 32 steps per contact time (0.58 x the engine's limit)
   const int levels = 5;        // dt0 ... dt0 / 16
