@@ -7,6 +7,9 @@
 // itself. The search volume then scales with each particle's own size, so a size
 // ratio of 4 (or 10) costs little more than a monodisperse packing.
 #pragma once
+#include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstdint>
 #include <vector>
 
@@ -32,6 +35,27 @@ class NeighborBuilder {
              WallContactList& wall_list, NeighborStats& stats);
 
  private:
+  // The cell grid of one build, row-major cell index (x fastest).
+  struct Grid {
+    double lo[3] = {0, 0, 0}, h[3] = {0, 0, 0};
+    int nc[3] = {1, 1, 1};
+    std::size_t ncell = 1;
+    int coord(int a, double xa) const {
+      return std::clamp(static_cast<int>(std::floor((xa - lo[a]) / h[a])), 0, nc[a] - 1);
+    }
+    std::size_t row_major(int cx, int cy, int cz) const {
+      return (static_cast<std::size_t>(cz) * static_cast<std::size_t>(nc[1]) + static_cast<std::size_t>(cy)) *
+                 static_cast<std::size_t>(nc[0]) +
+             static_cast<std::size_t>(cx);
+    }
+  };
+  static Grid size_grid(const Particles& p, const Domain& dom, double skin);
+  void rank_cells(const Grid& g);
+  void sort_by_cell(Particles& p, const Grid& g);
+  void search_pairs(const Particles& p, const Domain& dom, const Grid& g, double skin, PairList& pairs,
+                    NeighborStats& stats);
+  static void search_walls(const Particles& p, const std::vector<Wall>& walls, double skin, WallContactList& wall_list);
+
   std::vector<std::uint32_t> cell_of_, order_, cell_start_;
   std::vector<std::uint32_t> rank_;  // Morton rank of each row-major cell index
   std::array<int, 3> rank_dims_{0, 0, 0};
