@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake ninja-build pkg-config
+  build-essential cmake ninja-build pkg-config clang-tidy
   libeigen3-dev libxsimd-dev libhdf5-dev hdf5-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   libtoml11-dev libcli11-dev libfmt-dev

@@ -98,3 +98,7 @@ set_tests_properties(layers PROPERTIES LABELS "unit" TIMEOUT 60)
 add_test(NAME portable COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_portable.sh $<TARGET_FILE:quicksand>
          $<TARGET_FILE:qs_tests>)
 set_tests_properties(portable PROPERTIES LABELS "unit" TIMEOUT 600)
+
+# clang-tidy's bug-class checks (.clang-tidy) over the layers and the front end.
+add_test(NAME tidy COMMAND bash ${CMAKE_SOURCE_DIR}/scripts/tidy.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(tidy PROPERTIES LABELS "lint" TIMEOUT 900 SKIP_RETURN_CODE 77)
