@@ -92,9 +92,16 @@ inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double 
 //   EPSD:  the same with K_r = kEpsdRollingStiffness = 2.25 (the caller passes it);
 //   EPSD2: k_r = k_t R*^2, no dashpot.
 // Returns M: tau_i -= M, tau_j += M. Updates the stored torque Mh.   ~ 35 flops
+template <class T>
+struct RollingInput {  // one contact's (T = double) or one batch's (T = an xsimd batch)
+  T kn, kt;            // the normal model's stiffness and the tangential one (N/m)
+  T reff, Fn;          // R* (m) and the normal force (N)
+  T I_r;               // the rolling dashpot's inertia (kRollingInertiaFactor, kg m^2)
+  T mu_r, eta_r;       // the pair's rolling friction and viscous damping coefficients
+};
 template <RollingModel R>
-inline Vec3 rolling(Vec3& Mh, Vec3 wr, Vec3 en, double dt, double kn, double kt, double reff, double Fn, double I_r,
-                    double mu_r, double eta_r, double K_r) {
+inline Vec3 rolling(Vec3& Mh, Vec3 wr, Vec3 en, double dt, double K_r, const RollingInput<double>& in) {
+  const double kn = in.kn, kt = in.kt, reff = in.reff, Fn = in.Fn, I_r = in.I_r, mu_r = in.mu_r, eta_r = in.eta_r;
   const double wr_dot = wr.x * en.x + wr.y * en.y + wr.z * en.z;
   const Vec3 wt{wr.x - en.x * wr_dot, wr.y - en.y * wr_dot, wr.z - en.z * wr_dot};
   double kr;

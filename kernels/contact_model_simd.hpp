@@ -127,8 +127,9 @@ inline Vec3B<B> tangential(Vec3B<B>& s, const Vec3B<B>& vtr, const Vec3B<B>& en,
 // model::rolling<R>, lane-wise. Returns M (tau_i -= M, tau_j += M); Mh receives the
 // torque the scalar code stores.   ~ 40 flops + 2 sqrt
 template <RollingModel R, class B>
-inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, double dt, const B& kn, const B& kt,
-                        const B& reff, const B& Fn, const B& I_r, const B& mu_r, const B& eta_r, double K_r) {
+inline Vec3B<B> rolling(Vec3B<B>& Mh, const Vec3B<B>& wr, const Vec3B<B>& en, double dt, double K_r,
+                        const model::RollingInput<B>& in) {
+  const B &kn = in.kn, &kt = in.kt, &reff = in.reff, &Fn = in.Fn, &I_r = in.I_r, &mu_r = in.mu_r, &eta_r = in.eta_r;
   const B wr_dot = wr.x * en.x + wr.y * en.y + wr.z * en.z;
   const Vec3B<B> wt{wr.x - en.x * wr_dot, wr.y - en.y * wr_dot, wr.z - en.z * wr_dot};
   B kr;

@@ -76,7 +76,7 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     const double I_r = kRollingInertiaFactor * Ii * Ij / (Ii + Ij);
     const Vec3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
     Vec3 Mh{pl.roll[0][k], pl.roll[1][k], pl.roll[2][k]};
-    const Vec3 M = model::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    const Vec3 M = model::rolling<R>(Mh, wrel, en, dt, K_r, {nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r});
     if (kp.update_history) {
       pl.roll[0][k] = Mh.x;
       pl.roll[1][k] = Mh.y;
@@ -145,7 +145,7 @@ inline void wall_contact(const Particles& p, const std::vector<Wall>& walls, con
     // Rolling against a wall sees w_i (r_i - delta/2) / (r_i - delta) (LIGGGHTS quirk).
     const double I_r = kRollingInertiaFactor * mi * radi * radi;
     Vec3 Mh{wl.roll[0][k], wl.roll[1][k], wl.roll[2][k]};
-    const Vec3 M = model::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    const Vec3 M = model::rolling<R>(Mh, wr, en, dt, K_r, {nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r});
     if (kp.update_history)
       for (int a = 0; a < 3; ++a) wl.roll[a][k] = Mh[a];
     ti = ti - M;

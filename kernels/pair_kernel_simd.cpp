@@ -400,7 +400,8 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
     const B I_r = B(kRollingInertiaFactor) * Ii * Ij / (Ii + Ij);
     const V3 wrel{wi.x - wj.x, wi.y - wj.y, wi.z - wj.z};
     V3 Mh = M_old;
-    const V3 M = model::simd::rolling<R>(Mh, wrel, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    const V3 M = model::simd::rolling<R>(Mh, wrel, en, dt, K_r,
+                                         model::RollingInput<B>{nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r});
     store3(pl.roll, k, select3(closed, kp.update_history ? Mh : M_old, roll_open));
     ti = {ti.x - M.x, ti.y - M.y, ti.z - M.z};
     tj = {tj.x + M.x, tj.y + M.y, tj.z + M.z};
@@ -539,7 +540,8 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
     // Rolling against a wall sees w_i (r_i - delta/2) / (r_i - delta) (LIGGGHTS quirk).
     const B I_r = B(kRollingInertiaFactor) * mi * radi * radi;
     V3 Mh = M_old;
-    const V3 M = model::simd::rolling<R>(Mh, wr, en, dt, nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r, K_r);
+    const V3 M = model::simd::rolling<R>(Mh, wr, en, dt, K_r,
+                                         model::RollingInput<B>{nm.kn, nm.kt, reff, nm.Fn, I_r, c.mu_r, c.eta_r});
     store3(wl.roll, k, select3(closed, kp.update_history ? Mh : M_old, zero3));
     ti = {ti.x - M.x, ti.y - M.y, ti.z - M.z};
   } else {
