@@ -91,8 +91,9 @@ int prepare(std::size_t n, const std::string& out) {
   std::shuffle(sites.begin(), sites.end(), rng);
   for (std::size_t k = 0; k < n; ++k) {
     const std::size_t c = sites[k];
-    const qs::Vec3 x{(c % side + 0.5) * spacing, ((c / side) % side + 0.5) * spacing,
-                     (c / (side * side) + 0.5) * spacing};
+    const qs::Vec3 x{(static_cast<double>(c % side) + 0.5) * spacing,
+                     (static_cast<double>((c / side) % side) + 0.5) * spacing,
+                     (static_cast<double>(c / (side * side)) + 0.5) * spacing};
     s.particles.add(static_cast<std::int64_t>(k + 1), 0, 0.5 * d[k], 2650 * mscale, x);
   }
   // Preparation friction mu_1 = 0.1 (as PA-D), then the paper's 0.5 in the result.

@@ -11,7 +11,7 @@ jobs=$(nproc)
 # when idle, one thread unless a test sets its own count (the determinism tests do).
 export OMP_WAIT_POLICY=PASSIVE OMP_NUM_THREADS=1
 
-cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
+cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release -DQS_WERROR=ON
 cmake --build build -j "$jobs"
 (cd build && ctest --output-on-failure -j "$jobs")
 

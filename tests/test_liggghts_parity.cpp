@@ -169,7 +169,8 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   std::printf(
       "parity scene: %zu particles, coordination %.2f, %zu touching pairs, %zu sliding, %zu capped rolling, %zu wall "
       "contacts\n",
-      n, 2.0 * touching / n, touching, sliding, capped, s.wall_contact_count());
+      n, 2.0 * static_cast<double>(touching) / static_cast<double>(n), touching, sliding, capped,
+      s.wall_contact_count());
   EXPECT_GT(2 * touching, 4 * n) << "mean coordination below 4: the packing is not dense";
   EXPECT_GT(sliding, 10u);
   if (model != qs::RollingModel::None) {
@@ -188,8 +189,8 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
     trms += f1.col.at("tqx")[r] * f1.col.at("tqx")[r] + f1.col.at("tqy")[r] * f1.col.at("tqy")[r] +
             f1.col.at("tqz")[r] * f1.col.at("tqz")[r];
   }
-  frms = std::sqrt(frms / n);
-  trms = std::sqrt(trms / n);
+  frms = std::sqrt(frms / static_cast<double>(n));
+  trms = std::sqrt(trms / static_cast<double>(n));
   double fmax = 0, tmax = 0, xmax = 0;
   const char* fc[3] = {"fx", "fy", "fz"};
   const char* tc[3] = {"tqx", "tqy", "tqz"};
@@ -240,6 +241,6 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
 INSTANTIATE_TEST_SUITE_P(Rolling, LiggghtsParity,
                          ::testing::Values(qs::RollingModel::Epsd3, qs::RollingModel::Epsd, qs::RollingModel::Epsd2,
                                            qs::RollingModel::None),
-                         [](const auto& info) { return std::string(qs::to_string(info.param)); });
+                         [](const auto& param_info) { return std::string(qs::to_string(param_info.param)); });
 
 }  // namespace

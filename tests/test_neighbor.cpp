@@ -692,7 +692,7 @@ TEST(NeighborWalls, ExactDistanceDyadic) {
         const double r = ru * g;
         const double dist = (ru + 8 + extra) * g;
         const double z = w == 0 ? walls[0].position + dist : walls[1].position - dist;
-        p.add(id++, 0, r, 2500, {(100.0 * id) * g, 500 * g, z});
+        p.add(id++, 0, r, 2500, {(100.0 * static_cast<double>(id)) * g, 500 * g, z});
       }
   BuildResult res = build(p, dom, skin, walls);
   std::size_t req = 0;
