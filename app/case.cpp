@@ -114,13 +114,7 @@ void apply_preset(Reader& r, CaseConfig& c) {
 }  // namespace
 
 CaseConfig parse_case(const std::string& text, const std::string& name) {
-  toml::value root;
-  try {
-    std::istringstream in(text);
-    root = toml::parse(in, name);
-  } catch (const std::exception& e) {
-    throw Error("cannot parse " + name + ": " + e.what());
-  }
+  const toml::value root = cfg::parse_toml(text, name);
   CaseConfig c;
   c.text = text;
   c.source = name;
@@ -258,12 +252,6 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   return c;
 }
 
-CaseConfig load_case(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open case file '" + path + "'");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_case(ss.str(), path);
-}
+CaseConfig load_case(const std::string& path) { return parse_case(cfg::read_text_file(path, "case file"), path); }
 
 }  // namespace qs

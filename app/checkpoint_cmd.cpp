@@ -14,6 +14,7 @@
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
+#include "app/toml_reader.hpp"
 #include "checkpoint/config.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -34,14 +35,6 @@ std::map<std::string, ResumeHandler>& handlers() {
   return h;
 }
 
-std::string read_text(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(std::string("cannot open ") + what + " '" + path + "'");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
 const char* axis_name(int a) { return a == 0 ? "x" : (a == 1 ? "y" : "z"); }
 
 // ---- import ---------------------------------------------------------------------------
@@ -58,13 +51,7 @@ double number_or(const toml::value& t, const std::string& table, const std::stri
 // loader insists on at least one particle, so a scene that only gives materials,
 // contact model, run settings and walls gets one placeholder (discarded on import).
 std::string scene_for_import(const std::string& text, const std::string& path) {
-  toml::value root;
-  try {
-    std::istringstream in(text);
-    root = toml::parse(in, path);
-  } catch (const std::exception& e) {
-    throw Error("cannot parse " + path + ": " + e.what());
-  }
+  toml::value root = cfg::parse_toml(text, path);
   if (!root.is_table()) return text;
   if (root.contains("glued_layer"))
     throw Error(path + ": [[glued_layer]] is not supported by import (the data file's particles are imported free)");
@@ -89,7 +76,7 @@ struct ImportOptions {
 };
 
 int import_data(const ImportOptions& o) {
-  const std::string text = read_text(o.scene, "scene file");
+  const std::string text = cfg::read_text_file(o.scene, "scene file");
   Scene sc = parse_scene(scene_for_import(text, o.scene), o.scene);
   System& s = sc.system;
   s.particles = Particles{};

@@ -12,6 +12,7 @@
 #include "kernels/kernels.hpp"
 
 #include "app/liggghts_bridge.hpp"
+#include "app/text_file.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -77,14 +78,6 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
 }
 
 std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
-
-std::string read_text(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot read scene file '" + path + "'");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
 
 std::string thermo_header(const System& s) {
   char* buf = nullptr;
@@ -241,7 +234,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   const auto& out = scene.output;
   RunContext ctx;
   ctx.dir = out.directory;
-  ctx.scene_text = opt.scene_text.empty() ? read_text(scene.source) : opt.scene_text;
+  ctx.scene_text = opt.scene_text.empty() ? cfg::read_text_file(scene.source, "scene file") : opt.scene_text;
   fs::create_directories(out.directory);
   s.setup();
   ctx.target = s.step + scene.steps;

@@ -105,13 +105,7 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
 }  // namespace
 
 Scene parse_scene(const std::string& text, const std::string& name) {
-  toml::value root;
-  try {
-    std::istringstream in(text);
-    root = toml::parse(in, name);
-  } catch (const std::exception& e) {
-    throw Error("cannot parse " + name + ": " + e.what());
-  }
+  const toml::value root = cfg::parse_toml(text, name);
   Scene sc;
   sc.source = name;
   System& s = sc.system;
@@ -276,12 +270,6 @@ Scene parse_scene(const std::string& text, const std::string& name) {
   return sc;
 }
 
-Scene load_scene(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error("cannot open scene file '" + path + "'");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return parse_scene(ss.str(), path);
-}
+Scene load_scene(const std::string& path) { return parse_scene(cfg::read_text_file(path, "scene file"), path); }
 
 }  // namespace qs

@@ -13,10 +13,21 @@
 #include <toml.hpp>
 #include <vector>
 
+#include "app/text_file.hpp"
 #include "state/error.hpp"
 #include "state/vec3.hpp"
 
 namespace qs::cfg {
+
+// TOML text parsed as the file `name` (for locations in messages).
+inline toml::value parse_toml(const std::string& text, const std::string& name) {
+  try {
+    std::istringstream in(text);
+    return toml::parse(in, name);
+  } catch (const std::exception& e) {
+    throw Error("cannot parse " + name + ": " + e.what());
+  }
+}
 
 inline std::string where(const toml::value& v) {
   const auto loc = v.location();
@@ -54,10 +65,7 @@ class Reader {
     return x;
   }
   std::int64_t integer(const std::string& k, std::optional<std::int64_t> def = std::nullopt) {
-    if (!has(k)) {
-      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
-      return *def;
-    }
+    if (!has(k)) return required(k, def);
     const auto& x = raw(k);
     if (!x.is_integer()) throw Error(where(x) + ": key '" + key(k) + "' must be an integer");
     return x.as_integer();
@@ -69,10 +77,7 @@ class Reader {
     return x.as_boolean();
   }
   std::string string(const std::string& k, std::optional<std::string> def = std::nullopt) {
-    if (!has(k)) {
-      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
-      return *def;
-    }
+    if (!has(k)) return required(k, def);
     const auto& x = raw(k);
     if (!x.is_string()) throw Error(where(x) + ": key '" + key(k) + "' must be a string");
     return x.as_string().str;
@@ -87,10 +92,7 @@ class Reader {
     return s;
   }
   Vec3 vec3(const std::string& k, std::optional<Vec3> def = std::nullopt) {
-    if (!has(k)) {
-      if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
-      return *def;
-    }
+    if (!has(k)) return required(k, def);
     const auto& x = raw(k);
     if (!x.is_array() || x.as_array().size() != 3)
       throw Error(where(x) + ": key '" + key(k) + "' must be an array of 3 numbers");
@@ -152,7 +154,9 @@ class Reader {
     s << x;
     return s.str();
   }
-  double required(const std::string& k, std::optional<double> def) {
+  // The default of an absent key; an absent key without one is an error.
+  template <class T>
+  T required(const std::string& k, const std::optional<T>& def) const {
     if (!def) throw Error(context() + ": missing key '" + key(k) + "'");
     return *def;
   }
