@@ -7,10 +7,11 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
-#include <type_traits>
 #include <utility>
 
 #include "checkpoint/config.hpp"
+#include "checkpoint/h5io.hpp"
+#include "checkpoint/xdmf.hpp"
 #include "state/error.hpp"
 
 namespace qs {
@@ -19,107 +20,12 @@ std::function<void(const std::string&)> checkpoint_write_hook;
 
 namespace {
 
-// ---- HDF5 plumbing -----------------------------------------------------------------
+// ---- HDF5 plumbing (checkpoint/h5io.hpp) ------------------------------------------
 
-// Owns one HDF5 identifier.
-class Handle {
- public:
-  Handle() = default;
-  Handle(hid_t id, herr_t (*closer)(hid_t)) : id_(id), close_(closer) {}
-  Handle(const Handle&) = delete;
-  Handle& operator=(const Handle&) = delete;
-  Handle(Handle&& o) noexcept : id_(std::exchange(o.id_, -1)), close_(o.close_) {}
-  Handle& operator=(Handle&& o) noexcept {
-    if (this != &o) {
-      reset();
-      id_ = std::exchange(o.id_, -1);
-      close_ = o.close_;
-    }
-    return *this;
-  }
-  ~Handle() { reset(); }
-  hid_t get() const { return id_; }
-  bool valid() const { return id_ >= 0; }
-  // Closes now and reports whether HDF5 accepted it.
-  bool close() {
-    if (id_ < 0) return true;
-    const herr_t r = close_(id_);
-    id_ = -1;
-    return r >= 0;
-  }
-
- private:
-  void reset() {
-    if (id_ >= 0) close_(id_);
-    id_ = -1;
-  }
-  hid_t id_ = -1;
-  herr_t (*close_)(hid_t) = nullptr;
-};
-
-// HDF5 prints its error stack by default; the messages go into qs::Error instead.
-class QuietErrors {
- public:
-  QuietErrors() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietErrors(const QuietErrors&) = delete;
-  QuietErrors& operator=(const QuietErrors&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
-
-// The most specific message on the current HDF5 error stack ("" if none).
-std::string hdf5_message() {
-  std::string msg;
-  H5Ewalk2(
-      H5E_DEFAULT, H5E_WALK_UPWARD,
-      [](unsigned n, const H5E_error2_t* e, void* out) -> herr_t {
-        auto* s = static_cast<std::string*>(out);
-        if (n == 0 && e->desc) *s = e->desc;
-        return 0;
-      },
-      &msg);
-  H5Eclear2(H5E_DEFAULT);
-  return msg;
-}
-
-template <class T>
-struct H5Types;
-template <>
-struct H5Types<double> {
-  static hid_t mem() { return H5T_NATIVE_DOUBLE; }
-  static hid_t file() { return H5T_IEEE_F64LE; }
-};
-template <>
-struct H5Types<std::int64_t> {
-  static hid_t mem() { return H5T_NATIVE_INT64; }
-  static hid_t file() { return H5T_STD_I64LE; }
-};
-template <>
-struct H5Types<std::int32_t> {
-  static hid_t mem() { return H5T_NATIVE_INT32; }
-  static hid_t file() { return H5T_STD_I32LE; }
-};
-template <>
-struct H5Types<std::uint32_t> {
-  static hid_t mem() { return H5T_NATIVE_UINT32; }
-  static hid_t file() { return H5T_STD_U32LE; }
-};
-template <>
-struct H5Types<std::int8_t> {
-  static hid_t mem() { return H5T_NATIVE_INT8; }
-  static hid_t file() { return H5T_STD_I8LE; }
-};
-template <>
-struct H5Types<std::uint8_t> {
-  static hid_t mem() { return H5T_NATIVE_UINT8; }
-  static hid_t file() { return H5T_STD_U8LE; }
-};
+using Handle = h5::Id;
+using h5::hdf5_message;
+using h5::QuietErrors;
+using h5::string_type;
 
 // A group (or the file root) and its path, for messages.
 struct Loc {
@@ -129,17 +35,10 @@ struct Loc {
   const WriteOptions* opt;  // writing: compression; nullptr when reading
   std::string child(const std::string& name) const { return (path == "/" ? "/" : path + "/") + name; }
   [[noreturn]] void fail(const std::string& what) const {
-    const std::string h5 = hdf5_message();
-    throw Error("checkpoint '" + file + "': " + what + (h5.empty() ? "" : " (HDF5: " + h5 + ")"));
+    const std::string h = hdf5_message();
+    throw Error("checkpoint '" + file + "': " + what + (h.empty() ? "" : " (HDF5: " + h + ")"));
   }
 };
-
-Handle string_type(std::size_t size) {
-  Handle t(H5Tcopy(H5T_C_S1), H5Tclose);
-  H5Tset_size(t.get(), size);
-  H5Tset_strpad(t.get(), H5T_STR_NULLTERM);
-  return t;
-}
 
 // ---- whole-file checksum -------------------------------------------------------------
 // The datasets carry Fletcher32 and the metadata HDF5's own checksums, but a flipped
@@ -254,12 +153,12 @@ void write_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid_t fi
 
 template <class T>
 void write1(const Loc& loc, const std::string& name, const std::vector<T>& v) {
-  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), v.data(), v.size(), 0);
+  write_raw(loc, name, h5::mem_type<T>(), h5::file_type<T>(), v.data(), v.size(), 0);
 }
 
 template <class T, std::size_t N>
 void write_fixed(const Loc& loc, const std::string& name, const std::array<T, N>& v) {
-  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), v.data(), N, 0);
+  write_raw(loc, name, h5::mem_type<T>(), h5::file_type<T>(), v.data(), N, 0);
 }
 
 // Structure-of-arrays x/y/z as one N x 3 dataset.
@@ -269,7 +168,7 @@ void write3(const Loc& loc, const std::string& name, const std::array<std::vecto
   std::vector<T> buf(3 * n);
   for (std::size_t k = 0; k < n; ++k)
     for (int a = 0; a < 3; ++a) buf[3 * k + static_cast<std::size_t>(a)] = v[a][k];
-  write_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), buf.data(), n, 3);
+  write_raw(loc, name, h5::mem_type<T>(), h5::file_type<T>(), buf.data(), n, 3);
 }
 
 void write_strings(const Loc& loc, const std::string& name, const std::vector<std::string>& s) {
@@ -291,7 +190,7 @@ void write_attr_raw(const Loc& loc, const std::string& name, hid_t mem_type, hid
 
 template <class T>
 void write_attr(const Loc& loc, const std::string& name, T v) {
-  write_attr_raw(loc, name, H5Types<T>::mem(), H5Types<T>::file(), &v, 0);
+  write_attr_raw(loc, name, h5::mem_type<T>(), h5::file_type<T>(), &v, 0);
 }
 
 void write_attr(const Loc& loc, const std::string& name, const Vec3& v) {
@@ -554,7 +453,7 @@ template <class T>
 std::vector<T> read1(const Loc& loc, const std::string& name, hsize_t rows = kAny) {
   Dataset d = open_dataset(loc, name, 1, rows, 0);
   std::vector<T> v(d.dims[0]);
-  read_into(loc, name, d, H5Types<T>::mem(), v.data());
+  read_into(loc, name, d, h5::mem_type<T>(), v.data());
   return v;
 }
 
@@ -570,7 +469,7 @@ template <class T>
 std::array<std::vector<T>, 3> read3(const Loc& loc, const std::string& name, hsize_t rows) {
   Dataset d = open_dataset(loc, name, 2, rows, 3);
   std::vector<T> buf(3 * d.dims[0]);
-  read_into(loc, name, d, H5Types<T>::mem(), buf.data());
+  read_into(loc, name, d, h5::mem_type<T>(), buf.data());
   std::array<std::vector<T>, 3> v;
   for (int a = 0; a < 3; ++a) {
     v[a].resize(d.dims[0]);
@@ -618,7 +517,7 @@ T read_attr(const Loc& loc, const std::string& name) {
   Handle a = open_attr(loc, name);
   if (attr_points(loc, name, a) != 1) loc.fail("attribute '" + name + "' of " + loc.path + " is not a scalar");
   T v{};
-  if (H5Aread(a.get(), H5Types<T>::mem(), &v) < 0) loc.fail("cannot read attribute '" + name + "' of " + loc.path);
+  if (H5Aread(a.get(), h5::mem_type<T>(), &v) < 0) loc.fail("cannot read attribute '" + name + "' of " + loc.path);
   return v;
 }
 
@@ -866,94 +765,6 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
 
 }  // namespace
 
-namespace {
-
-// Makes a fully written tmp file the file at path: fsync, rename, fsync the directory.
-void commit_file(const std::string& tmp, const std::string& path, const std::string& what) {
-  const int fd = ::open(tmp.c_str(), O_RDONLY);
-  if (fd < 0 || ::fsync(fd) != 0) {
-    if (fd >= 0) ::close(fd);
-    throw Error(what + " '" + path + "': cannot sync " + tmp);
-  }
-  ::close(fd);
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) throw Error(what + " '" + path + "': cannot rename " + tmp + ": " + ec.message());
-  // Persist the rename itself.
-  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
-  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
-}
-
-// XDMF 3 description of the particles for ParaView: one Polyvertex grid whose
-// geometry and attributes are the checkpoint's own datasets (read through the HDF5
-// library, so the user block, chunking, Fletcher32 and deflate are transparent).
-std::string xdmf_text(const System& sys, const std::string& h5_name) {
-  const std::size_t n = sys.particles.size();
-  std::string out;
-  auto item = [&](const std::string& dims, const char* type, int precision, const std::string& dataset) {
-    char buf[512];
-    std::snprintf(
-        buf, sizeof buf,
-        "        <DataItem Dimensions=\"%s\" NumberType=\"%s\" Precision=\"%d\" Format=\"HDF\">%s:%s</DataItem>\n",
-        dims.c_str(), type, precision, h5_name.c_str(), dataset.c_str());
-    return std::string(buf);
-  };
-  const std::string n1 = std::to_string(n), n3 = n1 + " 3";
-  auto attribute = [&](const char* name, const char* kind, const std::string& dims, const char* type, int precision,
-                       const std::string& dataset) {
-    return std::string("      <Attribute Name=\"") + name + "\" AttributeType=\"" + kind + "\" Center=\"Node\">\n" +
-           item(dims, type, precision, dataset) + "      </Attribute>\n";
-  };
-  char time[64];
-  std::snprintf(time, sizeof time, "%.17g", sys.time);
-  out += "<?xml version=\"1.0\" ?>\n";
-  out += "<!-- quicksand checkpoint particles; data in " + h5_name + " (docs/checkpoint-format.md) -->\n";
-  out += "<Xdmf Version=\"3.0\">\n  <Domain>\n";
-  out += "    <Grid Name=\"particles\" GridType=\"Uniform\">\n";
-  out += std::string("      <Time Value=\"") + time + "\"/>\n";
-  out += "      <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" + n1 + "\" NodesPerElement=\"1\">\n" +
-         item(n1, "UInt", 4, "/view/vertices") + "      </Topology>\n";
-  out += "      <Geometry GeometryType=\"XYZ\">\n" + item(n3, "Float", 8, "/particles/x") + "      </Geometry>\n";
-  out += attribute("radius", "Scalar", n1, "Float", 8, "/particles/radius");
-  out += attribute("velocity", "Vector", n3, "Float", 8, "/particles/v");
-  out += attribute("angular_velocity", "Vector", n3, "Float", 8, "/particles/omega");
-  out += attribute("force", "Vector", n3, "Float", 8, "/particles/force");
-  out += attribute("mass", "Scalar", n1, "Float", 8, "/particles/mass");
-  out += attribute("id", "Scalar", n1, "Int", 8, "/particles/id");
-  out += attribute("type", "Scalar", n1, "Int", 4, "/particles/type");
-  // "Int" with precision 1 (not "Char"): ParaView then reads it as a number.
-  out += attribute("glue", "Scalar", n1, "Int", 1, "/particles/glue");
-  out += "    </Grid>\n  </Domain>\n</Xdmf>\n";
-  return out;
-}
-
-void write_xdmf(const System& sys, const std::string& h5_path) {
-  const std::string path = xdmf_path(h5_path), tmp = path + ".tmp";
-  const std::string text = xdmf_text(sys, std::filesystem::path(h5_path).filename().string());
-  try {
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw Error("XDMF file '" + path + "': cannot create " + tmp);
-    const bool ok = std::fwrite(text.data(), 1, text.size(), f) == text.size();
-    if (std::fclose(f) != 0 || !ok) throw Error("XDMF file '" + path + "': cannot write " + tmp);
-    commit_file(tmp, path, "XDMF file");
-  } catch (...) {
-    std::remove(tmp.c_str());
-    throw;
-  }
-}
-
-}  // namespace
-
-std::string xdmf_path(const std::string& h5_path) {
-  const std::filesystem::path p(h5_path);
-  if (p.extension() == ".h5") return std::filesystem::path(p).replace_extension(".xdmf").string();
-  return h5_path + ".xdmf";
-}
-
 void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info, const WriteOptions& opt) {
   if (opt.compress && (opt.gzip_level < 1 || opt.gzip_level > 9))
     throw Error("checkpoint '" + path + "': gzip level " + std::to_string(opt.gzip_level) + " is not in 1..9");
@@ -966,7 +777,7 @@ void write_checkpoint(const System& sys, const std::string& path, const Checkpoi
   try {
     write_file(sys, tmp, info, opt);
     // The data must be on disk before the rename makes it the checkpoint.
-    commit_file(tmp, path, "checkpoint");
+    h5::commit_file(tmp, path, "checkpoint");
   } catch (...) {
     std::remove(tmp.c_str());
     throw;

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "checkpoint/xdmf.hpp"
 #include "engine/system.hpp"
 
 namespace qs {
@@ -42,10 +43,6 @@ struct WriteOptions {
 // the same way (tmp + rename) for ParaView.
 void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info,
                       const WriteOptions& opt = {});
-
-// The XDMF file beside a checkpoint: "dir/name.h5" -> "dir/name.xdmf" (any other
-// name gets ".xdmf" appended).
-std::string xdmf_path(const std::string& h5_path);
 
 // Reads a checkpoint into out (replaced only on success), restored so that
 // out.advance() continues exactly. Refuses, with qs::Error naming the file and the

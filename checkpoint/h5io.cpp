@@ -12,23 +12,11 @@
 
 namespace qs::h5 {
 
-namespace {
-
-// HDF5 prints its error stack by default; the messages go into qs::Error instead.
-class QuietErrors {
- public:
-  QuietErrors() {
-    H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
-    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
-  }
-  ~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
-  QuietErrors(const QuietErrors&) = delete;
-  QuietErrors& operator=(const QuietErrors&) = delete;
-
- private:
-  H5E_auto2_t func_ = nullptr;
-  void* data_ = nullptr;
-};
+QuietErrors::QuietErrors() {
+  H5Eget_auto2(H5E_DEFAULT, &func_, &data_);
+  H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+}
+QuietErrors::~QuietErrors() { H5Eset_auto2(H5E_DEFAULT, func_, data_); }
 
 std::string hdf5_message() {
   std::string msg;
@@ -50,8 +38,6 @@ Id string_type(std::size_t size) {
   return t;
 }
 
-}  // namespace
-
 Id& Id::operator=(Id&& o) noexcept {
   if (this != &o) {
     reset();
@@ -65,6 +51,13 @@ Id& Id::operator=(Id&& o) noexcept {
 void Id::reset() {
   if (id_ >= 0 && close_) close_(id_);
   id_ = -1;
+}
+
+bool Id::close() {
+  if (id_ < 0) return true;
+  const herr_t r = close_ ? close_(id_) : 0;
+  id_ = -1;
+  return r >= 0;
 }
 
 void Node::fail(const std::string& problem) const {
@@ -155,28 +148,26 @@ bool Node::has_attr(const std::string& name) const {
   return H5Aexists(get(), name.c_str()) > 0;
 }
 
-double Node::attr_double(const std::string& name) const {
-  Id a = open_attr(*this, name);
+namespace {
+// A scalar attribute read as T; integer_only refuses a floating-point one.
+template <class T>
+T scalar_attr(const Node& n, const std::string& name, bool integer_only) {
+  Id a = open_attr(n, name);
   const QuietErrors q;
   Id t(H5Aget_type(a.get()), H5Tclose);
-  if (H5Tget_class(t.get()) != H5T_FLOAT && H5Tget_class(t.get()) != H5T_INTEGER)
-    fail("attribute '" + name + "' is not a number");
-  if (attr_points(*this, a, name) != 1) fail("attribute '" + name + "' is not a scalar");
-  double v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) fail("cannot read attribute '" + name + "'");
+  const H5T_class_t c = H5Tget_class(t.get());
+  if (c != H5T_INTEGER && (integer_only || c != H5T_FLOAT))
+    n.fail("attribute '" + name + "' is not " + (integer_only ? "an integer" : "a number"));
+  if (attr_points(n, a, name) != 1) n.fail("attribute '" + name + "' is not a scalar");
+  T v = 0;
+  if (H5Aread(a.get(), mem_type<T>(), &v) < 0) n.fail("cannot read attribute '" + name + "'");
   return v;
 }
+}  // namespace
 
-std::int64_t Node::attr_int(const std::string& name) const {
-  Id a = open_attr(*this, name);
-  const QuietErrors q;
-  Id t(H5Aget_type(a.get()), H5Tclose);
-  if (H5Tget_class(t.get()) != H5T_INTEGER) fail("attribute '" + name + "' is not an integer");
-  if (attr_points(*this, a, name) != 1) fail("attribute '" + name + "' is not a scalar");
-  std::int64_t v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) fail("cannot read attribute '" + name + "'");
-  return v;
-}
+double Node::attr_double(const std::string& name) const { return scalar_attr<double>(*this, name, false); }
+
+std::int64_t Node::attr_int(const std::string& name) const { return scalar_attr<std::int64_t>(*this, name, true); }
 
 std::string Node::attr_string(const std::string& name) const {
   Id a = open_attr(*this, name);
@@ -310,6 +301,26 @@ std::vector<std::string> Node::read_strings(const std::string& name) const {
 
 // ---- files -----------------------------------------------------------------------
 
+// Makes a fully written tmp file the file at path: fsync, rename, fsync the directory.
+void commit_file(const std::string& tmp, const std::string& path, const std::string& what) {
+  const int fd = ::open(tmp.c_str(), O_RDONLY);
+  if (fd < 0 || ::fsync(fd) != 0) {
+    if (fd >= 0) ::close(fd);
+    throw Error(what + " '" + path + "': cannot sync " + tmp);
+  }
+  ::close(fd);
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) throw Error(what + " '" + path + "': cannot rename " + tmp + ": " + ec.message());
+  // Persist the rename itself.
+  const std::filesystem::path dir = std::filesystem::absolute(path).parent_path();
+  const int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+}
+
 void write_atomic(const std::string& path, const std::string& what, const std::function<void(const Node&)>& fill) {
   const std::string tmp = path + ".tmp";
   try {
@@ -327,15 +338,7 @@ void write_atomic(const std::string& path, const std::string& what, const std::f
       fill(root);
       if (H5Fflush(fid, H5F_SCOPE_GLOBAL) < 0) root.fail("cannot flush " + tmp);
     }  // closed here
-    const int fd = ::open(tmp.c_str(), O_RDONLY);
-    if (fd < 0 || ::fsync(fd) != 0) {
-      if (fd >= 0) ::close(fd);
-      throw Error(what + " '" + path + "': cannot sync " + tmp);
-    }
-    ::close(fd);
-    std::error_code ec;
-    std::filesystem::rename(tmp, path, ec);
-    if (ec) throw Error(what + " '" + path + "': cannot rename " + tmp + ": " + ec.message());
+    commit_file(tmp, path, what);
   } catch (...) {
     std::remove(tmp.c_str());
     throw;
@@ -354,6 +357,18 @@ Node open_file(const std::string& path, const std::string& what) {
     throw Error(what + " '" + path + "': cannot open" + (h.empty() ? "" : " (HDF5: " + h + ")"));
   }
   return Node(std::move(f), path, "/", what);
+}
+
+Node open_file_of_kind(const std::string& path, const std::string& what, const std::string& kind,
+                       std::int64_t max_version) {
+  Node root = open_file(path, what);
+  if (!root.has_attr("kind") || root.attr_string("kind") != kind)
+    root.fail("not a " + what + " (root attribute kind is not '" + kind + "')");
+  const std::int64_t version = root.attr_int("format_version");
+  if (version > max_version)
+    root.fail("format_version " + std::to_string(version) + " is newer than this quicksand reads (" +
+              std::to_string(max_version) + ")");
+  return root;
 }
 
 std::string file_kind(const std::string& path) {

@@ -39,13 +39,7 @@ void write_series(const std::string& path, const ShearSeries& s) {
 }
 
 ShearSeries read_series(const std::string& path) {
-  const h5::Node root = h5::open_file(path, "shear series");
-  if (!root.has_attr("kind") || root.attr_string("kind") != kSeriesKind)
-    root.fail(std::string("not a shear series (root attribute kind is not '") + kSeriesKind + "')");
-  const std::int64_t version = root.attr_int("format_version");
-  if (version > kSeriesFormatVersion)
-    root.fail("format_version " + std::to_string(version) + " is newer than this quicksand reads (" +
-              std::to_string(kSeriesFormatVersion) + ")");
+  const h5::Node root = h5::open_file_of_kind(path, "shear series", kSeriesKind, kSeriesFormatVersion);
   ShearSeries s;
   s.sample = root.attr_string("sample");
   s.p0 = root.attr_double("p0");
@@ -94,6 +88,7 @@ std::string hdf5_file_kind(const std::string& path) { return h5::file_kind(path)
 
 namespace {
 constexpr const char* kSampleKind = "quicksand-sample-summary";
+constexpr std::int64_t kSampleFormatVersion = 1;
 std::vector<double> flat(const Mat3& m) {
   std::vector<double> v;
   for (const auto& r : m) v.insert(v.end(), r.begin(), r.end());
@@ -109,7 +104,7 @@ Mat3 unflat(const std::vector<double>& v) {
 void write_sample_summary(const std::string& path, const SampleSummary& s) {
   h5::write_atomic(path, "sample summary", [&](const h5::Node& r) {
     r.attr("kind", std::string(kSampleKind));
-    r.attr("format_version", std::int64_t{1});
+    r.attr("format_version", kSampleFormatVersion);
     r.attr("sample", s.sample);
     r.attr("protocol", s.protocol);
     r.attr("mu_1", s.mu_1);
@@ -143,10 +138,7 @@ void write_sample_summary(const std::string& path, const SampleSummary& s) {
 }
 
 SampleSummary read_sample_summary(const std::string& path) {
-  const h5::Node r = h5::open_file(path, "sample summary");
-  if (!r.has_attr("kind") || r.attr_string("kind") != kSampleKind)
-    r.fail(std::string("not a sample summary (root attribute kind is not '") + kSampleKind + "')");
-  if (r.attr_int("format_version") > 1) r.fail("written by a newer quicksand (format_version > 1)");
+  const h5::Node r = h5::open_file_of_kind(path, "sample summary", kSampleKind, kSampleFormatVersion);
   SampleSummary s;
   s.sample = r.attr_string("sample");
   s.protocol = r.attr_string("protocol");
