@@ -597,25 +597,30 @@ Mat3 System::contact_stress(double volume, bool include_walls) const {
   return s;
 }
 
-double System::kinetic_energy() const {
+namespace {
+// The sum of f(i) over the free particles, in index order.
+template <class F>
+double sum_free(const Particles& p, F f) {
   double e = 0.0;
-  for (std::size_t i = 0; i < particles.size(); ++i) {
-    if (particles.glue[i] != kFree) continue;
-    const Vec3 v = particles.vel(i);
-    e += 0.5 * particles.mass[i] * dot(v, v);
-  }
+  for (std::size_t i = 0; i < p.size(); ++i)
+    if (p.glue[i] == kFree) e += f(i);
   return e;
+}
+}  // namespace
+
+double System::kinetic_energy() const {
+  return sum_free(particles, [&](std::size_t i) {
+    const Vec3 v = particles.vel(i);
+    return 0.5 * particles.mass[i] * dot(v, v);
+  });
 }
 
 double System::rotational_energy() const {
-  double e = 0.0;
-  for (std::size_t i = 0; i < particles.size(); ++i) {
-    if (particles.glue[i] != kFree) continue;
+  return sum_free(particles, [&](std::size_t i) {
     const Vec3 w = particles.ang(i);
     const double I = 0.4 * particles.mass[i] * particles.radius[i] * particles.radius[i];
-    e += 0.5 * I * dot(w, w);
-  }
-  return e;
+    return 0.5 * I * dot(w, w);
+  });
 }
 
 std::size_t System::contact_count() const {

@@ -195,13 +195,7 @@ bool Preparation::control(System& s, Progress& pr) {
 
 void Preparation::write(const System& s, const RunControl& rc, const std::string& file,
                         const std::string& stage) const {
-  CheckpointInfo info;
-  info.stage = stage;
-  info.engine_version = rc.engine_version;
-  info.scene_text = c_.text;
-  info.parent_hash = rc.parent_hash;
-  info.protocol = save_state();
-  write_checkpoint(s, (std::filesystem::path(rc.directory) / file).string(), info);
+  write_protocol_checkpoint(s, rc, file, stage, c_.text, save_state());
 }
 
 void Preparation::end_stage(System& s, const RunControl& rc) {

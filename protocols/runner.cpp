@@ -1,6 +1,9 @@
 #include "runner.hpp"
 
 #include <csignal>
+#include <filesystem>
+
+#include "checkpoint/checkpoint.hpp"
 
 namespace qs::protocols {
 
@@ -10,6 +13,17 @@ volatile std::sig_atomic_t g_stop_signal = 0;
 
 void request_stop(int signal) noexcept { g_stop_signal = signal; }
 int stop_requested() noexcept { return g_stop_signal; }
+
+void write_protocol_checkpoint(const System& s, const RunControl& rc, const std::string& file, const std::string& stage,
+                               const std::string& case_text, const StateMap& protocol) {
+  CheckpointInfo info;
+  info.stage = stage;
+  info.engine_version = rc.engine_version;
+  info.scene_text = case_text;
+  info.parent_hash = rc.parent_hash;
+  info.protocol = protocol;
+  write_checkpoint(s, (std::filesystem::path(rc.directory) / file).string(), info);
+}
 
 Cadence::Cadence(const RunControl& rc, std::int64_t step)
     : rc_(rc),

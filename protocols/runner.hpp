@@ -41,6 +41,11 @@ struct RunControl {
 void request_stop(int signal) noexcept;
 int stop_requested() noexcept;  // the signal number, 0 if none
 
+// Writes `file` in rc.directory: the system, the case text and the protocol's state, with
+// the run's lineage (engine version, parent hash) and the stage name.
+void write_protocol_checkpoint(const System& s, const RunControl& rc, const std::string& file, const std::string& stage,
+                               const std::string& case_text, const StateMap& protocol);
+
 // Decides when the next resume checkpoint is due, and rate-limits progress reports.
 class Cadence {
  public:

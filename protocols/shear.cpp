@@ -122,13 +122,7 @@ ShearRow Shear::measure(const System& s) const {
 void Shear::write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file,
                                    const std::string& stage) const {
   write_rows(rc.directory);
-  CheckpointInfo info;
-  info.stage = stage;
-  info.engine_version = rc.engine_version;
-  info.scene_text = c_.text;
-  info.parent_hash = rc.parent_hash;
-  info.protocol = save_state();
-  write_checkpoint(s, (fs::path(rc.directory) / file).string(), info);
+  write_protocol_checkpoint(s, rc, file, stage, c_.text, save_state());
 }
 
 bool Shear::run(System& s, const RunControl& rc) {
@@ -201,46 +195,40 @@ bool Shear::run(System& s, const RunControl& rc) {
   return true;
 }
 
+template <class Self, class F>
+void Shear::state_fields(Self& self, F&& f) {
+  f("shear.p0", self.p0_);
+  f("shear.tau_amp", self.tau_amp_);
+  f("shear.h", self.h_);
+  f("shear.x_wall", self.x_wall_);
+  f("shear.prev_gamma", self.prev_gamma_);
+  f("shear.dir", self.dir_);
+  f("shear.start", self.start_);
+  f("shear.quarters", self.quarters_);
+  f("shear.liq_step", self.liq_step_);
+  f("shear.liq_quarters", self.liq_quarters_);
+  f("shear.limit_reversals", self.limit_reversals_);
+  f("shear.stop_reason", self.stop_reason_);
+}
+
 StateMap Shear::save_state() const {
   StateMap m;
   put(m, "command", std::string("shear"));
   put(m, "status", std::string(stop_reason_.empty() ? "running" : "done"));
   put(m, "shear.csr", c_.shear.csr);
   put(m, "shear.cycles_after_liquefaction", c_.shear.cycles_after_liquefaction);
-  put(m, "shear.p0", p0_);
-  put(m, "shear.tau_amp", tau_amp_);
-  put(m, "shear.h", h_);
   put(m, "shear.volume", volume_);
-  put(m, "shear.x_wall", x_wall_);
-  put(m, "shear.prev_gamma", prev_gamma_);
-  put(m, "shear.dir", std::int64_t{dir_});
-  put(m, "shear.start", start_);
-  put(m, "shear.quarters", quarters_);
-  put(m, "shear.liq_step", liq_step_);
-  put(m, "shear.liq_quarters", liq_quarters_);
-  put(m, "shear.limit_reversals", limit_reversals_);
-  put(m, "shear.stop_reason", stop_reason_);
   put(m, "shear.rows", static_cast<std::int64_t>(rows_.size()));
+  state_fields(*this, [&](const char* key, const auto& v) { put(m, key, v); });
   return m;
 }
 
 void Shear::load_state(const StateMap& m) {
   if (get_string(m, "command") != "shear")
     throw Error("not a shear checkpoint (command '" + get_string(m, "command") + "')");
-  p0_ = get_double(m, "shear.p0");
-  tau_amp_ = get_double(m, "shear.tau_amp");
-  h_ = get_double(m, "shear.h");
+  state_fields(*this, [&](const char* key, auto& v) { get(m, key, v); });
   // Checkpoints written before the stress volume was stored used the wall gap.
   volume_ = m.count("shear.volume") ? get_double(m, "shear.volume") : 0.0;
-  x_wall_ = get_double(m, "shear.x_wall");
-  prev_gamma_ = get_double(m, "shear.prev_gamma");
-  dir_ = static_cast<int>(get_int(m, "shear.dir"));
-  start_ = get_int(m, "shear.start");
-  quarters_ = get_int(m, "shear.quarters");
-  liq_step_ = get_int(m, "shear.liq_step");
-  liq_quarters_ = get_int(m, "shear.liq_quarters");
-  limit_reversals_ = get_int(m, "shear.limit_reversals");
-  stop_reason_ = get_string(m, "shear.stop_reason");
 }
 
 namespace {

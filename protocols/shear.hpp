@@ -76,6 +76,9 @@ class Shear {
   ShearRow measure(const System& s) const;
   void write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file,
                               const std::string& stage) const;
+  // Calls f(key, member) for every member a checkpoint keeps (save_state, load_state).
+  template <class Self, class F>
+  static void state_fields(Self& self, F&& f);
 
   CaseConfig c_;
   double p0_ = 0, tau_amp_ = 0, h_ = 0, x_wall_ = 0, prev_gamma_ = 0;

@@ -22,6 +22,13 @@ std::int64_t get_int(const StateMap& m, const std::string& key);
 const std::string& get_string(const StateMap& m, const std::string& key);
 void get_rng(const StateMap& m, const std::string& key, std::mt19937_64& rng);
 
+// The same, by the type of the value, for lists of fields shared by save and load.
+inline void put(StateMap& m, const std::string& key, int v) { put(m, key, std::int64_t{v}); }
+inline void get(const StateMap& m, const std::string& key, double& v) { v = get_double(m, key); }
+inline void get(const StateMap& m, const std::string& key, std::int64_t& v) { v = get_int(m, key); }
+inline void get(const StateMap& m, const std::string& key, int& v) { v = static_cast<int>(get_int(m, key)); }
+inline void get(const StateMap& m, const std::string& key, std::string& v) { v = get_string(m, key); }
+
 // Uniform in [a, b] from the top 53 bits of one draw (the same on every standard
 // library, unlike std::uniform_real_distribution).
 inline double uniform(std::mt19937_64& rng, double a, double b) {
