@@ -115,11 +115,7 @@ def fig4(campaign, sample, case, out):
     if case["instability"] > 0:
         inst = f", instability at N = {case['instability_cycle']:.2f} ({case['instability_kind']})"
     fig.suptitle(f"{sample['name']} / {case['name']}: CSR = {case['csr']:.3f}, {nil}{inst}", fontsize=11)
-    fig.tight_layout()
-    path = os.path.join(out, f"fig4_{safe(sample['name'])}_{safe(case['name'])}.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, out, f"fig4_{safe(sample['name'])}_{safe(case['name'])}.png")
 
 
 def fig5(samples, out, n_ref):
@@ -151,11 +147,7 @@ def fig5(samples, out, n_ref):
     ax.set_title("Liquefaction strength curves, CSR = a N_IL^-b")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    path = os.path.join(out, "fig5_csr_vs_nil.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, out, "fig5_csr_vs_nil.png")
 
 
 def by_protocol(samples):
@@ -188,11 +180,7 @@ def fig6(samples, protocols, out):
     ax.set_title("CRR vs relative density, CRR = c exp(m D_r)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = os.path.join(out, "fig6_crr_vs_dr.png")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, out, "fig6_crr_vs_dr.png")
 
 
 def fig7(samples, out):
@@ -213,8 +201,13 @@ def fig7(samples, out):
         a.grid(alpha=0.3)
     ax[0].legend(fontsize=8)
     fig.suptitle("CRR vs initial fabric")
+    return save(fig, out, "fig7_crr_vs_fabric.png")
+
+
+def save(fig, out, name):
+    """Lays out, writes out/name as PNG, closes the figure; returns the path."""
     fig.tight_layout()
-    path = os.path.join(out, "fig7_crr_vs_fabric.png")
+    path = os.path.join(out, name)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path

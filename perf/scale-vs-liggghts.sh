@@ -15,7 +15,6 @@ cd "$(dirname "$0")/.."
 source perf/lib.sh
 steps=${1:-100}
 reps=${2:-3}
-bash scripts/install-deps.sh >/dev/null
 bench_build_and_sample 2197  # sets $state
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

@@ -28,7 +28,6 @@ cd "$(dirname "$0")/.."
 source perf/lib.sh
 steps=${1:-5000}
 reps=${2:-3}
-bash scripts/install-deps.sh >/dev/null
 if ! command -v lmp >/dev/null; then
   echo "installing LAMMPS (Debian package lammps)..."
   SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
