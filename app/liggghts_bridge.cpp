@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "state/error.hpp"
+#include "state/models.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
 namespace qs {
@@ -80,14 +81,15 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
   out.print("fix m4 all property/global coefficientFriction peratomtypepair{}\n",
             per_pair([](const PairCoefficients& c) { return c.friction; }));
   std::string model = "model hertz tangential history";
+  const RollingModelInfo& rolling = describe(st.rolling);
   if (st.rolling != RollingModel::None) {
-    model += std::string(" rolling_friction ") + to_string(st.rolling);
+    model += std::string(" rolling_friction ") + rolling.liggghts;
     out.print("fix m5 all property/global coefficientRollingFriction peratomtypepair{}\n",
               per_pair([](const PairCoefficients& c) { return c.rolling_friction; }));
-    if (st.rolling != RollingModel::Epsd2)
+    if (rolling.damping)
       out.print("fix m6 all property/global coefficientRollingViscousDamping peratomtypepair{}\n",
                 per_pair([](const PairCoefficients& c) { return c.rolling_damping; }));
-    if (st.rolling == RollingModel::Epsd3)
+    if (rolling.stiffness)
       out.print("fix m7 all property/global rollingStiffness scalar {:.17g}\n", st.rolling_stiffness);
   }
   out.print("pair_style gran {}\npair_coeff * *\n", model);

@@ -11,6 +11,7 @@
 
 #include "app/toml_reader.hpp"
 #include "state/error.hpp"
+#include "state/models.hpp"
 
 namespace qs {
 
@@ -121,9 +122,8 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     if (sc.steps < 0) r->fail("steps", "must be >= 0");
     st.skin = r->nonnegative("skin", 0.0);
     st.gravity = r->vec3("gravity", Vec3{});
-    st.lifetime = r->choice("history_lifetime", {"contact", "liggghts"}, "contact") == "liggghts"
-                      ? HistoryLifetime::Liggghts
-                      : HistoryLifetime::Contact;
+    st.lifetime =
+        *value_named(kHistoryLifetimes, r->choice("history_lifetime", names_of(kHistoryLifetimes), "contact"));
     st.dt_fraction = r->positive("dt_fraction", 0.2);
     if (st.dt_fraction > 1.0) r->fail("dt_fraction", "must be <= 1");
     st.impact_velocity = r->positive("impact_velocity", 1.0);
@@ -170,11 +170,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     std::vector<std::pair<std::pair<int, int>, PairCoefficients>> overrides;
     s.materials = MaterialTable(mats, def);
     if (auto c = top.table("contact")) {
-      const std::string roll = c->choice("rolling", {"none", "epsd", "epsd2", "epsd3"}, "epsd3");
-      s.settings.rolling = roll == "none"    ? RollingModel::None
-                           : roll == "epsd"  ? RollingModel::Epsd
-                           : roll == "epsd2" ? RollingModel::Epsd2
-                                             : RollingModel::Epsd3;
+      s.settings.rolling = *value_named(kRollingModels, c->choice("rolling", names_of(kRollingModels), "epsd3"));
       s.settings.rolling_stiffness = c->number("rolling_stiffness", kDefaultRollingStiffness);
       if (!(s.settings.rolling_stiffness >= 1.0)) c->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS)");
       def = read_coefficients(*c, def);

@@ -13,6 +13,7 @@
 #include "checkpoint/h5io.hpp"
 #include "checkpoint/xdmf.hpp"
 #include "state/error.hpp"
+#include "state/models.hpp"
 
 namespace qs {
 
@@ -203,7 +204,6 @@ void write_attr(const Loc& loc, const std::string& name, const std::string& s) {
   write_attr_raw(loc, name, t.get(), t.get(), s.c_str(), 0);
 }
 
-const char* lifetime_name(HistoryLifetime l) { return l == HistoryLifetime::Contact ? "contact" : "liggghts"; }
 const char* kernel_name(KernelFlavour k) { return k == KernelFlavour::Scalar ? "scalar" : "simd"; }
 
 void hook(const std::string& stage) {
@@ -247,8 +247,8 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "dt", s.dt);
     write_attr(g.loc, "skin", s.skin);
     write_attr(g.loc, "gravity", s.gravity);
-    write_attr(g.loc, "lifetime", std::string(lifetime_name(s.lifetime)));
-    write_attr(g.loc, "rolling", std::string(to_string(s.rolling)));
+    write_attr(g.loc, "lifetime", std::string(describe(kHistoryLifetimes, s.lifetime).name));
+    write_attr(g.loc, "rolling", std::string(describe(s.rolling).name));
     write_attr(g.loc, "rolling_stiffness", s.rolling_stiffness);
     write_attr(g.loc, "dt_fraction", s.dt_fraction);
     write_attr(g.loc, "impact_velocity", s.impact_velocity);
@@ -604,20 +604,13 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     st.skin = read_attr<double>(g.loc, "skin");
     st.gravity = read_attr_vec3(g.loc, "gravity");
     const std::string lt = read_attr_string(g.loc, "lifetime");
-    if (lt == "contact")
-      st.lifetime = HistoryLifetime::Contact;
-    else if (lt == "liggghts")
-      st.lifetime = HistoryLifetime::Liggghts;
-    else
-      g.loc.fail("unknown history lifetime '" + lt + "'");
+    const auto lifetime = value_named(kHistoryLifetimes, lt);
+    if (!lifetime) g.loc.fail("unknown history lifetime '" + lt + "'");
+    st.lifetime = *lifetime;
     const std::string rm = read_attr_string(g.loc, "rolling");
-    bool found = false;
-    for (RollingModel m : {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2, RollingModel::Epsd3})
-      if (rm == to_string(m)) {
-        st.rolling = m;
-        found = true;
-      }
-    if (!found) g.loc.fail("unknown rolling model '" + rm + "'");
+    const auto rolling = value_named(kRollingModels, rm);
+    if (!rolling) g.loc.fail("unknown rolling model '" + rm + "'");
+    st.rolling = *rolling;
     st.rolling_stiffness = read_attr<double>(g.loc, "rolling_stiffness");
     st.dt_fraction = read_attr<double>(g.loc, "dt_fraction");
     st.impact_velocity = read_attr<double>(g.loc, "impact_velocity");

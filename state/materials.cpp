@@ -4,22 +4,11 @@
 #include <numbers>
 
 #include "error.hpp"
+#include "models.hpp"
 
 namespace qs {
 
-const char* to_string(RollingModel m) {
-  switch (m) {
-    case RollingModel::None:
-      return "none";
-    case RollingModel::Epsd:
-      return "epsd";
-    case RollingModel::Epsd2:
-      return "epsd2";
-    case RollingModel::Epsd3:
-      return "epsd3";
-  }
-  return "?";
-}
+const char* to_string(RollingModel m) { return describe(m).name; }
 
 double effective_youngs(const Material& a, const Material& b) {
   const double na = a.poisson_ratio, nb = b.poisson_ratio;

@@ -31,7 +31,7 @@ inline constexpr double kDefaultRollingStiffness = kEpsdRollingStiffness;
 // 1.4 I_i I_j / (I_i + I_j) with I = m r^2. Written as this factor times the product,
 // in that order, for LIGGGHTS' rounding.
 inline constexpr double kRollingInertiaFactor = 1.4;
-const char* to_string(RollingModel m);
+const char* to_string(RollingModel m);  // its name (state/models.hpp)
 
 // Derived per-pair constants used by the kernels.
 struct PairConstants {
