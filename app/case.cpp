@@ -131,15 +131,14 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     auto& m = c.material;
     m.density = r->positive("density", m.density);
     m.youngs_modulus = r->positive("youngs_modulus", m.youngs_modulus);
-    m.poisson_ratio = in_range(*r, "poisson_ratio", m.poisson_ratio, -1.0, 0.4999, true);
-    m.restitution = in_range(*r, "restitution", m.restitution, 0.05, 1.0, true);
-    m.friction = r->nonnegative("friction", m.friction);
-    m.rolling_friction = r->nonnegative("rolling_friction", m.rolling_friction);
-    m.rolling_damping = r->nonnegative("rolling_damping", m.rolling_damping);
-    m.rolling_stiffness = r->number("rolling_stiffness", m.rolling_stiffness);
-    if (!(m.rolling_stiffness >= 1.0)) r->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS epsd3)");
-    m.wall_friction = r->nonnegative("wall_friction", m.wall_friction);
-    m.wall_rolling_friction = r->nonnegative("wall_rolling_friction", m.wall_rolling_friction);
+    m.poisson_ratio = r->in("poisson_ratio", kPoissonRange, m.poisson_ratio);
+    m.restitution = r->in("restitution", kRestitutionRange, m.restitution);
+    m.friction = r->in("friction", kNonnegative, m.friction);
+    m.rolling_friction = r->in("rolling_friction", kNonnegative, m.rolling_friction);
+    m.rolling_damping = r->in("rolling_damping", kNonnegative, m.rolling_damping);
+    m.rolling_stiffness = r->in("rolling_stiffness", kRollingStiffnessRange, m.rolling_stiffness);
+    m.wall_friction = r->in("wall_friction", kNonnegative, m.wall_friction);
+    m.wall_rolling_friction = r->in("wall_rolling_friction", kNonnegative, m.wall_rolling_friction);
     r->finish();
   }
   if (auto r = top.table("sample")) {
@@ -176,7 +175,7 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     auto& e = c.engine;
     e.dt = r->positive("dt", e.dt);
     e.skin = r->nonnegative("skin", e.skin);
-    e.dt_fraction = in_range(*r, "dt_fraction", e.dt_fraction, 0.0, 1.0, true);
+    e.dt_fraction = r->in("dt_fraction", kDtFractionRange, e.dt_fraction);
     e.threads = static_cast<int>(r->integer("threads", e.threads));
     if (e.threads < 0) r->fail("threads", "must be >= 0 (0 = OpenMP default)");
     r->finish();

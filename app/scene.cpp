@@ -36,12 +36,10 @@ int material_of(Reader& r, const std::string& k, const MaterialTable& mt) {
 
 PairCoefficients read_coefficients(Reader& r, const PairCoefficients& def) {
   PairCoefficients c;
-  c.restitution = r.number("restitution", def.restitution);
-  if (!(c.restitution > 0.05 && c.restitution <= 1.0))
-    r.fail("restitution", "must be in (0.05, 1], got " + std::to_string(c.restitution));
-  c.friction = r.nonnegative("friction", def.friction);
-  c.rolling_friction = r.nonnegative("rolling_friction", def.rolling_friction);
-  c.rolling_damping = r.nonnegative("rolling_damping", def.rolling_damping);
+  c.restitution = r.in("restitution", kRestitutionRange, def.restitution);
+  c.friction = r.in("friction", kNonnegative, def.friction);
+  c.rolling_friction = r.in("rolling_friction", kNonnegative, def.rolling_friction);
+  c.rolling_damping = r.in("rolling_damping", kNonnegative, def.rolling_damping);
   return c;
 }
 
@@ -156,8 +154,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     mt.name = m.string("name");
     mt.density = m.positive("density");
     mt.youngs_modulus = m.positive("youngs_modulus");
-    mt.poisson_ratio = m.number("poisson_ratio");
-    if (!(mt.poisson_ratio > -1.0 && mt.poisson_ratio < 0.5)) m.fail("poisson_ratio", "must be in (-1, 0.5)");
+    mt.poisson_ratio = m.in("poisson_ratio", kPoissonRange);
     for (const auto& o : mats)
       if (o.name == mt.name) m.fail("name", "repeats material name '" + mt.name + "'");
     m.finish();
@@ -171,8 +168,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     s.materials = MaterialTable(mats, def);
     if (auto c = top.table("contact")) {
       s.settings.rolling = *value_named(kRollingModels, c->choice("rolling", names_of(kRollingModels), "epsd3"));
-      s.settings.rolling_stiffness = c->number("rolling_stiffness", kDefaultRollingStiffness);
-      if (!(s.settings.rolling_stiffness >= 1.0)) c->fail("rolling_stiffness", "must be >= 1 (as in LIGGGHTS)");
+      s.settings.rolling_stiffness = c->in("rolling_stiffness", kRollingStiffnessRange, kDefaultRollingStiffness);
       def = read_coefficients(*c, def);
       s.materials = MaterialTable(mats, def);
       for (auto& p : c->tables("pair")) {

@@ -15,6 +15,7 @@
 
 #include "app/text_file.hpp"
 #include "state/error.hpp"
+#include "state/limits.hpp"
 #include "state/vec3.hpp"
 
 namespace qs::cfg {
@@ -57,6 +58,12 @@ class Reader {
   double positive(const std::string& k, std::optional<double> def = std::nullopt) {
     const double x = number(k, def);
     if (!(x > 0.0) || !std::isfinite(x)) fail(k, "must be > 0, got " + fmt(x));
+    return x;
+  }
+  // A number in one of the ranges of state/limits.hpp.
+  double in(const std::string& k, const Range& range, std::optional<double> def = std::nullopt) {
+    const double x = number(k, def);
+    if (const std::string p = range.problem(x); !p.empty()) fail(k, p);
     return x;
   }
   double nonnegative(const std::string& k, std::optional<double> def = std::nullopt) {

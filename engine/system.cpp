@@ -9,6 +9,7 @@
 
 #include "kernels/kernels.hpp"
 #include "state/error.hpp"
+#include "state/limits.hpp"
 #include "guards.hpp"
 
 namespace qs {
@@ -57,9 +58,9 @@ void System::setup() {
   features_ = kernel_features(materials);
   const std::size_t n = particles.size();
   if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0");
-  if (settings.rolling == RollingModel::Epsd3 && !(settings.rolling_stiffness >= 1.0))
-    throw Error("rolling_stiffness must be >= 1 (LIGGGHTS epsd3), got " + num(settings.rolling_stiffness));
-  if (!(settings.dt_fraction > 0.0 && settings.dt_fraction <= 1.0)) throw Error("dt_fraction must be in (0, 1]");
+  if (settings.rolling == RollingModel::Epsd3)
+    check("rolling_stiffness", kRollingStiffnessRange, settings.rolling_stiffness);
+  check("dt_fraction", kDtFractionRange, settings.dt_fraction);
   if (walls.size() > kMaxWalls) throw Error("at most 6 walls");
   if (settings.guard_every < 0) throw Error("guard_every must be >= 0 (0 = off)");
   if (!(settings.max_overlap_fraction >= 0.0 && settings.max_overlap_fraction < 1.0))

@@ -4,6 +4,7 @@
 #include <numbers>
 
 #include "error.hpp"
+#include "limits.hpp"
 #include "models.hpp"
 
 namespace qs {
@@ -57,25 +58,26 @@ void MaterialTable::derive(int a, int b) {
   d.eta_r = c.rolling_damping;
 }
 
+void check(const std::string& what, const Range& range, double x) {
+  if (const std::string p = range.problem(x); !p.empty()) throw Error(what + " " + p);
+}
+
 void MaterialTable::validate() const {
   if (materials_.empty()) throw Error("no materials defined");
   for (const auto& m : materials_) {
     const std::string who = "material '" + m.name + "': ";
-    if (!(m.density > 0) || !std::isfinite(m.density)) throw Error(who + "density must be > 0");
-    if (!(m.youngs_modulus > 0) || !std::isfinite(m.youngs_modulus)) throw Error(who + "youngs_modulus must be > 0");
-    if (!(m.poisson_ratio > -1.0 && m.poisson_ratio < 0.5)) throw Error(who + "poisson_ratio must be in (-1, 0.5)");
+    check(who + "density", kPositive, m.density);
+    check(who + "youngs_modulus", kPositive, m.youngs_modulus);
+    check(who + "poisson_ratio", kPoissonRange, m.poisson_ratio);
   }
   for (int a = 0; a < ntypes(); ++a)
     for (int b = a; b < ntypes(); ++b) {
       const auto& c = pair(a, b);
       const std::string who = "pair ('" + material(a).name + "', '" + material(b).name + "'): ";
-      if (!(c.restitution > 0.05 && c.restitution <= 1.0))
-        throw Error(who + "restitution must be in (0.05, 1], got " + std::to_string(c.restitution));
-      if (!(c.friction >= 0) || !std::isfinite(c.friction)) throw Error(who + "friction must be >= 0");
-      if (!(c.rolling_friction >= 0) || !std::isfinite(c.rolling_friction))
-        throw Error(who + "rolling_friction must be >= 0");
-      if (!(c.rolling_damping >= 0) || !std::isfinite(c.rolling_damping))
-        throw Error(who + "rolling_damping must be >= 0");
+      check(who + "restitution", kRestitutionRange, c.restitution);
+      check(who + "friction", kNonnegative, c.friction);
+      check(who + "rolling_friction", kNonnegative, c.rolling_friction);
+      check(who + "rolling_damping", kNonnegative, c.rolling_damping);
     }
 }
 
