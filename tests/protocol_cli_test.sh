@@ -7,29 +7,7 @@ set -u
 source "$(dirname "$0")/lib.sh"
 qs="$1"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
-cat > "$tmp/tiny.toml" <<'TOML'
-[case]
-name = "tiny"
-[sample]
-count = 216
-seed = 5
-[engine]
-dt = 1e-8
-[preparation]
-mu_1 = 0.2
-stage1_wall_velocity = 0.5
-[preparation.servo]
-max_strain_rate = 20.0
-tolerance = 0.05
-quiet_ratio = 1e-2
-hold_steps = 500
-[shear]
-csr = 0.3
-gamma_dot = 10.0
-record_interval = 100
-glue_thickness = 0.6
-max_cycles = 4
-TOML
+tiny_case "$tmp/tiny.toml" tiny 5 216 0.05 1e-2 500 "" "csr = 0.3"
 expect prepare 0 "prepared: $tmp/prep/prepared.h5" -- "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1
 for k in 1 2 3 4; do [ -s "$tmp/prep/PA_stage$k.h5" ] || bad "PA_stage$k.h5 missing"; done
 expect gradation 0 "D50" -- cat "$tmp/prep/gradation.txt"

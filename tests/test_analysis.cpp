@@ -54,6 +54,17 @@ qs::System empty_system(std::array<bool, 3> periodic, std::array<double, 3> lo, 
   return s;
 }
 
+// m x m x m spheres of radius r on a simple cubic lattice of spacing d that fills a
+// periodic box of side m d (ids 0, 1, ..., z fastest).
+qs::System periodic_cubic_lattice(int m, double r, double d) {
+  qs::System s = empty_system({true, true, true}, {0, 0, 0}, {m * d, m * d, m * d});
+  std::int64_t id = 0;
+  for (int i = 0; i < m; ++i)
+    for (int j = 0; j < m; ++j)
+      for (int k = 0; k < m; ++k) s.particles.add(id++, 0, r, 2650, Vec3{(i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d});
+  return s;
+}
+
 // Hertz normal force of two static spheres (no dashpot at zero velocity), from the
 // textbook formula with LIGGGHTS' effective modulus: F = 4/3 Y* sqrt(R* d) d.
 double hertz(double E, double nu, double reff, double overlap) {
@@ -163,11 +174,7 @@ TEST(Fabric, SimpleCubicLattice) {
   // every particle has 6 contacts along +-x, +-y, +-z.
   const int m = 4;
   const double r = 1e-3, d = 2 * r * (1 - 1e-4);
-  qs::System s = empty_system({true, true, true}, {0, 0, 0}, {m * d, m * d, m * d});
-  std::int64_t id = 0;
-  for (int i = 0; i < m; ++i)
-    for (int j = 0; j < m; ++j)
-      for (int k = 0; k < m; ++k) s.particles.add(id++, 0, r, 2650, Vec3{(i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d});
+  qs::System s = periodic_cubic_lattice(m, r, d);
   s.setup();
   const auto c = an::coordination(s);
   EXPECT_EQ(c.n_particles, 64u);
@@ -662,11 +669,7 @@ TEST(Files, SampleSummaryFromCheckpoint) {
   TempDir tmp("sample");
   const int m = 3;
   const double r = 1e-3, d = 2 * r * (1 - 2e-4);
-  qs::System s = empty_system({true, true, true}, {0, 0, 0}, {m * d, m * d, m * d});
-  std::int64_t id = 0;
-  for (int i = 0; i < m; ++i)
-    for (int j = 0; j < m; ++j)
-      for (int k = 0; k < m; ++k) s.particles.add(id++, 0, r, 2650, Vec3{(i + 0.5) * d, (j + 0.5) * d, (k + 0.5) * d});
+  qs::System s = periodic_cubic_lattice(m, r, d);
   s.particles.x[2][0] += 1e-7;  // a little anisotropy (less than the 4e-7 m overlap)
   s.setup();
   const std::string ck = (tmp.path / "prepared.h5").string();

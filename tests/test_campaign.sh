@@ -14,35 +14,10 @@ qs="$1"
 have_mpi="${2:-OFF}"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 cd "$tmp"
-# Every result file of campaign A equals campaign B's (logs, manifest, lock, report aside).
-same_outputs() {  # same_outputs NAME DIR_A DIR_B
-  local n=0 diffs=0 f
-  while IFS= read -r f; do
-    n=$((n + 1))
-    if ! cmp -s "$2/$f" "$3/$f"; then diffs=$((diffs + 1)); echo "  differs: $f"; fi
-  done < <(cd "$2" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | sort)
-  local m
-  m=$(cd "$3" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | wc -l)
-  if [ "$diffs" -eq 0 ] && [ "$n" -gt 20 ] && [ "$n" -eq "$m" ]; then ok "$1 ($n files bitwise equal)"
-  else bad "$1: $diffs of $n files differ ($m files in $3)"; fi
-}
 # The manifest without what differs by design (times, hosts, the file's path).
 manifest_core() { grep -v -E '^(started|ended|host|updated|file|cpu_seconds) =' "$1/manifest.toml"; }
 
-for seed in 5 6; do campaign_case "s$seed.toml" "$seed" 100; done
-cat > camp.toml <<'TOML'
-[campaign]
-name = "tiny"
-csr = [0.3, 0.45]
-
-[[sample]]
-name = "A"
-case = "s5.toml"
-
-[[sample]]
-name = "B"
-case = "s6.toml"
-TOML
+campaign_matrix tiny 100
 
 # 1. Serial, with the report.
 expect serial 0 "6 of 6 cases done, 0 failed" -- "$qs" campaign camp.toml --out serial -j 2 -t 1

@@ -70,6 +70,14 @@ void run_to(qs::System& s, std::int64_t until) {
   }
 }
 
+// The scene with the contact history lifetime, set up and advanced to step `until`.
+qs::System scene_at(std::int64_t until) {
+  qs::System s = scene(qs::HistoryLifetime::Contact);
+  s.setup();
+  run_to(s, until);
+  return s;
+}
+
 template <class T, class A>
 bool same(const std::vector<T, A>& a, const std::vector<T, A>& b) {
   return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
@@ -224,9 +232,7 @@ TEST(Checkpoint, ExactRestartWrittenOnTwoThreadsRestoredOnOne) {
 
 // A small written checkpoint for the refusal tests.
 std::string good_checkpoint(const std::string& name) {
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 200);
+  qs::System s = scene_at(200);
   const std::string path = tmp_path(name);
   qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", "", {}}, {false, 4, false});
   return path;
@@ -265,6 +271,19 @@ void restamp(const std::string& path) {
   f.write(line, sizeof line);
 }
 
+// Calls f(attribute, its type) on the root attribute `name` of the HDF5 file at path,
+// opened with `flags` (H5F_ACC_RDONLY, H5F_ACC_RDWR), and closes them all.
+template <class F>
+void with_root_attribute(const std::string& path, const char* name, unsigned flags, F&& f) {
+  const hid_t file = H5Fopen(path.c_str(), flags, H5P_DEFAULT);
+  const hid_t a = H5Aopen(file, name, H5P_DEFAULT);
+  const hid_t t = H5Aget_type(a);
+  f(a, t);
+  H5Tclose(t);
+  H5Aclose(a);
+  H5Fclose(file);
+}
+
 std::string copy_of(const std::string& src, const std::string& name) {
   const std::string dst = tmp_path(name);
   fs::copy_file(src, dst, fs::copy_options::overwrite_existing);
@@ -274,9 +293,7 @@ std::string copy_of(const std::string& src, const std::string& name) {
 TEST(Checkpoint, TimeIsTheSumOfTheStepsAcrossADtChangeAndARestart) {
   // A shear test runs at another dt than the preparation it starts from: the clock
   // continues from the time reached, and a checkpoint carries its origin.
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 200);
+  qs::System s = scene_at(200);
   const double t1 = s.time;
   EXPECT_TRUE(same_bits(t1, 200 * 5e-7));  // from step 0: step * dt, as before
   s.settings.dt = 2.5e-7;
@@ -342,14 +359,10 @@ TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
   expect_refused(foreign, "kind is 'something'");
 
   const std::string newer = copy_of(good, "newer.h5");
-  {
-    const hid_t f = H5Fopen(newer.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    const hid_t a = H5Aopen(f, "format_version", H5P_DEFAULT);
+  with_root_attribute(newer, "format_version", H5F_ACC_RDWR, [](hid_t a, hid_t) {
     const int v = 99;
     H5Awrite(a, H5T_NATIVE_INT, &v);
-    H5Aclose(a);
-    H5Fclose(f);
-  }
+  });
   expect_refused(newer, "file checksum mismatch");  // edited: the whole-file hash catches it first
   restamp(newer);
   expect_refused(newer, "format version 99 is newer");
@@ -365,17 +378,11 @@ TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
 
   // The stored scene_hash must match the stored scene text (same length, other digits).
   const std::string rehashed = copy_of(good, "rehashed.h5");
-  {
-    const hid_t f = H5Fopen(rehashed.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    const hid_t a = H5Aopen(f, "scene_hash", H5P_DEFAULT);
-    const hid_t t = H5Aget_type(a);
+  with_root_attribute(rehashed, "scene_hash", H5F_ACC_RDWR, [](hid_t a, hid_t t) {
     std::string forged = qs::scene_hash("[run]\ndt = 1\n");
     forged.resize(H5Tget_size(t), '\0');
     H5Awrite(a, t, forged.data());
-    H5Tclose(t);
-    H5Aclose(a);
-    H5Fclose(f);
-  }
+  });
   restamp(rehashed);
   expect_refused(rehashed, "does not match the stored scene text");
   fs::remove(rehashed);
@@ -415,9 +422,7 @@ TEST(Checkpoint, ChecksumNamesTheDataset) {
 
 TEST(Checkpoint, InterruptedWriteKeepsThePreviousCheckpoint) {
   const std::string path = good_checkpoint("interrupted.h5");
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 300);
+  qs::System s = scene_at(300);
   qs::checkpoint_write_hook = [](const std::string& stage) {
     if (stage == "/particles") throw qs::Error("simulated crash while writing");
   };
@@ -480,9 +485,7 @@ TEST(Checkpoint, RefusesEveryTruncationAndFlippedByte) {
 // Compression: the same state back, a smaller file, three filters on a dataset
 // (shuffle, deflate, Fletcher32), and a damaged compressed chunk still refused.
 TEST(Checkpoint, CompressedRoundTrip) {
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 500);
+  qs::System s = scene_at(500);
   const std::string plain = tmp_path("plain.h5"), packed = tmp_path("packed.h5");
   qs::write_checkpoint(s, plain, qs::CheckpointInfo{}, {false, 4, false});
   qs::write_checkpoint(s, packed, qs::CheckpointInfo{}, {true, 6, false});
@@ -529,9 +532,7 @@ TEST(Checkpoint, CompressedRoundTrip) {
 // The XDMF beside a checkpoint references only datasets that exist, with the shapes
 // it states; it is written atomically (no tmp left) and only when asked.
 TEST(Checkpoint, XdmfReferencesExistingDatasets) {
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 100);
+  qs::System s = scene_at(100);
   const std::string h5 = tmp_path("view.h5");
   qs::write_checkpoint(s, h5, qs::CheckpointInfo{}, {true, 4, true});
   const std::string xdmf = qs::xdmf_path(h5);
@@ -638,9 +639,7 @@ TEST(Checkpoint, EverySettingsFieldRoundTrips) {
 }
 
 TEST(Checkpoint, SameStateSameBytes) {
-  qs::System s = scene(qs::HistoryLifetime::Contact);
-  s.setup();
-  run_to(s, 50);
+  qs::System s = scene_at(50);
   const std::string a = tmp_path("same_a.h5"), b = tmp_path("same_b.h5");
   qs::CheckpointInfo info;
   info.stage = "x";
@@ -682,11 +681,20 @@ position = 0
 name = "floor"
 )";
 
+// text with its first `from` replaced by `to` (a failure if `from` is not in it).
+std::string replaced(std::string text, const std::string& from, const std::string& to) {
+  const std::size_t at = text.find(from);
+  if (at == std::string::npos) {
+    ADD_FAILURE() << "'" << from << "' not in " << text;
+    return text;
+  }
+  return text.replace(at, from.size(), to);
+}
+
 TEST(Checkpoint, SceneHashIgnoresSpellingButNotValues) {
   EXPECT_EQ(qs::scene_hash(kSceneA), qs::scene_hash(kSceneA2));
   EXPECT_EQ(qs::normalized_config(kSceneA), qs::normalized_config(kSceneA2));
-  std::string changed = kSceneA;
-  changed.replace(changed.find("steps = 1000"), 12, "steps = 1001");
+  const std::string changed = replaced(kSceneA, "steps = 1000", "steps = 1001");
   EXPECT_NE(qs::scene_hash(kSceneA), qs::scene_hash(changed));
   EXPECT_EQ(qs::scene_hash(kSceneA).rfind("fnv1a64:", 0), 0u);
   EXPECT_EQ(qs::scene_hash(kSceneA).size(), 8u + 16u);
@@ -700,37 +708,21 @@ TEST(Checkpoint, SceneHashIgnoresSpellingButNotValues) {
   qs::CheckpointInfo info;
   info.scene_text = kSceneA;
   qs::write_checkpoint(s, path, info, {false, 4, false});
-  const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-  const hid_t a = H5Aopen(f, "scene_hash", H5P_DEFAULT);
-  const hid_t t = H5Aget_type(a);
-  std::string stored(H5Tget_size(t), '\0');
-  H5Aread(a, t, stored.data());
-  stored.resize(std::strlen(stored.c_str()));
-  H5Tclose(t);
-  H5Aclose(a);
-  H5Fclose(f);
+  std::string stored;
+  with_root_attribute(path, "scene_hash", H5F_ACC_RDONLY, [&](hid_t a, hid_t t) {
+    stored.assign(H5Tget_size(t), '\0');
+    H5Aread(a, t, stored.data());
+    stored.resize(std::strlen(stored.c_str()));
+  });
   EXPECT_EQ(stored, qs::scene_hash(kSceneA2));
   fs::remove(path);
 }
 
 TEST(Checkpoint, ConfigDifferencesListAddedRemovedChanged) {
   EXPECT_TRUE(qs::config_differences(kSceneA, kSceneA2).empty());
-  const std::string req = R"([run]
-dt = 2e-6
-steps = 5000
-gravity = [0.0, 0.0, -9.81]
-[[material]]
-name = "sand"
-density = 2650
-[[wall]]
-name = "floor"
-position = 0.0
-[[wall]]
-name = "lid"
-position = 0.05
-[shear]
-rate = 0.1
-)";
+  // kSceneA with dt and steps changed, a second wall and a [shear] table.
+  const std::string req = replaced(replaced(kSceneA, "dt = 1e-6", "dt = 2e-6"), "steps = 1000", "steps = 5000") +
+                          "[[wall]]\nname = \"lid\"\nposition = 0.05\n[shear]\nrate = 0.1\n";
   const auto d = qs::config_differences(kSceneA, req);
   const std::vector<std::string> want = {"run.dt changed (checkpoint 1e-06, requested 2e-06)",
                                          "run.steps changed (checkpoint 1000, requested 5000)",
@@ -779,9 +771,7 @@ TEST(Checkpoint, ExpectCheckpointRefusesOtherStageCommandOrConfiguration) {
   want.check_scene = true;
   want.scene_text = kSceneA2;
   EXPECT_NO_THROW(qs::expect_checkpoint("ck.h5", info, want));
-  std::string other = kSceneA;
-  other.replace(other.find("density = 2650"), 14, "density = 2700");
-  want.scene_text = other;
+  want.scene_text = replaced(kSceneA, "density = 2650", "density = 2700");
   refused(want,
           "differs from the requested one in 1 setting(s): material[0].density changed (checkpoint 2650, "
           "requested 2700)");

@@ -37,6 +37,18 @@ std::size_t index_of(const qs::System& s, std::int64_t id) {
 
 double sphere_mass(double r, double rho) { return 4.0 * kPi / 3.0 * r * r * r * rho; }
 
+// Adds a lower z wall at z = 0 of material `type`, moving with velocity v.
+void add_floor(qs::System& s, std::int32_t type, const char* name, Vec3 v = {}) {
+  qs::Wall w;
+  w.axis = 2;
+  w.upper = false;
+  w.position = 0.0;
+  w.velocity = v;
+  w.type = type;
+  w.name = name;
+  s.walls.push_back(w);
+}
+
 // ---------------------------------------------------------------------------------------
 // Hertz analytic solution of an elastic normal impact (no damping, no friction).
 // F = k delta^{3/2}, k = 4/3 Y* sqrt(R*); m* delta'' = -F; approach speed v.
@@ -102,6 +114,30 @@ class ImpactRecorder {
   double prev_t_ = 0, prev_delta_ = 0, t_in_ = NAN, t_out_ = NAN;
 };
 
+// The overlap, the contact force and whether the contact is closed after a step.
+struct ImpactSample {
+  double delta, force;
+  bool touching;
+};
+
+// Sets s up and steps it (time step dt) until the contact has closed and opened again,
+// recording measure() after each step; at most 100000 steps.
+template <class Measure>
+ImpactRun record_impact(qs::System& s, double dt, Measure&& measure) {
+  s.setup();
+  ImpactRecorder rec;
+  rec.out.dt = dt;
+  const std::int64_t max_steps = 100000;
+  for (std::int64_t k = 0; k < max_steps; ++k) {
+    s.advance();
+    const ImpactSample m = measure();
+    rec.sample(s.time, m.delta, m.force, m.touching);
+    if (rec.ended() && !m.touching) break;
+  }
+  EXPECT_TRUE(rec.ended()) << "contact did not end within " << max_steps << " steps";
+  return rec.finish();
+}
+
 // Two identical spheres, head-on along x, approaching at relative speed v.
 ImpactRun run_two_sphere_impact(const qs::Material& mat, double r, double v, double dt) {
   qs::System s;
@@ -115,19 +151,11 @@ ImpactRun run_two_sphere_impact(const qs::Material& mat, double r, double v, dou
   const double gap = 1e-3 * r;
   s.particles.add(1, 0, r, mat.density, {-(r + 0.5 * gap), 0, 0}, {0.5 * v, 0, 0});
   s.particles.add(2, 0, r, mat.density, {r + 0.5 * gap, 0, 0}, {-0.5 * v, 0, 0});
-  s.setup();
-  ImpactRecorder rec;
-  rec.out.dt = dt;
-  const std::int64_t max_steps = 100000;
-  for (std::int64_t k = 0; k < max_steps; ++k) {
-    s.advance();
+  ImpactRun out = record_impact(s, dt, [&] {
     const std::size_t a = index_of(s, 1), b = index_of(s, 2);
     const double dist = norm(s.particles.pos(a) - s.particles.pos(b));
-    rec.sample(s.time, 2.0 * r - dist, norm(s.particles.f(a)), s.contact_count() > 0);
-    if (rec.ended() && s.contact_count() == 0) break;
-  }
-  EXPECT_TRUE(rec.ended()) << "contact did not end within " << max_steps << " steps";
-  ImpactRun out = rec.finish();
+    return ImpactSample{2.0 * r - dist, norm(s.particles.f(a)), s.contact_count() > 0};
+  });
   const std::size_t a = index_of(s, 1), b = index_of(s, 2);
   out.v_out = s.particles.v[0][b] - s.particles.v[0][a];
   return out;
@@ -144,25 +172,11 @@ ImpactRun run_sphere_wall_impact(const qs::Material& mat, const qs::Material& wa
   s.settings.rolling = qs::RollingModel::Epsd3;
   const double gap = 2e-5 * r;
   s.particles.add(1, 0, r, mat.density, {0, 0, r + gap}, {0, 0, -v});
-  qs::Wall w;
-  w.axis = 2;
-  w.upper = false;
-  w.position = 0.0;
-  w.type = 1;
-  w.name = "zlo";
-  s.walls.push_back(w);
-  s.setup();
-  ImpactRecorder rec;
-  rec.out.dt = dt;
-  const std::int64_t max_steps = 100000;
-  for (std::int64_t k = 0; k < max_steps; ++k) {
-    s.advance();
+  add_floor(s, 1, "zlo");
+  ImpactRun out = record_impact(s, dt, [&] {
     const double z = s.particles.x[2][0];
-    rec.sample(s.time, r - z, norm(s.particles.f(0)), s.wall_contact_count() > 0);
-    if (rec.ended() && s.wall_contact_count() == 0) break;
-  }
-  EXPECT_TRUE(rec.ended()) << "contact did not end within " << max_steps << " steps";
-  ImpactRun out = rec.finish();
+    return ImpactSample{r - z, norm(s.particles.f(0)), s.wall_contact_count() > 0};
+  });
   out.v_out = s.particles.v[2][0];
   return out;
 }
@@ -282,13 +296,7 @@ qs::System restitution_scene(double e, bool wall) {
   s.settings.impact_velocity = 10.0;
   if (wall) {
     s.particles.add(1, 0, 0.01, 2800, {0.0, 0.0, 0.01001}, {0.0, 0.0, -10.0});
-    qs::Wall w;
-    w.axis = 2;
-    w.upper = false;
-    w.position = 0.0;
-    w.type = 0;
-    w.name = "zlo";
-    s.walls.push_back(w);
+    add_floor(s, 0, "zlo");
   } else {
     s.particles.add(1, 0, 0.01, 2800, {-0.01001, 0.0, 0.0}, {5.0, 0.0, 0.0});
     s.particles.add(2, 0, 0.01, 2800, {0.01001, 0.0, 0.0}, {-5.0, 0.0, 0.0});
@@ -531,12 +539,7 @@ TEST(ContactModelRolling, Epsd3StoppingDistanceOnPlane) {
   const double c = R - 0.5 * delta_eq;
   // Pure rolling in this model means zero slip v_tr = v - c (w x n), i.e. w_y = v0 / c.
   s.particles.add(1, 0, R, rho, {0.0, 0.0, R - delta_eq}, {v0, 0.0, 0.0}, {0.0, v0 / c, 0.0});
-  qs::Wall w;
-  w.axis = 2;
-  w.position = 0.0;
-  w.type = 0;
-  w.name = "floor";
-  s.walls.push_back(w);
+  add_floor(s, 0, "floor");
   s.setup();
   const qs::TimeStepEstimate est = s.estimate_time_step();
   std::printf("  delta_eq/R = %.4g, dt = %.3g s (limit %.3g s)\n", delta_eq / R, s.settings.dt,
@@ -754,6 +757,42 @@ const qs::Material kSteel{"steel", 7800, 2.1e11, 0.3};
 constexpr double kKr = 1.7;  // not the 2.25 default, so that K_r is seen to be used
 constexpr double kDt = 1e-6;
 
+// The settings of the single-contact scenes: a 0.1 m box, glass and steel with the pair
+// coefficients pc, EPSD3 rolling with K_r = kKr, dt = kDt.
+void set_up_glass_steel(qs::System& s, const qs::PairCoefficients& pc) {
+  s.domain.lo = {0, 0, 0};
+  s.domain.hi = {0.1, 0.1, 0.1};
+  s.materials = qs::MaterialTable({kGlass, kSteel}, pc);
+  s.settings.dt = kDt;
+  s.settings.rolling = qs::RollingModel::Epsd3;
+  s.settings.rolling_stiffness = kKr;
+  s.settings.impact_velocity = 1.0;
+}
+
+// Index of the first entry of a contact list that touched at the last evaluation.
+template <class List>
+std::size_t first_touching(const List& l) {
+  std::size_t k = 0;
+  while (!l.touching[k]) ++k;
+  return k;
+}
+
+// The histories stored in entry k of a contact list against the reference's, times
+// sign (the list's orientation); a set-up pass must store none.
+template <class List>
+void expect_stored_histories(const List& l, std::size_t k, const RefOut& ref, double sign) {
+  const Vec3 sh{l.shear[0][k], l.shear[1][k], l.shear[2][k]};
+  const Vec3 mh{l.roll[0][k], l.roll[1][k], l.roll[2][k]};
+  if (norm(ref.s) == 0.0)
+    EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
+  else
+    expect_vec("stored spring s", sh, scale(sign, ref.s), kRel);
+  if (norm(ref.Mh) == 0.0)
+    EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
+  else
+    expect_vec("stored rolling torque M_h", mh, scale(sign, ref.Mh), kRel);
+}
+
 struct PairScene {
   qs::System sys;
   Body a, b;
@@ -765,13 +804,7 @@ struct PairScene {
 PairScene make_pair_scene(double delta, Vec3 va, Vec3 vb, Vec3 wa, Vec3 wb, const qs::PairCoefficients& pc) {
   PairScene p;
   qs::System& s = p.sys;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {0.1, 0.1, 0.1};
-  s.materials = qs::MaterialTable({kGlass, kSteel}, pc);
-  s.settings.dt = kDt;
-  s.settings.rolling = qs::RollingModel::Epsd3;
-  s.settings.rolling_stiffness = kKr;
-  s.settings.impact_velocity = 1.0;
+  set_up_glass_steel(s, pc);
   const Vec3 n0{1.0 / 3.0, 2.0 / 3.0, -2.0 / 3.0};
   const double ra = 0.01, rb = 0.006;
   const Vec3 xa{0.05, 0.05, 0.05};
@@ -793,19 +826,9 @@ void compare_pair(qs::System& s, const RefOut& ref) {
   expect_vec("torque on A", s.particles.tq(ia), ref.tau_a, kRel);
   expect_vec("torque on B", s.particles.tq(ib), ref.tau_b, kRel);
   // Stored history is relative to the list's particle i.
-  std::size_t k = 0;
-  while (!s.pairs.touching[k]) ++k;
+  const std::size_t k = first_touching(s.pairs);
   const double sign = s.particles.id[s.pairs.i[k]] == 1 ? 1.0 : -1.0;
-  const Vec3 sh{s.pairs.shear[0][k], s.pairs.shear[1][k], s.pairs.shear[2][k]};
-  const Vec3 mh{s.pairs.roll[0][k], s.pairs.roll[1][k], s.pairs.roll[2][k]};
-  if (norm(ref.s) == 0.0)
-    EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
-  else
-    expect_vec("stored spring s", sh, scale(sign, ref.s), kRel);
-  if (norm(ref.Mh) == 0.0)
-    EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
-  else
-    expect_vec("stored rolling torque M_h", mh, scale(sign, ref.Mh), kRel);
+  expect_stored_histories(s.pairs, k, ref, sign);
 }
 
 // Mirrors the engine's first half kick and drift (fix nve/sphere expressions), from the
@@ -890,23 +913,11 @@ struct WallScene {
 WallScene make_wall_scene(double delta, Vec3 v, Vec3 w, Vec3 vw, const qs::PairCoefficients& pc) {
   WallScene ws;
   qs::System& s = ws.sys;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {0.1, 0.1, 0.1};
-  s.materials = qs::MaterialTable({kGlass, kSteel}, pc);
-  s.settings.dt = kDt;
-  s.settings.rolling = qs::RollingModel::Epsd3;
-  s.settings.rolling_stiffness = kKr;
-  s.settings.impact_velocity = 1.0;
+  set_up_glass_steel(s, pc);
   const double r = 0.01;
   const Vec3 x{0.05, 0.05, r - delta};
   s.particles.add(1, 0, r, kGlass.density, x, v, w);
-  qs::Wall wall;
-  wall.axis = 2;
-  wall.position = 0.0;
-  wall.velocity = vw;
-  wall.type = 1;
-  wall.name = "steel floor";
-  s.walls.push_back(wall);
+  add_floor(s, 1, "steel floor", vw);
   ws.a = {x, v, w, r, sphere_mass(r, kGlass.density)};
   ws.k = make_coeffs(kGlass, kSteel, pc, kKr);
   ws.vw = vw;
@@ -919,18 +930,7 @@ void compare_wall(qs::System& s, const RefOut& ref) {
   expect_vec("force on sphere", s.particles.f(0), ref.F, kRel);
   expect_vec("torque on sphere", s.particles.tq(0), ref.tau_a, kRel);
   expect_vec("force on wall", s.walls[0].force, -ref.F, kRel);
-  std::size_t k = 0;
-  while (!s.wall_contacts.touching[k]) ++k;
-  const Vec3 sh{s.wall_contacts.shear[0][k], s.wall_contacts.shear[1][k], s.wall_contacts.shear[2][k]};
-  const Vec3 mh{s.wall_contacts.roll[0][k], s.wall_contacts.roll[1][k], s.wall_contacts.roll[2][k]};
-  if (norm(ref.s) == 0.0)
-    EXPECT_EQ(norm(sh), 0.0) << "tangential history stored by a set-up pass";
-  else
-    expect_vec("stored spring s", sh, ref.s, kRel);
-  if (norm(ref.Mh) == 0.0)
-    EXPECT_EQ(norm(mh), 0.0) << "rolling history stored by a set-up pass";
-  else
-    expect_vec("stored rolling torque M_h", mh, ref.Mh, kRel);
+  expect_stored_histories(s.wall_contacts, first_touching(s.wall_contacts), ref, 1.0);  // relative to the sphere
 }
 
 TEST(ContactModelSingleContact, WallSetupStickingElasticRolling) {

@@ -17,35 +17,31 @@
 
 #include "engine/system.hpp"
 #include "kernels/kernels.hpp"
+#include "test_util.hpp"
 
 namespace {
 
 using qs::Vec3;
-
-struct Rng {
-  std::mt19937_64 g;
-  explicit Rng(std::uint64_t s) : g(s) {}
-  double uniform() { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
-  double uniform(double a, double b) { return a + (b - a) * uniform(); }
-  Vec3 vec(double a) { return {uniform(-a, a), uniform(-a, a), uniform(-a, a)}; }
-  Vec3 unit() {
-    for (;;) {
-      const Vec3 v = vec(1.0);
-      const double n = norm(v);
-      if (n > 0.1 && n <= 1.0) return (1.0 / n) * v;
-    }
-  }
-};
+using qs_test::min_image;
+using qs_test::Rng;
 
 bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 // Exact equality of values ("bitwise" except that +0 and -0 are equal: the negation
 // of an unset zero history is -0).
 bool exact(double a, double b) { return a == b || (std::isnan(a) && std::isnan(b)); }
 
-double min_image(const qs::Domain& dom, int a, double dx) {
-  if (!dom.periodic[static_cast<std::size_t>(a)]) return dx;
-  const double L = dom.length(a);
-  return dx - L * std::nearbyint(dx / L);
+// A System in the box [lo, hi] (periodic where asked) of one material (rho 2500, E 1e7,
+// nu 0.25) with the pair coefficients pc, the time step dt and the skin.
+qs::System one_material_system(std::array<double, 3> lo, std::array<double, 3> hi, std::array<bool, 3> periodic,
+                               qs::PairCoefficients pc, double dt, double skin) {
+  qs::System s;
+  s.domain.lo = lo;
+  s.domain.hi = hi;
+  s.domain.periodic = periodic;
+  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, pc);
+  s.settings.dt = dt;
+  s.settings.skin = skin;
+  return s;
 }
 
 // Random sequential addition of non-overlapping spheres (minimum image) with random
@@ -59,16 +55,7 @@ void rsa_fill(Rng& rng, qs::Particles& p, const qs::Domain& dom, int n, double r
     for (int a = 0; a < 3; ++a)
       x[a] = dom.periodic[static_cast<std::size_t>(a)] ? dom.lo[a] + dom.length(a) * rng.uniform()
                                                        : rng.uniform(dom.lo[a] + r, dom.hi[a] - r);
-    bool ok = true;
-    for (std::size_t j = 0; j < p.size() && ok; ++j) {
-      double dsq = 0;
-      for (int a = 0; a < 3; ++a) {
-        const double d = min_image(dom, a, x[a] - p.x[a][j]);
-        dsq += d * d;
-      }
-      ok = dsq > (r + p.radius[j]) * (r + p.radius[j]);
-    }
-    if (!ok) continue;
+    if (!qs_test::overlaps_none(p, dom, x, r)) continue;
     p.add(10 + placed, 0, r, 2500, x, vmean + rng.vec(vmax), rng.vec(wmax));
     ++placed;
   }
@@ -230,13 +217,8 @@ TEST(InvariantSwap, PairKernelAntisymmetric) {
 // pair force in B is bitwise minus the one in A.
 TEST(InvariantSwap, SystemOrientationFlip) {
   auto make = [](bool flip) {
-    qs::System s;
-    s.domain.lo = {-0.01, -0.01, -0.01};
-    s.domain.hi = {0.01, 0.01, 0.01};
-    s.domain.periodic = {false, false, false};
-    s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.5, 0.4, 0.15, 0.3});
-    s.settings.dt = 5e-6;
-    s.settings.skin = 0.4e-3;
+    qs::System s = one_material_system({-0.01, -0.01, -0.01}, {0.01, 0.01, 0.01}, {false, false, false},
+                                       {0.5, 0.4, 0.15, 0.3}, 5e-6, 0.4e-3);
     const double r = 1e-3;
     const Vec3 xa{-1.1e-3, 0.3e-3, -0.2e-3}, xb{1.05e-3, -0.35e-3, 0.25e-3};
     const Vec3 va{0.6, -0.1, 0.2}, vb{-0.5, 0.15, -0.1};
@@ -297,13 +279,8 @@ TEST(InvariantSwap, SystemOrientationFlip) {
 // 1e-12 of sum |m v| (the rounding accumulated over 2000 steps is ~1e-15).
 
 TEST(InvariantMomentum, ConservedInPeriodicBox) {
-  qs::System s;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {0.016, 0.016, 0.016};
-  s.domain.periodic = {true, true, true};
-  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.5, 0.5, 0.1, 0.3});
-  s.settings.dt = 1e-5;
-  s.settings.skin = 0.3e-3;
+  qs::System s =
+      one_material_system({0, 0, 0}, {0.016, 0.016, 0.016}, {true, true, true}, {0.5, 0.5, 0.1, 0.3}, 1e-5, 0.3e-3);
   s.settings.rolling = qs::RollingModel::Epsd3;
   Rng rng(2024);
   rsa_fill(rng, s.particles, s.domain, 400, 0.6e-3, 1.2e-3, 1.0, 1000.0, Vec3{0.3, -0.2, 0.1});
@@ -364,14 +341,9 @@ struct EnergyRun {
 };
 
 EnergyRun energy_run(double dt, double t_end) {
-  qs::System s;
-  s.domain.lo = {-0.05, -0.05, -0.05};
-  s.domain.hi = {0.05, 0.05, 0.05};
-  s.domain.periodic = {false, false, false};
-  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{1.0, 0.0, 0.0, 0.0});
+  qs::System s = one_material_system({-0.05, -0.05, -0.05}, {0.05, 0.05, 0.05}, {false, false, false},
+                                     {1.0, 0.0, 0.0, 0.0}, dt, 0.4e-3);
   s.settings.rolling = qs::RollingModel::None;
-  s.settings.dt = dt;
-  s.settings.skin = 0.4e-3;
   // Twelve spheres (radii 0.8-1.2 mm) on a shell of radius ~6 mm, converging on the
   // centre at ~0.5 m/s: several (multi-body) collisions around t = 10 ms, then they
   // fly apart. Spins are carried along (no torques act).
@@ -454,13 +426,8 @@ TEST(InvariantEnergy, ElasticFrictionlessSecondOrder) {
 // by id, walls (one moving), a periodic length changed during the run.
 
 qs::System determinism_scene() {
-  qs::System s;
-  s.domain.lo = {0, 0, 0};
-  s.domain.hi = {0.014, 0.014, 0.02};
-  s.domain.periodic = {true, true, false};
-  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.5, 0.5, 0.1, 0.3});
-  s.settings.dt = 1e-5;
-  s.settings.skin = 0.3e-3;
+  qs::System s =
+      one_material_system({0, 0, 0}, {0.014, 0.014, 0.02}, {true, true, false}, {0.5, 0.5, 0.1, 0.3}, 1e-5, 0.3e-3);
   s.settings.gravity = {0, 0, -9.81};
   qs::Wall lo, hi;
   lo.axis = hi.axis = 2;

@@ -23,27 +23,13 @@
 #include "state/error.hpp"
 #include "engine/neighbor.hpp"
 #include "engine/system.hpp"
+#include "test_util.hpp"
 
 namespace {
 
 using qs::Vec3;
-
-// Deterministic uniform numbers (the bit manipulation is portable, unlike
-// std::uniform_real_distribution).
-struct Rng {
-  std::mt19937_64 g;
-  explicit Rng(std::uint64_t s) : g(s) {}
-  double uniform() { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
-  double uniform(double a, double b) { return a + (b - a) * uniform(); }
-  int integer(int n) { return static_cast<int>(g() % static_cast<std::uint64_t>(n)); }
-};
-
-// Minimum-image component, computed independently of Domain::image.
-double min_image(const qs::Domain& dom, int a, double dx) {
-  if (!dom.periodic[static_cast<std::size_t>(a)]) return dx;
-  const double L = dom.length(a);
-  return dx - L * std::nearbyint(dx / L);
-}
+using qs_test::min_image;
+using qs_test::Rng;
 
 double min_image_dsq(const qs::Particles& p, const qs::Domain& dom, std::size_t i, std::size_t j) {
   double s = 0.0;
@@ -188,6 +174,27 @@ qs::Domain make_domain(std::array<double, 3> lo, std::array<double, 3> hi, std::
   d.hi = hi;
   d.periodic = per;
   return d;
+}
+
+// A resting wall of material 0 on `axis` at `position`, lower (normal +e_axis) or upper.
+qs::Wall plane(int axis, bool upper, double position) {
+  qs::Wall w;
+  w.axis = axis;
+  w.upper = upper;
+  w.position = position;
+  return w;
+}
+
+// A System of one material holding p in dom, with the given skin and dt = 1e-7: the
+// lists as the engine builds them (set-up, rebuilds).
+qs::System lists_system(const qs::Domain& dom, const qs::Particles& p, double skin) {
+  qs::System s;
+  s.domain = dom;
+  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{});
+  s.particles = p;
+  s.settings.skin = skin;
+  s.settings.dt = 1e-7;
+  return s;
 }
 
 struct BuildResult {
@@ -388,12 +395,7 @@ TEST(NeighborPairList, PeriodicBoundaryRemap) {
     const PairCheckSummary s = check_pair_list(q, dom, skin, res.pairs, 1e-12, "remap lo " + std::to_string(lo));
     EXPECT_GT(s.required, 10u);
 
-    qs::System sys;
-    sys.domain = dom;
-    sys.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{});
-    sys.particles = p;
-    sys.settings.skin = skin;
-    sys.settings.dt = 1e-7;
+    qs::System sys = lists_system(dom, p, skin);
     // x = hi and x just below lo both wrap to lo: coincident particles, which the
     // set-up overlap guard refuses. This tests the lists only: guard off.
     sys.settings.max_overlap_fraction = 0.0;
@@ -431,16 +433,7 @@ qs::Particles rsa_particles(Rng& rng, const qs::Domain& dom, int n, double rmin,
     const double r = rng.uniform(rmin, rmax);
     Vec3 x{dom.lo[0] + dom.length(0) * rng.uniform(), dom.lo[1] + dom.length(1) * rng.uniform(),
            dom.periodic[2] ? dom.lo[2] + dom.length(2) * rng.uniform() : rng.uniform(zlo + r, zhi - r)};
-    bool ok = true;
-    for (std::size_t j = 0; j < p.size() && ok; ++j) {
-      double dsq = 0;
-      for (int a = 0; a < 3; ++a) {
-        const double d = min_image(dom, a, x[a] - p.x[a][j]);
-        dsq += d * d;
-      }
-      ok = dsq > (r + p.radius[j]) * (r + p.radius[j]);
-    }
-    if (!ok) continue;
+    if (!qs_test::overlaps_none(p, dom, x, r)) continue;
     // Speed 1 m/s in a random direction: every particle then moves nearly as far as
     // the fastest one between rebuilds, which makes a too-lax rebuild criterion miss
     // pairs (a test sized on a few fast particles would rarely notice).
@@ -473,15 +466,9 @@ void run_dynamic(const DynamicOptions& o) {
   s.settings.dt = 8e-6;
   s.settings.skin = 0.25e-3;
   if (o.walls) {
-    qs::Wall lower;
-    lower.axis = 2;
-    lower.upper = false;
-    lower.position = 0.0;
+    qs::Wall lower = plane(2, false, 0.0);
     lower.name = "bottom";
-    qs::Wall upper;
-    upper.axis = 2;
-    upper.upper = true;
-    upper.position = Lz;
+    qs::Wall upper = plane(2, true, Lz);
     upper.velocity = {0.1, 0.0, -o.wall_speed};  // tangential part does not move it
     upper.name = "top";
     s.walls = {lower, upper};
@@ -627,19 +614,8 @@ void check_wall_list(const qs::Particles& p, const std::vector<qs::Wall>& walls,
 TEST(NeighborWalls, CandidatesMatchBruteForce) {
   // Periodic x; walls on y and z (two on z, one on y, one upper y).
   const qs::Domain dom = make_domain({0, 0, 0}, {1, 1, 1}, {true, false, false});
-  std::vector<qs::Wall> walls(4);
-  walls[0].axis = 2;
-  walls[0].upper = false;
-  walls[0].position = 0.0;
-  walls[1].axis = 2;
-  walls[1].upper = true;
-  walls[1].position = 0.9;
-  walls[2].axis = 1;
-  walls[2].upper = false;
-  walls[2].position = 0.05;
-  walls[3].axis = 1;
-  walls[3].upper = true;
-  walls[3].position = 1.0;
+  const std::vector<qs::Wall> walls = {plane(2, false, 0.0), plane(2, true, 0.9), plane(1, false, 0.05),
+                                       plane(1, true, 1.0)};
   std::size_t total = 0;
   for (std::uint64_t seed : {1u, 2u, 3u})
     for (double ratio : {1.0, 4.0, 10.0}) {
@@ -677,13 +653,7 @@ TEST(NeighborWalls, ExactDistanceDyadic) {
   // Distances exactly r + skin (listed), one grid step beyond (not listed).
   const qs::Domain dom = make_domain({0, 0, 0}, {1, 1, 1}, {true, true, false});
   const double g = 1.0 / 1024, skin = 8 * g;
-  std::vector<qs::Wall> walls(2);
-  walls[0].axis = 2;
-  walls[0].upper = false;
-  walls[0].position = 128 * g;
-  walls[1].axis = 2;
-  walls[1].upper = true;
-  walls[1].position = 896 * g;
+  const std::vector<qs::Wall> walls = {plane(2, false, 128 * g), plane(2, true, 896 * g)};
   qs::Particles p;
   std::int64_t id = 1;
   for (int ru : {16, 32, 64})
@@ -692,7 +662,8 @@ TEST(NeighborWalls, ExactDistanceDyadic) {
         const double r = ru * g;
         const double dist = (ru + 8 + extra) * g;
         const double z = w == 0 ? walls[0].position + dist : walls[1].position - dist;
-        p.add(id++, 0, r, 2500, {(100.0 * static_cast<double>(id)) * g, 500 * g, z});
+        const std::int64_t this_id = id++;  // x spaced by 100 grid steps per id
+        p.add(this_id, 0, r, 2500, {(100.0 * static_cast<double>(this_id)) * g, 500 * g, z});
       }
   BuildResult res = build(p, dom, skin, walls);
   std::size_t req = 0;
@@ -801,12 +772,7 @@ TEST(NeighborErrors, PeriodicLengthTooShortNamesAxis) {
       } catch (const qs::Error& e) {
         EXPECT_NE(std::string(e.what()).find("along " + axis_name), std::string::npos) << e.what();
       }
-      qs::System s;
-      s.domain = dom;
-      s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{});
-      s.particles = p;
-      s.settings.skin = skin;
-      s.settings.dt = 1e-7;
+      qs::System s = lists_system(dom, p, skin);
       EXPECT_THROW(s.setup(), qs::Error);
     }
     // Just long enough: accepted.
@@ -819,13 +785,10 @@ TEST(NeighborErrors, PeriodicLengthTooShortNamesAxis) {
     EXPECT_NO_THROW(res = build(p, dom, skin));
 
     // Shrinking the length during a run: refused at the next rebuild, naming the axis.
-    qs::System s;
-    s.domain = make_domain({0, 0, 0}, {0.2, 0.2, 0.2}, {true, true, true});
-    s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{});
-    s.particles.add(1, 0, r, 2500, {0.05, 0.05, 0.05});
-    s.particles.add(2, 0, r, 2500, {0.15, 0.15, 0.15});
-    s.settings.skin = skin;
-    s.settings.dt = 1e-7;
+    qs::Particles two;
+    two.add(1, 0, r, 2500, {0.05, 0.05, 0.05});
+    two.add(2, 0, r, 2500, {0.15, 0.15, 0.15});
+    qs::System s = lists_system(make_domain({0, 0, 0}, {0.2, 0.2, 0.2}, {true, true, true}), two, skin);
     s.setup();
     s.advance();
     s.set_periodic_length(axis, 0.04);

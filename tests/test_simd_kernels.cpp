@@ -454,26 +454,48 @@ void print_line(const char* what, const KernelParams& kp, const Coverage& c, con
 // 100003 contacts: not a multiple of any SIMD width, so the scalar tail runs too.
 constexpr std::size_t kContacts = 100003;
 
-TEST(SimdKernel, PairsBitwiseIdenticalToScalar) {
-  const PairScene sc = make_pair_scene(kContacts, 20240611);
-  std::printf("  arch %s, width %zu, %zu pair contacts\n", simd_arch_name(), simd_width(), sc.pl.size());
+// The scalar reference and the SIMD kernel on copies of a scene's list, compared
+// bitwise (touch: the entries whose touching flags differ).
+template <class Scene>  // PairScene, DenseScene
+Diff pair_kernels_diff(const Scene& sc, const KernelParams& kp, std::size_t& touch) {
+  PairList ref = sc.pl, got = sc.pl;
+  pair_forces(sc.p, sc.dom, sc.mt, kp, ref);
+  pair_forces_simd(sc.p, sc.dom, sc.mt, kp, got);
+  return compare_pairs(ref, got, touch);
+}
+Diff wall_kernels_diff(const WallScene& sc, const KernelParams& kp, std::size_t& touch) {
+  WallContactList ref = sc.wl, got = sc.wl;
+  wall_forces(sc.p, sc.walls, sc.mt, kp, ref);
+  wall_forces_simd(sc.p, sc.walls, sc.mt, kp, got);
+  return compare_walls(ref, got, touch);
+}
+
+void expect_bitwise(const KernelParams& kp, const Diff& d, std::size_t touch) {
+  EXPECT_EQ(d.mismatches, 0u) << describe(kp) << ", max ulp " << d.max_ulp;
+  EXPECT_EQ(touch, 0u) << describe(kp);
+}
+
+// Every flag combination on a scene of kContacts contacts: the same bits from both
+// kernels, and a scene that reaches every branch it is meant to test (glued contacts
+// counted only where expect_glued).
+template <class Scene, class KernelsDiff, class CoverageOf>
+void expect_bitwise_for_all_flags(const char* what, const Scene& sc, KernelsDiff kernels_diff, CoverageOf coverage_of,
+                                  bool expect_glued) {
   Diff total;
   for (const KernelParams& kp : all_flag_combinations()) {
-    PairList ref = sc.pl, got = sc.pl;
-    pair_forces(sc.p, sc.dom, sc.mt, kp, ref);
-    pair_forces_simd(sc.p, sc.dom, sc.mt, kp, got);
     std::size_t touch = 0;
-    const Diff d = compare_pairs(ref, got, touch);
-    const Coverage cov = pair_coverage(sc, kp);
-    print_line("pair", kp, cov, d, touch);
-    EXPECT_EQ(d.mismatches, 0u) << describe(kp) << ", max ulp " << d.max_ulp;
-    EXPECT_EQ(touch, 0u) << describe(kp);
+    const Diff d = kernels_diff(sc, kp, touch);
+    const Coverage cov = coverage_of(sc, kp);
+    print_line(what, kp, cov, d, touch);
+    expect_bitwise(kp, d, touch);
     // The scene must reach every branch it is meant to test.
     EXPECT_GT(cov.open, kContacts / 10);
     if (kp.damping) {
       EXPECT_GT(cov.attractive, 0u);
     }
-    EXPECT_GT(cov.glued, 0u);
+    if (expect_glued) {
+      EXPECT_GT(cov.glued, 0u);
+    }
     if (kp.friction) {
       EXPECT_GT(cov.sliding, kContacts / 10) << describe(kp);
       EXPECT_GT(cov.sticking, kContacts / 10) << describe(kp);
@@ -484,39 +506,19 @@ TEST(SimdKernel, PairsBitwiseIdenticalToScalar) {
     }
     total.add(d);
   }
-  std::printf("  pairs: %zu values compared, %zu mismatches, %zu differ only in the sign of zero\n", total.values,
+  std::printf("  %ss: %zu values compared, %zu mismatches, %zu differ only in the sign of zero\n", what, total.values,
               total.mismatches, total.signed_zeros);
+}
+
+TEST(SimdKernel, PairsBitwiseIdenticalToScalar) {
+  const PairScene sc = make_pair_scene(kContacts, 20240611);
+  std::printf("  arch %s, width %zu, %zu pair contacts\n", simd_arch_name(), simd_width(), sc.pl.size());
+  expect_bitwise_for_all_flags("pair", sc, pair_kernels_diff<PairScene>, pair_coverage, true);
 }
 
 TEST(SimdKernel, WallsBitwiseIdenticalToScalar) {
   const WallScene sc = make_wall_scene(kContacts, 777);
-  Diff total;
-  for (const KernelParams& kp : all_flag_combinations()) {
-    WallContactList ref = sc.wl, got = sc.wl;
-    wall_forces(sc.p, sc.walls, sc.mt, kp, ref);
-    wall_forces_simd(sc.p, sc.walls, sc.mt, kp, got);
-    std::size_t touch = 0;
-    const Diff d = compare_walls(ref, got, touch);
-    const Coverage cov = wall_coverage(sc, kp);
-    print_line("wall", kp, cov, d, touch);
-    EXPECT_EQ(d.mismatches, 0u) << describe(kp) << ", max ulp " << d.max_ulp;
-    EXPECT_EQ(touch, 0u) << describe(kp);
-    EXPECT_GT(cov.open, kContacts / 10);
-    if (kp.damping) {
-      EXPECT_GT(cov.attractive, 0u);
-    }
-    if (kp.friction) {
-      EXPECT_GT(cov.sliding, kContacts / 10) << describe(kp);
-      EXPECT_GT(cov.sticking, kContacts / 10) << describe(kp);
-    }
-    if (kp.rolling != RollingModel::None) {
-      EXPECT_GT(cov.capped, kContacts / 10) << describe(kp);
-      EXPECT_GT(cov.rolling_free, kContacts / 20) << describe(kp);
-    }
-    total.add(d);
-  }
-  std::printf("  walls: %zu values compared, %zu mismatches, %zu differ only in the sign of zero\n", total.values,
-              total.mismatches, total.signed_zeros);
+  expect_bitwise_for_all_flags("wall", sc, wall_kernels_diff, wall_coverage, false);
 }
 
 // Short lists (all in the scalar tail, or one batch plus a tail) and the thread count.
@@ -524,18 +526,10 @@ TEST(SimdKernel, ShortListsAndThreadCount) {
   KernelParams kp;
   kp.dt = kDt;
   for (std::size_t n : {1, 3, 7, 8, 9, 17, 33}) {
-    const PairScene sc = make_pair_scene(n, 99 + n);
-    PairList ref = sc.pl, got = sc.pl;
-    pair_forces(sc.p, sc.dom, sc.mt, kp, ref);
-    pair_forces_simd(sc.p, sc.dom, sc.mt, kp, got);
     std::size_t touch = 0;
-    EXPECT_EQ(compare_pairs(ref, got, touch).mismatches, 0u) << n;
+    EXPECT_EQ(pair_kernels_diff(make_pair_scene(n, 99 + n), kp, touch).mismatches, 0u) << n;
     EXPECT_EQ(touch, 0u);
-    const WallScene ws = make_wall_scene(n, 5 + n);
-    WallContactList wref = ws.wl, wgot = ws.wl;
-    wall_forces(ws.p, ws.walls, ws.mt, kp, wref);
-    wall_forces_simd(ws.p, ws.walls, ws.mt, kp, wgot);
-    EXPECT_EQ(compare_walls(wref, wgot, touch).mismatches, 0u) << n;
+    EXPECT_EQ(wall_kernels_diff(make_wall_scene(n, 5 + n), kp, touch).mismatches, 0u) << n;
     EXPECT_EQ(touch, 0u);
   }
   const PairScene sc = make_pair_scene(20001, 4242);
@@ -634,13 +628,9 @@ TEST(SimdKernel, DensePackingBitwiseIdenticalToScalar) {
     Diff total;
     std::size_t touch_total = 0;
     for (const KernelParams& kp : all_flag_combinations()) {
-      PairList ref = sc.pl, got = sc.pl;
-      pair_forces(sc.p, sc.dom, sc.mt, kp, ref);
-      pair_forces_simd(sc.p, sc.dom, sc.mt, kp, got);
       std::size_t touch = 0;
-      const Diff d = compare_pairs(ref, got, touch);
-      EXPECT_EQ(d.mismatches, 0u) << describe(kp) << ", max ulp " << d.max_ulp;
-      EXPECT_EQ(touch, 0u) << describe(kp);
+      const Diff d = pair_kernels_diff(sc, kp, touch);
+      expect_bitwise(kp, d, touch);
       total.add(d);
       touch_total += touch;
     }

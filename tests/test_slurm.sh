@@ -57,20 +57,7 @@ cp "$qs_built" ./quicksand || { bad "no binary $qs_built"; finish; exit 1; }
 qs="$tmp/quicksand"
 
 # The campaign: 2 samples x 2 CSRs (as tests/test_campaign.sh, with more spheres).
-for seed in 5 6; do campaign_case "s$seed.toml" "$seed" "$count"; done
-cat > camp.toml <<'TOML'
-[campaign]
-name = "slurm"
-csr = [0.3, 0.45]
-
-[[sample]]
-name = "A"
-case = "s5.toml"
-
-[[sample]]
-name = "B"
-case = "s6.toml"
-TOML
+campaign_matrix slurm "$count"
 # The job script, as one would write it for a cluster (one case at a time, one thread).
 cat > job.sh <<SH
 #!/bin/bash
@@ -200,15 +187,7 @@ for f in ref/*/csr-*/series.csv; do
   cmp -s "$f" "slurm/${f#ref/}" && series=$((series + 1)) || bad "${f#ref/} differs"
 done
 [ $series -eq 4 ] && ok "4 series.csv bitwise equal"
-# Every result file (as tests/test_campaign.sh: logs, manifest, lock and report aside).
-n=0 diffs=0
-while IFS= read -r f; do
-  n=$((n + 1))
-  cmp -s "ref/$f" "slurm/$f" || { diffs=$((diffs + 1)); echo "  differs: $f"; }
-done < <(cd ref && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | sort)
-m=$(cd slurm && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | wc -l)
-[ "$diffs" -eq 0 ] && [ "$n" -gt 20 ] && [ "$n" -eq "$m" ] &&
-  ok "stopped by Slurm's time limit and resubmitted: $n files bitwise equal to the uninterrupted campaign's" ||
-  bad "$diffs of $n files differ ($m files in slurm/)"
+# Every result file (logs, manifest, lock and report aside).
+same_outputs "stopped by Slurm's time limit and resubmitted: the uninterrupted campaign's outputs" ref slurm
 echo "slurm_campaign: $n_jobs jobs, $(($(date +%s) - t0)) s; $(slurmctld -V)"
 finish
