@@ -17,11 +17,14 @@
 #include <fstream>
 #include <limits>
 #include <numbers>
+#include <set>
 #include <string>
 #include <vector>
 
 #include "app/liggghts_bridge.hpp"
 #include "engine/system.hpp"
+#include "state/limits.hpp"
+#include "state/models.hpp"
 
 namespace {
 
@@ -961,6 +964,45 @@ TEST(ContactModelSingleContact, WallFirstStepSlidingAndCappedRolling) {
   ASSERT_TRUE(ref.sliding) << "case meant to test the Coulomb cap";
   ASSERT_TRUE(ref.capped);
   compare_wall(ws.sys, ref);
+}
+
+// Every model choice has exactly one row, with its own name, in the table the scene
+// parser, the checkpoint and the LIGGGHTS bridge read names from.
+TEST(ModelTables, EveryRollingModelAndLifetimeHasOneRowWithADistinctName) {
+  using namespace qs;
+  const RollingModel all[] = {RollingModel::None, RollingModel::Epsd, RollingModel::Epsd2, RollingModel::Epsd3};
+  std::set<std::string> names;
+  for (RollingModel m : all) {
+    int rows = 0;
+    for (const auto& row : kRollingModels) rows += row.value == m;
+    EXPECT_EQ(rows, 1) << to_string(m);
+    EXPECT_EQ(describe(m).value, m);
+    EXPECT_EQ(value_named(kRollingModels, describe(m).name), m);
+    names.insert(describe(m).name);
+  }
+  EXPECT_EQ(names.size(), std::size(all));
+  EXPECT_EQ(names_of(kRollingModels).size(), std::size(kRollingModels));
+  EXPECT_FALSE(value_named(kRollingModels, "epsd4").has_value());
+  // What LIGGGHTS 3.8.0 reads for each: EPSD2 has no dashpot, only EPSD3 takes K_r.
+  EXPECT_TRUE(describe(RollingModel::Epsd).damping);
+  EXPECT_FALSE(describe(RollingModel::Epsd2).damping);
+  EXPECT_TRUE(describe(RollingModel::Epsd3).stiffness);
+  EXPECT_FALSE(describe(RollingModel::Epsd).stiffness);
+  for (HistoryLifetime l : {HistoryLifetime::Contact, HistoryLifetime::Liggghts})
+    EXPECT_EQ(value_named(kHistoryLifetimes, describe(kHistoryLifetimes, l).name), l);
+}
+
+TEST(ParameterRanges, BoundsAreOpenOrClosedAsDocumented) {
+  using namespace qs;
+  EXPECT_FALSE(kRestitutionRange.contains(0.05));
+  EXPECT_TRUE(kRestitutionRange.contains(1.0));
+  EXPECT_FALSE(kPoissonRange.contains(0.5));
+  EXPECT_TRUE(kRollingStiffnessRange.contains(1.0));
+  EXPECT_FALSE(kNonnegative.contains(std::numeric_limits<double>::quiet_NaN()));
+  EXPECT_FALSE(kNonnegative.contains(std::numeric_limits<double>::infinity()));
+  EXPECT_EQ(kRestitutionRange.problem(1.2), "must be in (0.05, 1], got 1.2");
+  EXPECT_EQ(kRollingStiffnessRange.problem(0.5), "must be >= 1, got 0.5");
+  EXPECT_EQ(kRestitutionRange.problem(0.8), "");
 }
 
 }  // namespace
