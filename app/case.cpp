@@ -31,11 +31,7 @@ std::vector<double> numbers(Reader& r, const std::string& k) {
 }
 
 double in_range(Reader& r, const std::string& k, double def, double lo, double hi, bool lo_open = false) {
-  const double x = r.number(k, def);
-  if (!std::isfinite(x) || (lo_open ? !(x > lo) : !(x >= lo)) || !(x <= hi))
-    r.fail(k, "must be in " + std::string(lo_open ? "(" : "[") + std::to_string(lo) + ", " + std::to_string(hi) +
-                  "], got " + std::to_string(x));
-  return x;
+  return r.in(k, Range{lo, hi, lo_open, false}, def);
 }
 
 std::int64_t positive_int(Reader& r, const std::string& k, std::int64_t def) {

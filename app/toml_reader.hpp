@@ -55,11 +55,7 @@ class Reader {
     if (x.is_integer()) return static_cast<double>(x.as_integer());
     throw Error(where(x) + ": key '" + key(k) + "' must be a number");
   }
-  double positive(const std::string& k, std::optional<double> def = std::nullopt) {
-    const double x = number(k, def);
-    if (!(x > 0.0) || !std::isfinite(x)) fail(k, "must be > 0, got " + fmt(x));
-    return x;
-  }
+  double positive(const std::string& k, std::optional<double> def = std::nullopt) { return in(k, kPositive, def); }
   // A number in one of the ranges of state/limits.hpp.
   double in(const std::string& k, const Range& range, std::optional<double> def = std::nullopt) {
     const double x = number(k, def);
@@ -67,9 +63,7 @@ class Reader {
     return x;
   }
   double nonnegative(const std::string& k, std::optional<double> def = std::nullopt) {
-    const double x = number(k, def);
-    if (!(x >= 0.0) || !std::isfinite(x)) fail(k, "must be >= 0, got " + fmt(x));
-    return x;
+    return in(k, kNonnegative, def);
   }
   std::int64_t integer(const std::string& k, std::optional<std::int64_t> def = std::nullopt) {
     if (!has(k)) return required(k, def);
@@ -156,11 +150,6 @@ class Reader {
   const std::string& path() const { return path_; }
 
  private:
-  static std::string fmt(double x) {
-    std::ostringstream s;
-    s << x;
-    return s.str();
-  }
   // The default of an absent key; an absent key without one is an error.
   template <class T>
   T required(const std::string& k, const std::optional<T>& def) const {

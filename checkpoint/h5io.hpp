@@ -56,39 +56,33 @@ std::string hdf5_message();
 Id string_type(std::size_t size);
 
 // The memory and (little-endian) file types of a C++ scalar type.
+struct ScalarTypes {
+  hid_t mem, file;
+};
 template <class T>
-hid_t mem_type() {
+ScalarTypes scalar_types() {
   if constexpr (std::is_same_v<T, double>)
-    return H5T_NATIVE_DOUBLE;
+    return {H5T_NATIVE_DOUBLE, H5T_IEEE_F64LE};
   else if constexpr (std::is_same_v<T, std::int64_t>)
-    return H5T_NATIVE_INT64;
+    return {H5T_NATIVE_INT64, H5T_STD_I64LE};
   else if constexpr (std::is_same_v<T, std::int32_t>)
-    return H5T_NATIVE_INT32;
+    return {H5T_NATIVE_INT32, H5T_STD_I32LE};
   else if constexpr (std::is_same_v<T, std::uint32_t>)
-    return H5T_NATIVE_UINT32;
+    return {H5T_NATIVE_UINT32, H5T_STD_U32LE};
   else if constexpr (std::is_same_v<T, std::int8_t>)
-    return H5T_NATIVE_INT8;
+    return {H5T_NATIVE_INT8, H5T_STD_I8LE};
   else {
     static_assert(std::is_same_v<T, std::uint8_t>, "no HDF5 type for this scalar");
-    return H5T_NATIVE_UINT8;
+    return {H5T_NATIVE_UINT8, H5T_STD_U8LE};
   }
 }
 template <class T>
+hid_t mem_type() {
+  return scalar_types<T>().mem;
+}
+template <class T>
 hid_t file_type() {
-  if constexpr (std::is_same_v<T, double>)
-    return H5T_IEEE_F64LE;
-  else if constexpr (std::is_same_v<T, std::int64_t>)
-    return H5T_STD_I64LE;
-  else if constexpr (std::is_same_v<T, std::int32_t>)
-    return H5T_STD_I32LE;
-  else if constexpr (std::is_same_v<T, std::uint32_t>)
-    return H5T_STD_U32LE;
-  else if constexpr (std::is_same_v<T, std::int8_t>)
-    return H5T_STD_I8LE;
-  else {
-    static_assert(std::is_same_v<T, std::uint8_t>, "no HDF5 type for this scalar");
-    return H5T_STD_U8LE;
-  }
+  return scalar_types<T>().file;
 }
 
 // A file or group with the names used in messages: "<what> '<file>': <problem>".
