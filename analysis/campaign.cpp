@@ -36,7 +36,8 @@ namespace {
 std::vector<fs::path> subfolders(const fs::path& p) {
   std::vector<fs::path> out;
   for (const auto& e : fs::directory_iterator(p))
-    if (e.is_directory()) out.push_back(e.path());
+    // replaced-<k>/: earlier results moved aside by --overwrite, not part of the campaign
+    if (e.is_directory() && e.path().filename().string().rfind("replaced-", 0) != 0) out.push_back(e.path());
   std::sort(out.begin(), out.end());
   return out;
 }
@@ -46,9 +47,13 @@ Campaign analyze_campaign(const std::string& dir, const CampaignOptions& opt) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) throw Error("campaign '" + dir + "': not a folder");
   Campaign c;
-  c.folder = fs::absolute(dir).lexically_normal().string();
+  // A sample folder itself (it holds sample.h5) is a campaign of that one sample.
+  fs::path here = fs::absolute(dir).lexically_normal();
+  if (here.filename().empty()) here = here.parent_path();
+  const bool one_sample = fs::is_regular_file(here / "sample.h5");
+  c.folder = (one_sample ? here.parent_path() : here).string();
   c.options = opt;
-  for (const fs::path& sdir : subfolders(dir)) {
+  for (const fs::path& sdir : one_sample ? std::vector<fs::path>{here} : subfolders(dir)) {
     const fs::path sample_file = sdir / "sample.h5";
     std::vector<fs::path> case_dirs;
     for (const fs::path& cdir : subfolders(sdir))

@@ -76,6 +76,30 @@ def finite(x):
     return x is not None and isinstance(x, float) and math.isfinite(x)
 
 
+def fit_points(s):
+    """The (N_IL, CSR) of a sample's tests that reached initial liquefaction."""
+    return [(c["n_il"], c["csr"]) for c in s["cases"] if c["reached"] > 0 and c["n_il"] > 0]
+
+
+def flags(s, n_ref):
+    """What a reader must not miss about a sample's row: impossible densities, fits that
+    are exact or extrapolated."""
+    out = []
+    d_r = core_or_box(s, "d_r")
+    if finite(d_r) and d_r < 0:
+        out.append("D_r < 0: e above e_max")
+    if finite(d_r) and d_r > 1:
+        out.append("D_r > 100%: e below e_min")
+    pts = fit_points(s)
+    if finite(s.get("fit_a")):
+        if len(pts) < 3:
+            out.append(f"fit through {len(pts)} points (exact, no R2)")
+        n = [x for x, _ in pts]
+        if n and not (min(n) <= n_ref <= max(n)):
+            out.append(f"CRR extrapolated (N_IL {min(n):.3g}-{max(n):.3g})")
+    return out
+
+
 def core_or_box(s, key):
     """Table 2's e0 and D_r: the core's where quicksand measured one (a prepared sample
     between z walls), else the box's (analysis::table2_void_ratio in C++)."""
@@ -120,9 +144,11 @@ def fig4(campaign, sample, case, out):
 
 def fig5(samples, out, n_ref):
     fig, ax = plt.subplots(figsize=(7, 5))
+    if not any(fit_points(s) for s in samples):
+        return skipped("fig5_csr_vs_nil.png", "no test reached initial liquefaction")
     for k, s in enumerate(samples):
         color = f"C{k % 10}"
-        pts = [(c["n_il"], c["csr"]) for c in s["cases"] if c["reached"] > 0 and c["n_il"] > 0]
+        pts = fit_points(s)
         marker = MARKERS.get(s["protocol"], "D")
         if pts:
             x, y = zip(*pts)
@@ -132,7 +158,10 @@ def fig5(samples, out, n_ref):
             lo, hi = min(min(x), n_ref) / 1.5, max(max(x), n_ref) * 1.5
             nn = np.geomspace(lo, hi, 100)
             ax.plot(nn, s["fit_a"] * nn ** (-s["fit_b"]), color=color, lw=1)
-            label += f": {s['fit_a']:.3f} N^-{s['fit_b']:.3f}, R2 {s['fit_r2']:.3f}, CRR {s['crr']:.3f}"
+            r2 = f", R2 {s['fit_r2']:.3f}" if len(pts) >= 3 else f" ({len(pts)}-point fit)"
+            label += f": {s['fit_a']:.3f} N^-{s['fit_b']:.3f}{r2}, CRR {s['crr']:.3f}"
+            if not (min(x) <= n_ref <= max(x)):
+                label += " (extrapolated)"
         else:
             label += f": no fit ({s['fit_note']})"
         ax.plot([], [], color=color, marker=marker, label=label)
@@ -157,14 +186,18 @@ def by_protocol(samples):
     return groups
 
 
-def fig6(samples, protocols, out):
+def fig6(samples, protocols, out, n_ref):
+    if not any(finite(s["crr"]) for s in samples):
+        return skipped("fig6_crr_vs_dr.png", "no sample has a CRR (a fit needs tests that reached initial liquefaction)")
     fig, ax = plt.subplots(figsize=(7, 5))
     for k, (name, group) in enumerate(sorted(by_protocol(samples).items())):
         color = f"C{k % 10}"
         pts = [(100 * core_or_box(s, "d_r"), s["crr"], s["name"]) for s in group if finite(s["crr"])]
-        for x, y, lab in pts:
+        for (x, y, lab), s in zip(pts, [s for s in group if finite(s["crr"])]):
             ax.scatter([x], [y], color=color, marker=MARKERS.get(name, "D"), zorder=3)
-            ax.annotate(lab, (x, y), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            why = flags(s, n_ref)
+            ax.annotate(lab + ("".join(f"\n! {w}" for w in why)), (x, y), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points", color="red" if why else "black")
         label = name or "unknown"
         p = protocols.get(name or "unknown", {})
         if pts and finite(p.get("fit_c")):
@@ -184,6 +217,8 @@ def fig6(samples, protocols, out):
 
 
 def fig7(samples, out):
+    if not any(finite(s["crr"]) for s in samples):
+        return skipped("fig7_crr_vs_fabric.png", "no sample has a CRR (a fit needs tests that reached initial liquefaction)")
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.5))
     for k, (name, group) in enumerate(sorted(by_protocol(samples).items())):
         color = f"C{k % 10}"
@@ -204,6 +239,12 @@ def fig7(samples, out):
     return save(fig, out, "fig7_crr_vs_fabric.png")
 
 
+def skipped(name, why):
+    """A figure without the data it needs is not drawn: says so instead."""
+    print(f"skipped {name}: {why}")
+    return None
+
+
 def save(fig, out, name):
     """Lays out, writes out/name as PNG, closes the figure; returns the path."""
     fig.tight_layout()
@@ -217,16 +258,17 @@ def fmt(v, spec):
     return format(v, spec) if finite(v) else ""
 
 
-def table2(samples, protocols, out):
+def table2(samples, protocols, out, n_ref):
     cols = ["sample", "protocol", "mu_1", "e0", "D_r_percent", "z_m0", "a_c0", "tests", "liquefied", "a", "b",
-            "R2", "CRR"]
+            "R2", "CRR", "flags"]
     rows = []
     for s in samples:
         rows.append([s["name"], s["protocol"], fmt(s["mu_1"], ".3g"), fmt(core_or_box(s, "e"), ".3f"),
                      fmt(100 * core_or_box(s, "d_r"), ".1f"),
                      fmt(s["z_m"], ".2f"), fmt(s["a_c"], ".2f"), str(len(s["cases"])),
                      str(sum(1 for c in s["cases"] if c["reached"] > 0)), fmt(s["fit_a"], ".4f"),
-                     fmt(s["fit_b"], ".4f"), fmt(s["fit_r2"], ".3f"), fmt(s["crr"], ".4f")])
+                     fmt(s["fit_b"], ".4f"), fmt(s["fit_r2"], ".3f") if len(fit_points(s)) >= 3 else "",
+                     fmt(s["crr"], ".4f"), "; ".join(flags(s, n_ref))])
     csv_path = os.path.join(out, "table2.csv")
     with open(csv_path, "w", newline="") as f:
         w = csv.writer(f)
@@ -237,7 +279,8 @@ def table2(samples, protocols, out):
         f.write("# Table 2: prepared samples and liquefaction resistance\n\n")
         f.write("e0, D_r, z_m0, a_c0 at the end of preparation (e0 and D_r in the core leaving 2 mean diameters at "
                 "each z wall where measured, docs/analysis.md); CSR = a N_IL^-b fitted per sample over the tests "
-                "that reached initial liquefaction; CRR = CSR at N_IL = 20.\n\n")
+                "that reached initial liquefaction; CRR = CSR at N_IL = 20. R2 is left out for fits through fewer than 3 "
+                "points (they are exact); flags name impossible densities and extrapolated CRRs.\n\n")
         f.write("| " + " | ".join(cols) + " |\n|" + "---|" * len(cols) + "\n")
         for r in rows:
             f.write("| " + " | ".join(r) + " |\n")
@@ -264,13 +307,15 @@ def main():
     for s in samples:
         for c in s["cases"]:
             written.append(fig4(campaign, s, c, out))
-    written.append(fig5(samples, out, float(campaign_root["n_ref"])))
-    written.append(fig6(samples, protocols, out))
+    n_ref = float(campaign_root["n_ref"])
+    written.append(fig5(samples, out, n_ref))
+    written.append(fig6(samples, protocols, out, n_ref))
     written.append(fig7(samples, out))
-    written += table2(samples, protocols, out)
+    written += table2(samples, protocols, out, n_ref)
     if not args.quiet:
         for w in written:
-            print(f"wrote {w}")
+            if w:
+                print(f"wrote {w}")
 
 
 campaign_root = {}

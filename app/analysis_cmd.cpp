@@ -124,8 +124,12 @@ void print_series(const an::ShearSeries& s, const an::SeriesAnalysis& a, bool js
 void analyze(const AnalyzeArgs& args) {
   std::string path = args.path;
   if (fs::is_directory(path)) {
-    path = (fs::path(path) / "series.h5").string();
-    if (!fs::is_regular_file(path)) throw Error("analyze: folder '" + args.path + "' holds no series.h5");
+    // A shear test's folder (series.h5), else a sample folder (sample.h5, then prepared.h5).
+    std::string found;
+    for (const char* name : {"series.h5", "sample.h5", "prepared.h5"})
+      if (found.empty() && fs::is_regular_file(fs::path(path) / name)) found = (fs::path(path) / name).string();
+    if (found.empty()) throw Error("analyze: folder '" + args.path + "' holds no series.h5, sample.h5 or prepared.h5");
+    path = found;
   }
   if (!fs::exists(path)) throw Error("analyze: '" + path + "' does not exist");
   const std::string kind = an::hdf5_file_kind(path);
@@ -187,7 +191,9 @@ void add_analysis_commands(CLI::App& app, int& exit_code) {
       "analyze",
       "Measures of a checkpoint (e, D_r, z_m, a_c, p, q, stress) or of a shear series (N_IL, cycles, "
       "instability); see docs/analysis.md");
-  an_cmd->add_option("path", a->path, "Checkpoint .h5, series.h5, sample.h5, or a folder holding series.h5")
+  an_cmd
+      ->add_option("path", a->path,
+                   "Checkpoint .h5, series.h5, sample.h5, or a folder holding one (a test's series.h5 first)")
       ->required();
   an_cmd->add_option("--e-max", a->e_max, "e_max of the relative density")->capture_default_str();
   an_cmd->add_option("--e-min", a->e_min, "e_min of the relative density")->capture_default_str();

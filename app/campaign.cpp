@@ -25,6 +25,7 @@
 
 #include "analysis/campaign.hpp"
 #include "app/campaign_manifest.hpp"
+#include "app/output_folder.hpp"
 #include "app/campaign_transport.hpp"
 #include "app/case.hpp"
 #include "app/protocol_cmd.hpp"
@@ -179,23 +180,6 @@ std::pair<int, int> split_cores(int jobs, int threads, bool mpi) {
   return {jobs, threads};
 }
 
-class Lock {
- public:
-  explicit Lock(const std::string& root) {
-    const std::string path = (fs::path(root) / ".campaign.lock").string();
-    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT, 0644);
-    if (fd_ < 0) throw Error("cannot open " + path);
-    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0)
-      throw Error("another `quicksand campaign` is running on " + root + " (it holds " + path + ")");
-  }
-  ~Lock() {
-    if (fd_ >= 0) ::close(fd_);
-  }
-
- private:
-  int fd_ = -1;
-};
-
 // Rank 0 (or the only process): schedule, record, report.
 class Scheduler {
  public:
@@ -203,10 +187,10 @@ class Scheduler {
       : spec_(spec), opt_(opt), t_(t), ranks_(t ? t->size() : 1) {}
 
   int run() {
-    std::optional<Lock> lock;
+    std::optional<FolderLock> lock;
     if (!opt_.dry_run) {
       fs::create_directories(spec_.root);
-      lock.emplace(spec_.root);
+      lock.emplace(spec_.root, ".campaign.lock", "another `quicksand campaign`");
     }
     cases_ = make_cases(spec_);
     for (std::size_t i = 0; i < cases_.size(); ++i) index_[cases_[i].id] = i;
@@ -296,10 +280,13 @@ class Scheduler {
     const std::string log = (fs::path(c.dir) / "log.txt").string();
     // --progress: a line a minute in the case's log.txt, so a long case shows how far it is.
     if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir, "--progress"};
-    if (c.kind == Kind::Prepare) return {c.id, log, "prepare", c.case_file, "--out", c.dir, "--progress"};
-    std::vector<std::string> f{c.id,     log,    "shear",     c.case_file,
-                               "--from", c.from, "--csr",     fmt::format("{:.17g}", c.csr),
-                               "--out",  c.dir,  "--progress"};
+    // A fresh start: the campaign owns its case folders, so what an earlier failed
+    // attempt left there is moved aside (--overwrite), not refused.
+    if (c.kind == Kind::Prepare)
+      return {c.id, log, "prepare", c.case_file, "--out", c.dir, "--progress", "--overwrite"};
+    std::vector<std::string> f{c.id,     log,    "shear",      c.case_file,
+                               "--from", c.from, "--csr",      fmt::format("{:.17g}", c.csr),
+                               "--out",  c.dir,  "--progress", "--overwrite"};
     if (c.cycles_after >= 0) f.insert(f.end(), {"--cycles-after-liquefaction", fmt::format("{:.17g}", c.cycles_after)});
     return f;
   }

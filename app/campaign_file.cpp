@@ -52,12 +52,7 @@ std::string absolute_from(const fs::path& base, const std::string& p) {
 
 Spec load_spec(const std::string& path) {
   if (!fs::is_regular_file(path)) throw Error("campaign file '" + path + "' does not exist");
-  toml::value root;
-  try {
-    root = toml::parse(path);
-  } catch (const std::exception& e) {
-    throw Error("cannot parse " + path + ": " + e.what());
-  }
+  const toml::value root = cfg::parse_toml(cfg::read_text_file(path, "campaign file"), path);
   Spec s;
   s.file = fs::weakly_canonical(path).string();
   const fs::path base = fs::path(s.file).parent_path();

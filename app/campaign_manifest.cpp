@@ -12,6 +12,7 @@
 #include "app/case.hpp"
 #include "app/protocol_cmd.hpp"
 #include "app/text_file.hpp"
+#include "app/toml_reader.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "checkpoint/results.hpp"
 #include "state/error.hpp"
@@ -121,7 +122,7 @@ std::map<std::string, Case> read_manifest(const Spec& s) {
   if (!fs::exists(path)) return out;
   toml::value root;
   try {
-    root = toml::parse(path);
+    root = cfg::parse_toml(cfg::read_text_file(path, "manifest"), path);
   } catch (const std::exception& e) {
     throw Error("cannot read the manifest " + path + " (delete it to rebuild it from the case folders): " + e.what());
   }

@@ -146,8 +146,9 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
       s.d_min = r->positive("d_min", s.d_min);
       s.d_max = r->positive("d_max", s.d_max);
       if (!(s.d_max > s.d_min)) r->fail("d_max", "must exceed d_min");
-      s.classes = static_cast<int>(r->integer("classes", s.classes));
-      if (s.classes < 1 || s.classes > 1000) r->fail("classes", "must be in [1, 1000]");
+      const std::int64_t classes = r->integer("classes", s.classes);  // checked before it is narrowed
+      if (classes < 1 || classes > 1000) r->fail("classes", "must be in [1, 1000]");
+      s.classes = static_cast<int>(classes);
       for (const char* k : {"diameters", "fractions", "counts"})
         if (r->has(k)) r->fail(k, "is for gradation = \"classes\"");
     } else {
@@ -158,6 +159,14 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
       s.class_values = numbers(*r, s.class_counts ? "counts" : "fractions");
       if (s.class_values.size() != s.class_diameters.size())
         r->fail(s.class_counts ? "counts" : "fractions", "must have as many entries as 'diameters'");
+      if (s.class_counts) {  // whole numbers, at most 1e8 in all (the limit of 'count')
+        double total = 0;
+        for (double x : s.class_values) {
+          if (!(x >= 0) || x != std::floor(x)) r->fail("counts", "must be whole numbers >= 0");
+          total += x;
+        }
+        if (total > 1e8) r->fail("counts", "add up to more than 1e8 particles");
+      }
       for (const char* k : {"d_min", "d_max", "classes"})
         if (r->has(k)) r->fail(k, "is for gradation = \"F65\"");
     }
@@ -172,8 +181,10 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     e.dt = r->positive("dt", e.dt);
     e.skin = r->nonnegative("skin", e.skin);
     e.dt_fraction = r->in("dt_fraction", kDtFractionRange, e.dt_fraction);
-    e.threads = static_cast<int>(r->integer("threads", e.threads));
-    if (e.threads < 0) r->fail("threads", "must be >= 0 (0 = OpenMP default)");
+    const std::int64_t threads = r->integer("threads", e.threads);
+    if (threads < 0 || threads > 4096) r->fail("threads", "must be in [0, 4096] (0 = OpenMP default)");
+    e.threads = static_cast<int>(threads);
+    e.allow_large_dt = r->boolean("allow_large_dt", e.allow_large_dt);
     r->finish();
   }
   if (auto r = top.table("preparation")) {

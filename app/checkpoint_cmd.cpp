@@ -11,6 +11,7 @@
 #include <toml.hpp>
 
 #include "app/liggghts_bridge.hpp"
+#include "app/output_folder.hpp"
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
@@ -132,6 +133,7 @@ int resume(const std::string& dir_or_file, int threads) {
   } else if (!fs::is_directory(dir_or_file, ec)) {
     throw Error("cannot resume '" + dir_or_file + "': no such directory");
   }
+  const FolderLock lock(dir);  // two resumes of one folder would write over each other
   const std::string path = run_checkpoint_path(dir);
   if (!fs::exists(path, ec))
     throw Error("cannot resume '" + dir + "': there is no " + path +
@@ -172,7 +174,7 @@ std::string describe_checkpoint(const std::string& path) {
         "  wall '{}': {} {}, position {:.9g} m, velocity ({:.6g}, {:.6g}, {:.6g}) m/s, force ({:.6g}, "
         "{:.6g}, {:.6g}) N, material {}",
         w.name, axis_name(w.axis), w.upper ? "upper" : "lower", w.position, w.velocity.x, w.velocity.y, w.velocity.z,
-        w.force.x, w.force.y, w.force.z, w.type < s.materials.ntypes() ? s.materials.material(w.type).name : "?"));
+        w.force.x, w.force.y, w.force.z, w.type < s.materials().ntypes() ? s.materials().material(w.type).name : "?"));
   const Particles& p = s.particles;
   std::size_t glued = 0, frozen = 0;
   double rmin = p.size() ? p.radius[0] : 0.0, rmax = rmin;
@@ -183,7 +185,7 @@ std::string describe_checkpoint(const std::string& path) {
     rmax = std::max(rmax, p.radius[i]);
   }
   std::string mats;
-  for (const auto& m : s.materials.materials()) mats += (mats.empty() ? "" : ", ") + m.name;
+  for (const auto& m : s.materials().materials()) mats += (mats.empty() ? "" : ", ") + m.name;
   line(fmt::format("  particles {} ({} free, {} glued, {} frozen), radius {:.6g} .. {:.6g} m; materials: {}", p.size(),
                    p.size() - glued - frozen, glued, frozen, rmin, rmax, mats));
   line(fmt::format("  contacts {} touching of {} listed pairs, wall contacts {} of {}; history lifetime {}, rolling {}",

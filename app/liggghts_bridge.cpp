@@ -5,9 +5,12 @@
 #include <filesystem>
 #include <fmt/format.h>
 #include <fmt/os.h>
+#include <charconv>
+#include <cmath>
 #include <fstream>
 #include <sstream>
 
+#include "app/text_file.hpp"
 #include "state/error.hpp"
 #include "state/models.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -27,7 +30,7 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
     if (w.velocity[w.axis] != 0.0)
       throw Error("LIGGGHTS export: wall '" + w.name +
                   "' moves along its normal; LIGGGHTS primitive walls cannot move (only 'shear')");
-  const int nt = s.materials.ntypes();
+  const int nt = s.materials().ntypes();
   const char* ax = "xyz";
 
   {  // data file: all materials are atom types 1..nt (walls use theirs too)
@@ -42,7 +45,7 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
     out.print("\nAtoms\n\n");
     for (auto i : order)
       out.print("{} {} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], p.type[i] + 1, 2.0 * p.radius[i],
-                s.materials.material(p.type[i]).density, p.x[0][i], p.x[1][i], p.x[2][i]);
+                s.materials().material(p.type[i]).density, p.x[0][i], p.x[1][i], p.x[2][i]);
     out.print("\nVelocities\n\n");
     for (auto i : order)
       out.print("{} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g} {:.17g}\n", p.id[i], p.v[0][i], p.v[1][i], p.v[2][i],
@@ -63,13 +66,13 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
   out.print("hard_particles yes\n");
   auto per_type = [&](auto get) {
     std::string r;
-    for (int t = 0; t < nt; ++t) r += fmt::format(" {:.17g}", get(s.materials.material(t)));
+    for (int t = 0; t < nt; ++t) r += fmt::format(" {:.17g}", get(s.materials().material(t)));
     return r;
   };
   auto per_pair = [&](auto get) {
     std::string r = fmt::format(" {}", nt);
     for (int a = 0; a < nt; ++a)
-      for (int b = 0; b < nt; ++b) r += fmt::format(" {:.17g}", get(s.materials.pair(a, b)));
+      for (int b = 0; b < nt; ++b) r += fmt::format(" {:.17g}", get(s.materials().pair(a, b)));
     return r;
   };
   out.print("fix m1 all property/global youngsModulus peratomtype{}\n",
@@ -127,11 +130,27 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
 }
 
 void read_liggghts_data(const std::string& path, System& s) {
+  cfg::check_regular_file(path, "LIGGGHTS data file", std::uintmax_t{1} << 30);
   std::ifstream in(path);
   if (!in) throw Error("cannot open LIGGGHTS data file '" + path + "'");
   std::string line;
   std::size_t lineno = 0;
   auto fail = [&](const std::string& why) -> void { throw Error(path + ":" + std::to_string(lineno) + ": " + why); };
+  // Every token must be a number as a whole: "0.0014abc", "1.9" as a type and "1e3"
+  // as a count are refused, not read as 0.0014, 1 and 1.
+  auto integer = [&](const std::string& t) -> std::int64_t {
+    std::int64_t v = 0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (ec != std::errc() || end != t.data() + t.size()) fail("'" + t + "' is not an integer");
+    return v;
+  };
+  auto real = [&](const std::string& t) -> double {
+    double v = 0;
+    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    if (ec != std::errc() || end != t.data() + t.size() || !std::isfinite(v))
+      fail("'" + t + "' is not a finite number");
+    return v;
+  };
   std::int64_t natoms = -1;
   std::map<std::int64_t, std::size_t> row_of;
   const std::size_t first = s.particles.size();
@@ -153,33 +172,34 @@ void read_liggghts_data(const std::string& path, System& s) {
       }
       if (section.empty()) {
         if (w.size() >= 2 && w[1] == "atoms")
-          natoms = std::stoll(w[0]);
+          natoms = integer(w[0]);
         else if (w.size() >= 4 && w[2].size() == 3 && w[2][1] == 'l' && w[2][2] == 'o') {
           const int a = w[2][0] - 'x';
           if (a < 0 || a > 2) fail("unknown box line");
-          s.domain.lo[static_cast<std::size_t>(a)] = std::stod(w[0]);
-          s.domain.hi[static_cast<std::size_t>(a)] = std::stod(w[1]);
+          s.domain.lo[static_cast<std::size_t>(a)] = real(w[0]);
+          s.domain.hi[static_cast<std::size_t>(a)] = real(w[1]);
         }
         continue;
       }
       if (section == "Atoms") {
         if (w.size() < 7) fail("an Atoms line needs: id type diameter density x y z");
-        const std::int64_t id = std::stoll(w[0]);
-        const int type = std::stoi(w[1]) - 1;
-        if (type < 0 || type >= s.materials.ntypes())
-          fail("atom type " + w[1] + " has no material (the scene defines " + std::to_string(s.materials.ntypes()) +
+        const std::int64_t id = integer(w[0]);
+        const std::int64_t type = integer(w[1]) - 1;
+        if (type < 0 || type >= s.materials().ntypes())
+          fail("atom type " + w[1] + " has no material (the scene defines " + std::to_string(s.materials().ntypes()) +
                ")");
-        const double d = std::stod(w[2]), rho = std::stod(w[3]);
+        const double d = real(w[2]), rho = real(w[3]);
         if (!(d > 0)) fail("diameter must be > 0");
+        if (!(rho > 0)) fail("density must be > 0");
         row_of[id] = s.particles.size();
-        s.particles.add(id, type, 0.5 * d, rho, {std::stod(w[4]), std::stod(w[5]), std::stod(w[6])});
+        s.particles.add(id, static_cast<int>(type), 0.5 * d, rho, {real(w[4]), real(w[5]), real(w[6])});
       } else {
         if (w.size() < 7) fail("a Velocities line needs: id vx vy vz wx wy wz");
-        auto it = row_of.find(std::stoll(w[0]));
+        auto it = row_of.find(integer(w[0]));
         if (it == row_of.end()) fail("velocity for unknown atom id " + w[0]);
         for (int a = 0; a < 3; ++a) {
-          s.particles.v[a][it->second] = std::stod(w[static_cast<std::size_t>(1 + a)]);
-          s.particles.omega[a][it->second] = std::stod(w[static_cast<std::size_t>(4 + a)]);
+          s.particles.v[a][it->second] = real(w[static_cast<std::size_t>(1 + a)]);
+          s.particles.omega[a][it->second] = real(w[static_cast<std::size_t>(4 + a)]);
         }
       }
     } catch (const std::invalid_argument&) {
@@ -194,6 +214,7 @@ void read_liggghts_data(const std::string& path, System& s) {
 }
 
 std::vector<DumpFrame> read_liggghts_dump(const std::string& path) {
+  cfg::check_regular_file(path, "LIGGGHTS dump", std::uintmax_t{1} << 34);
   std::ifstream in(path);
   if (!in) throw Error("cannot open LIGGGHTS dump '" + path + "'");
   std::vector<DumpFrame> frames;

@@ -30,7 +30,7 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
 // Reads particles (id, type, diameter, density, position; velocities and angular
 // velocities if present) from a LIGGGHTS data file written by write_liggghts or
 // LIGGGHTS' write_data, into s.particles (appending) and s.domain's box. Atom type t
-// becomes material t-1, which must exist in s.materials. Throws qs::Error naming the
+// becomes material t-1, which must exist in s.materials(). Throws qs::Error naming the
 // file and line on anything it cannot read.
 void read_liggghts_data(const std::string& path, System& s);
 

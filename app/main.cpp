@@ -88,7 +88,7 @@ int main(int argc, char** argv) {
       sc.system.setup();
       const auto e = sc.system.estimate_time_step();
       fmt::print("{}: valid; {} particles, {} walls, {} materials\n", check_path, sc.system.particles.size(),
-                 sc.system.walls.size(), sc.system.materials.ntypes());
+                 sc.system.walls.size(), sc.system.materials().ntypes());
       fmt::print(
           "Rayleigh time {:.6g} s, Hertz time {:.6g} s (at {:.4g} m/s); dt = {:.6g} s = {:.2f}% of the smaller; "
           "limit {:.6g} s (dt_fraction {})\n",

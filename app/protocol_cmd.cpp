@@ -1,16 +1,19 @@
 #include "protocol_cmd.hpp"
 
 #include <filesystem>
+#include <optional>
 #include <sstream>
 #include <fmt/format.h>
 #include <omp.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include "checkpoint/config.hpp"
 #include "checkpoint/results.hpp"
 #include "measures/measures.hpp"
 #include "app/case.hpp"
 #include "app/checkpoint_cmd.hpp"
+#include "app/output_folder.hpp"
 #include "app/spawn.hpp"
 #include "state/error.hpp"
 #include "protocols/measure.hpp"
@@ -123,13 +126,39 @@ int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool 
   return 0;
 }
 
-int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, bool dry_run) {
+// Why a prepare folder that holds results is refused: the case of the sample there
+// against the requested one ("" when there is no checkpoint to compare).
+std::string earlier_sample(const std::string& dir, const CaseConfig& c) {
+  for (const char* name : {"prepared.h5", "checkpoint.h5"}) {
+    const std::string path = (fs::path(dir) / name).string();
+    if (!fs::exists(path)) continue;
+    CheckpointInfo info;
+    System s;
+    try {
+      read_checkpoint(path, s, &info);
+    } catch (const Error&) {
+      return std::string(name) + " there does not read as a checkpoint";
+    }
+    const auto diff = config_differences(info.scene_text, c.text, {"output"});
+    if (diff.empty()) return std::string(name) + " there comes from this same case";
+    std::string list;
+    for (std::size_t k = 0; k < diff.size() && k < 6; ++k) list += (k ? "; " : "") + diff[k];
+    if (diff.size() > 6) list += fmt::format("; and {} more", diff.size() - 6);
+    return std::string(name) + " there comes from a different case: " + list;
+  }
+  return "";
+}
+
+int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, bool dry_run, bool overwrite) {
   set_threads(threads, c);
   if (!out.empty()) c.output = out;
   Preparation prep(c);
   const Gradation g = case_gradation(c.sample);
-  if (!dry_run) fs::create_directories(c.output);
+  std::optional<FolderLock> lock;
   if (!dry_run) {
+    fs::create_directories(c.output);
+    lock.emplace(c.output);
+    claim_folder(c.output, overwrite, earlier_sample(c.output, c));
     std::FILE* f = std::fopen((fs::path(c.output) / "gradation.txt").c_str(), "w");
     if (f) {
       fmt::print(f, "{}", g.describe());
@@ -176,7 +205,7 @@ System read_prepared(const std::string& path, CheckpointInfo& info) {
   return s;
 }
 
-int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool quiet) {
+int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool quiet, bool overwrite) {
   set_threads(threads, c);
   CheckpointInfo info;
   System s = read_prepared(from, info);
@@ -189,6 +218,9 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   want.allowed_overrides = kShearOverrides;
   expect_checkpoint(from, info, want);
   const std::string dir = out.empty() ? (fs::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
+  fs::create_directories(dir);
+  const FolderLock lock(dir);
+  claim_folder(dir, overwrite);
   Shear sh(c);
   sh.begin(s, c.preparation.p0);
   auto rc = run_control(c, dir, quiet, true);
@@ -221,7 +253,7 @@ std::vector<double> parse_csr_list(const std::string& s) {
 }
 
 int run_sweep(const std::string& case_path, const std::string& from, const std::vector<double>& csrs,
-              const std::string& out, int jobs, int threads, bool quiet) {
+              const std::string& out, int jobs, int threads, bool quiet, bool overwrite) {
   const CaseConfig c = load_case(case_path);
   CheckpointInfo info;
   (void)read_prepared(from, info);  // refuse a bad checkpoint before starting anything
@@ -241,9 +273,11 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
   std::size_t next = 0, running = 0;
   auto start = [&](Job& j) {
     fs::create_directories(j.dir);
-    j.pid = spawn_logged({self, "shear", case_path, "--from", from, "--csr", fmt::format("{:.17g}", j.csr), "--out",
-                          j.dir, "--threads", std::to_string(per)},
-                         (fs::path(j.dir) / "log.txt").string(), false);
+    std::vector<std::string> args{
+        self,    "shear", case_path,   "--from",           from, "--csr", fmt::format("{:.17g}", j.csr),
+        "--out", j.dir,   "--threads", std::to_string(per)};
+    if (overwrite) args.push_back("--overwrite");
+    j.pid = spawn_logged(args, (fs::path(j.dir) / "log.txt").string(), false);
     if (!quiet) fmt::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
     ++running;
   };
@@ -340,8 +374,11 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
     std::string case_path, from, out, csr_list, dir;
     double csr = 0, cycles_after = -1;
     int threads = 0, jobs = 0;
-    bool quiet = false, dry_run = false;
+    bool quiet = false, dry_run = false, overwrite = false;
   };
+  const std::string overwrite_help =
+      "Replace the results of an earlier run in the output folder: they are moved into <out>/replaced-<k>/ "
+      "(nothing is deleted). Without it such a folder is refused";
   auto o = std::make_shared<Opts>();
   auto* prep = app.add_subcommand("prepare",
                                   "Prepare a sample by the case's protocol (PA, PB or PC), writing a checkpoint "
@@ -356,10 +393,12 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
       ->check(CLI::PositiveNumber);
   prep->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
   add_progress_options(prep);
+  prep->add_flag("--overwrite", o->overwrite, overwrite_help);
   prep->add_flag("--dry-run", o->dry_run,
                  "Validate the case, build the initial sample and check the time step; run nothing");
-  prep->callback(
-      [o, &exit_code] { exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run); });
+  prep->callback([o, &exit_code] {
+    exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run, o->overwrite);
+  });
 
   auto* sh = app.add_subcommand("shear", "Constant-volume cyclic simple shear at one CSR from a prepared sample");
   sh->add_option("case", o->case_path, "Case file (its [shear] table; the sample must come from the same case)")
@@ -377,12 +416,13 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   sh->add_option("--out", o->out, "Output directory (default: <[output] directory>/csr-<CSR>)");
   sh->add_option("--threads,-t", o->threads, "OpenMP threads")->check(CLI::PositiveNumber);
   sh->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
+  sh->add_flag("--overwrite", o->overwrite, overwrite_help);
   add_progress_options(sh);
   sh->callback([o, &exit_code] {
     CaseConfig c = load_case(o->case_path);
     if (o->csr > 0) c.shear.csr = o->csr;
     if (o->cycles_after >= 0) c.shear.cycles_after_liquefaction = o->cycles_after;
-    exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet);
+    exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet, o->overwrite);
   });
 
   auto* sw = app.add_subcommand("sweep",
@@ -395,8 +435,10 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   sw->add_option("--jobs,-j", o->jobs, "Cases run at once (default: the number of cores)")->check(CLI::PositiveNumber);
   sw->add_option("--threads,-t", o->threads, "OpenMP threads per case (default 1)")->check(CLI::PositiveNumber);
   sw->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
+  sw->add_flag("--overwrite", o->overwrite, "Pass --overwrite to every shear test (see `quicksand shear --help`)");
   sw->callback([o, &exit_code] {
-    exit_code = run_sweep(o->case_path, o->from, parse_csr_list(o->csr_list), o->out, o->jobs, o->threads, o->quiet);
+    exit_code = run_sweep(o->case_path, o->from, parse_csr_list(o->csr_list), o->out, o->jobs, o->threads, o->quiet,
+                          o->overwrite);
   });
 }
 

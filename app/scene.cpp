@@ -7,6 +7,7 @@
 #include <random>
 #include <set>
 #include <sstream>
+#include <fmt/format.h>
 #include <toml.hpp>
 
 #include "app/toml_reader.hpp"
@@ -43,12 +44,16 @@ PairCoefficients read_coefficients(Reader& r, const PairCoefficients& def) {
   return c;
 }
 
+constexpr std::int64_t kMaxGenerated = 100'000'000;  // particles and lattice sites of one [[generate]]
+
 // Random placement on a sparse lattice: sites spaced by `spacing` fill the region;
 // `count` of them are drawn without replacement by a seeded generator.
 void generate(Reader& g, System& s, std::int64_t& next_id) {
   const std::int64_t count = g.integer("count");
   if (count <= 0) g.fail("count", "must be > 0");
-  const int type = material_of(g, "material", s.materials);
+  if (count > kMaxGenerated) g.fail("count", "must be <= 1e8");
+  if (next_id > (std::int64_t{1} << 31) - count) g.fail("count", "would give ids beyond 2^31");
+  const int type = material_of(g, "material", s.materials());
   double rmin, rmax;
   if (g.has("radius")) {
     rmin = rmax = g.positive("radius");
@@ -67,11 +72,19 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
   const double vmax = g.nonnegative("velocity_max", 0.0);
   const double wmax = g.nonnegative("angular_velocity_max", 0.0);
   int n[3];
+  double nsites = 1.0;
   for (int a = 0; a < 3; ++a) {
     const double len = hi[a] - lo[a];
     if (!(len >= spacing)) g.fail("region_hi", "region must be at least one lattice spacing wide on every axis");
-    n[a] = static_cast<int>(std::floor(len / spacing));
+    nsites *= std::floor(len / spacing);
   }
+  // Every site is listed before the draw: a region of more than 1e8 sites is refused
+  // before anything is allocated (often a radius in mm where metres were meant).
+  if (nsites > static_cast<double>(kMaxGenerated))
+    g.fail("spacing", fmt::format("gives {:.3g} lattice sites in the region, more than 1e8 (radius {:.3g} m, spacing "
+                                  "{:.3g} m): a smaller region or a larger spacing, or are the sizes in metres?",
+                                  nsites, rmax, spacing));
+  for (int a = 0; a < 3; ++a) n[a] = static_cast<int>(std::floor((hi[a] - lo[a]) / spacing));
   const std::int64_t sites = static_cast<std::int64_t>(n[0]) * n[1] * n[2];
   if (sites < count)
     g.fail("count", "is " + std::to_string(count) + " but the region holds only " + std::to_string(sites) +
@@ -83,7 +96,7 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
   // not specified bit-for-bit across standard libraries).
   auto draw = [&](std::uint64_t bound) { return rng() % bound; };
   auto unif = [&](double a, double b) { return a + (b - a) * (static_cast<double>(rng() >> 11) * 0x1.0p-53); };
-  const double density = s.materials.material(type).density;
+  const double density = s.materials().material(type).density;
   for (std::int64_t k = 0; k < count; ++k) {
     const std::uint64_t pick = static_cast<std::uint64_t>(k) + draw(static_cast<std::uint64_t>(sites - k));
     std::swap(site[static_cast<std::size_t>(k)], site[pick]);
@@ -165,21 +178,21 @@ Scene parse_scene(const std::string& text, const std::string& name) {
   {
     PairCoefficients def;
     std::vector<std::pair<std::pair<int, int>, PairCoefficients>> overrides;
-    s.materials = MaterialTable(mats, def);
+    s.set_materials(MaterialTable(mats, def));
     if (auto c = top.table("contact")) {
       s.settings.rolling = *value_named(kRollingModels, c->choice("rolling", names_of(kRollingModels), "epsd3"));
       s.settings.rolling_stiffness = c->in("rolling_stiffness", kRollingStiffnessRange, kDefaultRollingStiffness);
       def = read_coefficients(*c, def);
-      s.materials = MaterialTable(mats, def);
+      s.set_materials(MaterialTable(mats, def));
       for (auto& p : c->tables("pair")) {
         const auto& arr = p.raw("materials");
         if (!arr.is_array() || arr.as_array().size() != 2 || !arr.as_array()[0].is_string() ||
             !arr.as_array()[1].is_string())
           p.fail("materials", "must be an array of two material names");
-        const int a = s.materials.find(arr.as_array()[0].as_string().str);
-        const int b = s.materials.find(arr.as_array()[1].as_string().str);
+        const int a = s.materials().find(arr.as_array()[0].as_string().str);
+        const int b = s.materials().find(arr.as_array()[1].as_string().str);
         if (a < 0 || b < 0) p.fail("materials", "names an unknown material");
-        s.materials.set_pair(a, b, read_coefficients(p, def));
+        s.set_pair_coefficients(a, b, read_coefficients(p, def));
         p.finish();
       }
       c->finish();
@@ -193,7 +206,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     wl.upper = w.choice("side", {"lower", "upper"}, "lower") == "upper";
     wl.position = w.number("position");
     wl.velocity = w.vec3("velocity", Vec3{});
-    wl.type = material_of(w, "material", s.materials);
+    wl.type = material_of(w, "material", s.materials());
     if (s.domain.periodic[static_cast<std::size_t>(wl.axis)])
       w.fail("axis", "is periodic in [domain]; walls need a bounded axis");
     for (const auto& o : s.walls)
@@ -207,10 +220,10 @@ Scene parse_scene(const std::string& text, const std::string& name) {
   std::set<std::int64_t> ids;
   for (auto& p : top.tables("particle")) {
     const std::int64_t id = p.integer("id", next_id);
-    if (id < 1) p.fail("id", "must be >= 1");
+    if (id < 1 || id >= (std::int64_t{1} << 31)) p.fail("id", "must be in [1, 2^31)");  // the engine's id range
     if (!ids.insert(id).second) p.fail("id", "repeats particle id " + std::to_string(id));
     next_id = std::max(next_id, id + 1);
-    const int type = material_of(p, "material", s.materials);
+    const int type = material_of(p, "material", s.materials());
     const double r = p.positive("radius");
     const Vec3 x = p.vec3("position"), v = p.vec3("velocity", Vec3{}), w = p.vec3("angular_velocity", Vec3{});
     const std::string glued = p.string("glued", "none");
@@ -223,7 +236,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
       g = static_cast<std::int8_t>(it - s.walls.begin());
     }
     p.finish();
-    s.particles.add(id, type, r, s.materials.material(type).density, x, v, w, g);
+    s.particles.add(id, type, r, s.materials().material(type).density, x, v, w, g);
   }
   for (auto& g : top.tables("generate")) generate(g, s, next_id);
   if (s.particles.size() == 0) throw Error(name + ": no particles ([[particle]] or [[generate]])");

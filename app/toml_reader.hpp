@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "app/text_file.hpp"
+#include "checkpoint/config.hpp"
 #include "state/error.hpp"
 #include "state/limits.hpp"
 #include "state/vec3.hpp"
@@ -22,6 +23,7 @@ namespace qs::cfg {
 
 // TOML text parsed as the file `name` (for locations in messages).
 inline toml::value parse_toml(const std::string& text, const std::string& name) {
+  check_toml_nesting(text, name);
   try {
     std::istringstream in(text);
     return toml::parse(in, name);
@@ -51,7 +53,16 @@ class Reader {
   double number(const std::string& k, std::optional<double> def = std::nullopt) {
     if (!has(k)) return required(k, def);
     const auto& x = raw(k);
-    if (x.is_floating()) return x.as_floating();
+    // nan and inf are TOML numbers but no quicksand setting (a wall at inf lets every
+    // particle through, an infinite box lists no pair): refused here, for every key.
+    if (x.is_floating()) {
+      if (!std::isfinite(x.as_floating()))
+        throw Error(where(x) + ": key '" + key(k) + "' must be a finite number, got " +
+                    (std::isnan(x.as_floating()) ? "nan"
+                     : x.as_floating() > 0       ? "inf"
+                                                 : "-inf"));
+      return x.as_floating();
+    }
     if (x.is_integer()) return static_cast<double>(x.as_integer());
     throw Error(where(x) + ": key '" + key(k) + "' must be a number");
   }

@@ -268,7 +268,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
   hook("/settings");
   {
     Group g(root, "materials");
-    const MaterialTable& mt = sys.materials;
+    const MaterialTable& mt = sys.materials();
     const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
     std::vector<std::string> names;
     std::vector<double> rho, E, nu, e(nt * nt), mu(nt * nt), mur(nt * nt), etar(nt * nt);
@@ -424,16 +424,39 @@ struct Dataset {
   std::vector<hsize_t> dims;
 };
 
+// Deflate shrinks data at most ~1032:1: a dataset whose rows need more bytes than
+// this many times what it stores claims rows it does not hold (a forged extent).
+constexpr double kMaxInflation = 1100.0;
+
 Dataset open_dataset(const Loc& loc, const std::string& name, int rank, hsize_t rows, hsize_t cols) {
   const std::string full = loc.child(name);
   if (H5Lexists(loc.id, name.c_str(), H5P_DEFAULT) <= 0) loc.fail("missing dataset " + full);
+  // The whole-file hash covers this file only: data held in another file (an external
+  // link, external storage, a virtual dataset) could change under a valid hash.
+  H5L_info_t link{};
+  if (H5Lget_info(loc.id, name.c_str(), &link, H5P_DEFAULT) < 0 || link.type != H5L_TYPE_HARD)
+    loc.fail("dataset " + full + " is a link out of the file; a checkpoint holds its own data");
   Dataset d{Handle(H5Dopen2(loc.id, name.c_str(), H5P_DEFAULT), H5Dclose), {}};
   if (!d.h.valid()) loc.fail("cannot open dataset " + full);
+  {
+    Handle dcpl(H5Dget_create_plist(d.h.get()), H5Pclose);
+    if (!dcpl.valid() || H5Pget_layout(dcpl.get()) == H5D_VIRTUAL || H5Pget_external_count(dcpl.get()) != 0)
+      loc.fail("dataset " + full + " keeps its data outside the file; a checkpoint holds its own data");
+  }
   Handle space(H5Dget_space(d.h.get()), H5Sclose);
   const int r = space.valid() ? H5Sget_simple_extent_ndims(space.get()) : -1;
   if (r != rank) loc.fail("dataset " + full + " has rank " + std::to_string(r) + ", expected " + std::to_string(rank));
   d.dims.resize(static_cast<std::size_t>(rank));
   H5Sget_simple_extent_dims(space.get(), d.dims.data(), nullptr);
+  {  // before anything is allocated for it
+    Handle type(H5Dget_type(d.h.get()), H5Tclose);
+    double bytes = type.valid() ? static_cast<double>(H5Tget_size(type.get())) : 1.0;
+    for (hsize_t n : d.dims) bytes *= static_cast<double>(n);
+    const double stored = static_cast<double>(H5Dget_storage_size(d.h.get()));
+    if (bytes > kMaxInflation * stored + 1048576.0)
+      loc.fail("dataset " + full + " claims " + std::to_string(d.dims[0]) + " rows (" + msg_num(bytes) +
+               " bytes) but stores " + std::to_string(H5Dget_storage_size(d.h.get())) + " bytes");
+  }
   if (rows != hsize_t(-1) && d.dims[0] != rows)
     loc.fail("dataset " + full + " has " + std::to_string(d.dims[0]) + " rows, expected " + std::to_string(rows));
   if (rank == 2 && d.dims[1] != cols)
@@ -649,11 +672,12 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     const auto etar = read_matrix(g.loc, "rolling_damping", nt);
     std::vector<Material> mats(nt);
     for (std::size_t t = 0; t < nt; ++t) mats[t] = Material{names[t], rho[t], E[t], nu[t]};
-    s.materials = MaterialTable(std::move(mats), PairCoefficients{});
+    s.set_materials(MaterialTable(std::move(mats), PairCoefficients{}));
     for (std::size_t a = 0; a < nt; ++a)
       for (std::size_t b = a; b < nt; ++b) {
         const std::size_t k = a * nt + b;
-        s.materials.set_pair(static_cast<int>(a), static_cast<int>(b), PairCoefficients{e[k], mu[k], mur[k], etar[k]});
+        s.set_pair_coefficients(static_cast<int>(a), static_cast<int>(b),
+                                PairCoefficients{e[k], mu[k], mur[k], etar[k]});
       }
   }
   {
@@ -757,6 +781,8 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
 }
 
 }  // namespace
+
+void restamp_checkpoint_hash(const std::string& path) { stamp_hash(path); }
 
 void write_checkpoint(const System& sys, const std::string& path, const CheckpointInfo& info, const WriteOptions& opt) {
   if (opt.compress && (opt.gzip_level < 1 || opt.gzip_level > 9))

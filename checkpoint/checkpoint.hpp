@@ -55,6 +55,11 @@ void read_checkpoint(const std::string& path, System& out, CheckpointInfo* info 
 // lineage records; throws qs::Error if the file has none or does not match it.
 std::string checkpoint_hash(const std::string& path);
 
+// Stamps the whole-file hash anew after the file was edited in place: for tests and
+// fuzzing, which need files whose hash is valid but whose content is forged. Nothing
+// else may call it: an edited checkpoint is exactly what the hash exists to refuse.
+void restamp_checkpoint_hash(const std::string& path);
+
 // What a command requires of a checkpoint it starts from.
 struct CheckpointExpectation {
   std::string stage_prefix;  // info.stage must start with this ("" = any stage)

@@ -16,6 +16,7 @@ namespace {
 using Flat = std::map<std::string, std::string>;  // key path -> value text
 
 toml::value parse(const std::string& text, const std::string& name) {
+  check_toml_nesting(text, name);
   try {
     std::istringstream in(text);
     return toml::parse(in, name);
@@ -128,6 +129,45 @@ std::uint64_t fnv1a(const std::string& s) {
 }
 
 }  // namespace
+
+void check_toml_nesting(const std::string& t, const std::string& name) {
+  int depth = 0, line = 1;
+  const std::size_t n = t.size();
+  auto starts = [&](std::size_t i, const char* q) { return t.compare(i, 3, q) == 0; };
+  for (std::size_t i = 0; i < n; ++i) {
+    const char c = t[i];
+    if (c == '\n') {
+      ++line;
+    } else if (c == '#') {  // a comment runs to the end of the line
+      while (i + 1 < n && t[i + 1] != '\n') ++i;
+    } else if (c == '"' || c == '\'') {
+      const bool multi = starts(i, c == '"' ? "\"\"\"" : "'''");
+      const bool escapes = c == '"';
+      i += multi ? 3 : 1;
+      for (; i < n; ++i) {
+        if (t[i] == '\n') {
+          ++line;
+          if (!multi) break;  // an unterminated string: the parser says so
+        }
+        if (escapes && t[i] == '\\') {
+          ++i;
+          if (i < n && t[i] == '\n') ++line;
+          continue;
+        }
+        if (t[i] == c && (!multi || starts(i, c == '"' ? "\"\"\"" : "'''"))) {
+          if (multi) i += 2;
+          break;
+        }
+      }
+    } else if (c == '[' || c == '{') {
+      if (++depth > kMaxTomlDepth)
+        throw Error(name + ":" + std::to_string(line) + ": arrays and inline tables nest deeper than " +
+                    std::to_string(kMaxTomlDepth) + " levels; no quicksand file needs that");
+    } else if (c == ']' || c == '}') {
+      if (depth > 0) --depth;
+    }
+  }
+}
 
 std::string normalized_config(const std::string& toml_text, const std::string& name) {
   std::string out;

@@ -7,6 +7,15 @@
 
 namespace qs {
 
+// Arrays and inline tables nest at most this deep in any configuration text. toml11
+// parses them recursively: 10000 nested arrays (20 KB) overflow the stack.
+inline constexpr int kMaxTomlDepth = 64;
+
+// Throws qs::Error("<name>:<line>: ...") when arrays and inline tables nest deeper
+// than kMaxTomlDepth (brackets in strings and comments do not count). Every TOML
+// text is checked with it before it is parsed.
+void check_toml_nesting(const std::string& toml_text, const std::string& name);
+
 // One line per leaf value, "key.path = value", sorted by path: tables nest with '.',
 // array elements as path[i], strings quoted, floats in shortest round-trip form (an
 // integral float prints like the integer: 2650.0 and 2650 are the same setting).

@@ -13,6 +13,14 @@ namespace qs {
 // a few per particle (sparse scenes).
 NeighborBuilder::Grid NeighborBuilder::size_grid(const Particles& p, const Domain& dom, double skin) {
   const std::size_t n = p.size();
+  // A non-finite position would become a cell index by an undefined cast: stop here,
+  // naming the particle (the run-time guards may not have looked since it went bad).
+  for (int a = 0; a < 3; ++a)
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isfinite(p.x[a][i]))
+        throw InstabilityError("non-finite position of particle id " + std::to_string(p.id[i]) +
+                               " at a neighbour-list build (the integration has blown up: a smaller dt?)");
+  if (!std::isfinite(skin)) throw Error("skin must be finite, got " + std::to_string(skin));
   double rmin = p.radius[0], rmax = p.radius[0];
   for (double r : p.radius) {
     rmin = std::min(rmin, r);

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -40,11 +41,11 @@ TimeStepEstimate System::estimate_time_step() const {
   for (const auto& w : walls) wmax = std::max(wmax, norm(w.velocity));
   e.speed = std::max({settings.impact_velocity, 2.0 * vmax, vmax + wmax});
   for (std::size_t i = 0; i < particles.size(); ++i) {
-    const Material& m = materials.material(particles.type[i]);
+    const Material& m = materials_.material(particles.type[i]);
     const double r = particles.radius[i];
     const double G = m.youngs_modulus / (2.0 * (1.0 + m.poisson_ratio));
     const double tr = std::numbers::pi * r * std::sqrt(m.density / G) / (0.1631 * m.poisson_ratio + 0.8766);
-    const double ys = materials.constants(particles.type[i], particles.type[i]).Yeff;
+    const double ys = materials_.constants(particles.type[i], particles.type[i]).Yeff;
     const double mass = particles.mass[i];
     const double th = 2.87 * std::pow(mass * mass / (0.5 * r * ys * ys * e.speed), 0.2);
     e.rayleigh = std::min(e.rayleigh, tr);
@@ -53,33 +54,52 @@ TimeStepEstimate System::estimate_time_step() const {
   return e;
 }
 
-void System::setup() {
-  materials.validate();
-  features_ = kernel_features(materials);
-  const std::size_t n = particles.size();
-  if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0");
+void System::set_materials(MaterialTable table) {
+  materials_ = std::move(table);
+  features_ = kernel_features(materials_);
+}
+
+void System::set_pair_coefficients(int a, int b, const PairCoefficients& c) {
+  materials_.set_pair(a, b, c);
+  features_ = kernel_features(materials_);
+}
+
+void System::validate() const {
+  materials_.validate();
+  if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0, got " + num(settings.dt));
+  if (!(settings.skin >= 0.0) || !std::isfinite(settings.skin))
+    throw Error("skin must be >= 0 (0 = half the smallest radius), got " + num(settings.skin));
   if (settings.rolling == RollingModel::Epsd3)
     check("rolling_stiffness", kRollingStiffnessRange, settings.rolling_stiffness);
   check("dt_fraction", kDtFractionRange, settings.dt_fraction);
+  if (!(settings.impact_velocity >= 0.0) || !std::isfinite(settings.impact_velocity))
+    throw Error("impact_velocity must be >= 0, got " + num(settings.impact_velocity));
   if (walls.size() > kMaxWalls) throw Error("at most 6 walls");
   if (settings.guard_every < 0) throw Error("guard_every must be >= 0 (0 = off)");
   if (!(settings.max_overlap_fraction >= 0.0 && settings.max_overlap_fraction < 1.0))
     throw Error("max_overlap_fraction must be in [0, 1) (0 = off), got " + num(settings.max_overlap_fraction));
   if (!(settings.energy_growth_limit >= 0.0)) throw Error("energy_growth_limit must be >= 0 (0 = off)");
+  for (int a = 0; a < 3; ++a)
+    if (!std::isfinite(domain.lo[a]) || !std::isfinite(domain.hi[a]) || !std::isfinite(domain.length(a)) ||
+        !(domain.hi[a] > domain.lo[a]))
+      throw Error(std::string("domain: hi must exceed lo, both finite, on axis ") + "xyz"[a]);
   for (std::size_t w = 0; w < walls.size(); ++w) {
     const Wall& wl = walls[w];
     if (wl.axis < 0 || wl.axis > 2) throw Error("wall " + std::to_string(w) + ": axis must be x, y or z");
     if (domain.periodic[static_cast<std::size_t>(wl.axis)])
       throw Error("wall '" + wl.name + "' lies on periodic axis " + std::string(1, "xyz"[wl.axis]));
-    if (wl.type < 0 || wl.type >= materials.ntypes()) throw Error("wall '" + wl.name + "': unknown material");
+    if (wl.type < 0 || wl.type >= materials_.ntypes()) throw Error("wall '" + wl.name + "': unknown material");
+    if (!std::isfinite(wl.position) || !std::isfinite(wl.velocity.x) || !std::isfinite(wl.velocity.y) ||
+        !std::isfinite(wl.velocity.z))
+      throw Error("wall '" + wl.name + "': non-finite position or velocity");
   }
-  for (int a = 0; a < 3; ++a)
-    if (!(domain.hi[a] > domain.lo[a])) throw Error("domain: hi must exceed lo on every axis");
+  const std::size_t n = particles.size();
   for (std::size_t i = 0; i < n; ++i) {
     const std::string who = "particle id " + std::to_string(particles.id[i]) + ": ";
     if (particles.id[i] < 0 || particles.id[i] >= (std::int64_t{1} << 31)) throw Error(who + "id out of range");
     if (!(particles.radius[i] > 0.0) || !std::isfinite(particles.radius[i])) throw Error(who + "radius must be > 0");
-    if (particles.type[i] < 0 || particles.type[i] >= materials.ntypes()) throw Error(who + "unknown material");
+    if (!(particles.mass[i] > 0.0) || !std::isfinite(particles.mass[i])) throw Error(who + "mass must be > 0");
+    if (particles.type[i] < 0 || particles.type[i] >= materials_.ntypes()) throw Error(who + "unknown material");
     for (int a = 0; a < 3; ++a)
       if (!std::isfinite(particles.x[a][i]) || !std::isfinite(particles.v[a][i]) ||
           !std::isfinite(particles.omega[a][i]))
@@ -102,6 +122,12 @@ void System::setup() {
     auto dup = std::adjacent_find(ids.begin(), ids.end());
     if (dup != ids.end()) throw Error("particle id " + std::to_string(*dup) + " appears twice");
   }
+}
+
+void System::setup() {
+  validate();
+  features_ = kernel_features(materials_);
+  const std::size_t n = particles.size();
   if (settings.skin <= 0.0) {
     double rmin = INFINITY;
     for (double r : particles.radius) rmin = std::min(rmin, r);
@@ -247,6 +273,8 @@ bool System::needs_rebuild(double maxd2) const {
   const double budget = skin - periodic_change_;
   if (budget <= 0.0 || maxd2 > 0.25 * budget * budget) return true;
   // Walls: a particle and a wall approach by at most sqrt(maxd2) + wall displacement.
+  // A wall added since the last build needs a build of its own.
+  if (walls.size() != wall_at_build_.size()) return true;
   double wd = 0.0;
   for (std::size_t w = 0; w < walls.size(); ++w) wd = std::max(wd, std::abs(walls[w].position - wall_at_build_[w]));
   return wd > 0.0 && std::sqrt(maxd2) + wd > skin;
@@ -270,17 +298,29 @@ void System::restore_from_checkpoint(RestartState state) {
       bad("x_at_build has " + std::to_string(state.x_at_build[a].size()) + " rows for " + std::to_string(n) +
           " particles");
   if (state.wall_at_build.size() != walls.size()) bad("wall_at_build does not match the walls");
-  if (walls.size() > kMaxWalls) bad("at most 6 walls");
   for (std::size_t k = 0; k < pairs.size(); ++k)
     if (pairs.i[k] >= n || pairs.j[k] >= n) bad("pair " + std::to_string(k) + " refers to a missing particle");
   for (std::size_t k = 0; k < wall_contacts.size(); ++k)
     if (wall_contacts.i[k] >= n || wall_contacts.wall[k] >= walls.size())
       bad("wall contact " + std::to_string(k) + " refers to a missing particle or wall");
-  for (std::size_t i = 0; i < n; ++i)
-    if (particles.type[i] < 0 || particles.type[i] >= materials.ntypes())
-      bad("particle id " + std::to_string(particles.id[i]) + ": unknown material");
-  materials.validate();
-  features_ = kernel_features(materials);
+  if (particles.glue.size() != n || particles.mass.size() != n || particles.radius.size() != n ||
+      particles.type.size() != n || particles.id.size() != n)
+    bad("particle arrays of different lengths");
+  try {
+    validate();
+  } catch (const Error& e) {
+    bad(e.what());
+  }
+  if (!(settings.skin > 0.0)) bad("skin must be > 0, got " + num(settings.skin));
+  if (!(state.periodic_change >= 0.0) || !std::isfinite(state.periodic_change))
+    bad("periodic_change must be finite and >= 0, got " + num(state.periodic_change));
+  if (!std::isfinite(state.time_origin)) bad("time_origin is not finite");
+  for (int a = 0; a < 3; ++a)
+    for (double x : state.x_at_build[a])
+      if (!std::isfinite(x)) bad("x_at_build holds a non-finite position");
+  for (double x : state.wall_at_build)
+    if (!std::isfinite(x)) bad("wall_at_build holds a non-finite position");
+  features_ = kernel_features(materials_);
   x_at_build_ = std::move(state.x_at_build);
   wall_at_build_ = std::move(state.wall_at_build);
   periodic_change_ = state.periodic_change;
@@ -367,16 +407,16 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
   const KernelParams kp = kernel_params(setup_pass);
   auto t0 = Clock::now();
   if (settings.kernel == KernelFlavour::Simd)
-    pair_forces_simd(particles, domain, materials, kp, pairs);
+    pair_forces_simd(particles, domain, materials_, kp, pairs);
   else
-    pair_forces(particles, domain, materials, kp, pairs);
+    pair_forces(particles, domain, materials_, kp, pairs);
   times.pair += since(t0);
   t0 = Clock::now();
   if (!walls.empty()) {
     if (settings.kernel == KernelFlavour::Simd)
-      wall_forces_simd(particles, walls, materials, kp, wall_contacts);
+      wall_forces_simd(particles, walls, materials_, kp, wall_contacts);
     else
-      wall_forces(particles, walls, materials, kp, wall_contacts);
+      wall_forces(particles, walls, materials_, kp, wall_contacts);
   }
   times.wall += since(t0);
   t0 = Clock::now();
@@ -499,7 +539,11 @@ double System::kick_and_drift() {
   const double *tx = particles.torque[0].data(), *ty = particles.torque[1].data(), *tz = particles.torque[2].data();
   const double *bx = x_at_build_[0].data(), *by = x_at_build_[1].data(), *bz = x_at_build_[2].data();
   double maxd2 = 0.0;
-#pragma omp parallel for simd schedule(static) reduction(max : maxd2) if (n > settings.parallel_min)
+  int nonfinite = 0;  // a max drops NaN: counted apart, so a NaN position forces a build
+#pragma omp parallel for simd schedule(static) reduction(max      \
+                                                         : maxd2) \
+    reduction(|                                                   \
+              : nonfinite) if (n > settings.parallel_min)
   for (std::int64_t i = 0; i < n; ++i) {
     vx[i] += dtfm[i] * fx[i];
     vy[i] += dtfm[i] * fy[i];
@@ -511,9 +555,11 @@ double System::kick_and_drift() {
     wy[i] += dtir[i] * ty[i];
     wz[i] += dtir[i] * tz[i];
     const double dx = xx[i] - bx[i], dy = xy[i] - by[i], dz = xz[i] - bz[i];
-    maxd2 = std::max(maxd2, dx * dx + dy * dy + dz * dz);
+    const double d2 = dx * dx + dy * dy + dz * dz;
+    maxd2 = std::max(maxd2, d2);
+    nonfinite |= !(d2 <= std::numeric_limits<double>::max());
   }
-  return maxd2;
+  return nonfinite ? std::numeric_limits<double>::infinity() : maxd2;
 }
 
 void System::check_stability() const {

@@ -83,7 +83,6 @@ class System {
   Particles particles;
   Domain domain;
   std::vector<Wall> walls;
-  MaterialTable materials;
   Settings settings;
 
   PairList pairs;
@@ -93,7 +92,23 @@ class System {
   double time = 0.0;
   PhaseTimes times;
 
-  // Validates the state, checks the time step, the wall speeds and the overlaps
+  // The materials are read through materials() and changed only through these two,
+  // which re-derive the kernel features (which model parts the kernels may skip) at
+  // once: a change of friction between set-ups cannot leave a light kernel that drops
+  // it. Ranges are checked by validate() (at setup() and restore), not here.
+  const MaterialTable& materials() const { return materials_; }
+  void set_materials(MaterialTable table);
+  void set_pair_coefficients(int a, int b, const PairCoefficients& c);
+
+  // Every check of the state that does not need the neighbour lists, in one place:
+  // settings ranges, walls (count, axis, periodic axis, material, finite position and
+  // velocity), the box, and each particle (id, radius, mass, material, glue, finite
+  // state, inside the walls), unique ids. setup() and restore_from_checkpoint() both
+  // call it, so a checkpoint is held to what a scene is. Throws qs::Error naming the
+  // item.
+  void validate() const;
+
+  // Validates the state (validate()), checks the time step, the wall speeds and the overlaps
   // (engine/guards.hpp), builds the lists and evaluates the forces at the current
   // positions (a set-up evaluation, which does not advance the tangential history).
   // Throws qs::Error naming what is wrong.
@@ -144,7 +159,9 @@ class System {
   // order, walls, settings, ...) must already hold the saved values. Sets the
   // private state, recomputes only what is derived from it (integration factors,
   // adjacency, kernel features) and marks the system set up, with no set-up force
-  // evaluation, so advance() continues exactly. Throws qs::Error on inconsistent sizes.
+  // evaluation, so advance() continues exactly. Throws qs::Error on an inconsistent
+  // state: what validate() refuses, list indices out of range, a skin that is not
+  // positive and finite, a non-finite restart state.
   void restore_from_checkpoint(RestartState state);
 
  private:
@@ -158,6 +175,7 @@ class System {
   void build_adjacency();
   KernelParams kernel_params(bool setup_pass) const;
 
+  MaterialTable materials_;
   NeighborBuilder builder_;
   std::array<std::vector<double>, 3> x_at_build_;
   std::vector<double> wall_at_build_;

@@ -89,8 +89,8 @@ inline Vec3 tangential(Vec3& s, Vec3 vtr, Vec3 en, double dt, double kt, double 
 // Rolling resistance (LIGGGHTS rolling_model_epsd3 and siblings). `wr` is the
 // relative spin used by the model (w_i - w_j for pairs; the wall quirk for walls).
 //   EPSD3: k_r = K_r k_n mu_r^2 R*^2, dashpot eta_r 2 sqrt(I_r k_r) added after storing;
-//   EPSD:  the same with K_r = kEpsdRollingStiffness = 2.25 (the caller passes it);
-//   EPSD2: k_r = k_t R*^2, no dashpot.
+//   EPSD:  the same with K_r = kEpsdRollingStiffness = 2.25 (the caller passes it:
+//   KernelParams::rolling_stiffness_for); EPSD2: k_r = k_t R*^2, no dashpot.
 // Returns M: tau_i -= M, tau_j += M. Updates the stored torque Mh.   ~ 35 flops
 template <class T>
 struct RollingInput {  // one contact's (T = double) or one batch's (T = an xsimd batch)

@@ -20,6 +20,11 @@ struct KernelParams {
   HistoryLifetime lifetime = HistoryLifetime::Contact;
   RollingModel rolling = RollingModel::Epsd3;
   double rolling_stiffness = kDefaultRollingStiffness;  // K_r (EPSD3)
+  // The K_r a kernel uses for rolling model R: EPSD's fixed value, else the one set
+  // (EPSD3 reads it; None and EPSD2 have no rolling spring of this form).
+  double rolling_stiffness_for(RollingModel R) const {
+    return R == RollingModel::Epsd ? kEpsdRollingStiffness : rolling_stiffness;
+  }
   // What the scene needs, chosen once per run (template flags, not per-contact
   // branches). Off only when no type pair uses it: friction = some mu > 0,
   // damping = some e < 1; rolling = None when every mu_r = 0. Each light variant gives

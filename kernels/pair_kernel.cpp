@@ -9,7 +9,7 @@ namespace {
 template <RollingModel R, bool Friction, bool Damping>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
-  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
+  const double K_r = kp.rolling_stiffness_for(R);
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::int64_t n = static_cast<std::int64_t>(pl.size());

@@ -421,7 +421,7 @@ constexpr std::int64_t kRecordPrefetch = 2;  // batches ahead
 template <RollingModel R, bool Friction, bool Damping, bool Stream>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
-  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
+  const double K_r = kp.rolling_stiffness_for(R);
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = pl.size();
@@ -555,7 +555,7 @@ inline void wall_batch(const Particles& p, const std::vector<Wall>& walls, const
 template <RollingModel R, bool Friction, bool Damping>
 void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
                WallContactList& wl) {
-  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
+  const double K_r = kp.rolling_stiffness_for(R);
   const std::size_t nt = static_cast<std::size_t>(mt.ntypes());
   const PairConstants* pc = mt.constants_data();
   const std::size_t n = wl.size();

@@ -9,7 +9,7 @@ namespace {
 template <RollingModel R, bool Friction, bool Damping>
 void wall_loop(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,
                WallContactList& wl) {
-  const double K_r = (R == RollingModel::Epsd) ? kEpsdRollingStiffness : kp.rolling_stiffness;
+  const double K_r = kp.rolling_stiffness_for(R);
   const std::int64_t n = static_cast<std::int64_t>(wl.size());
 #pragma omp parallel for schedule(static) if (n > kp.parallel_min)
   for (std::int64_t k = 0; k < n; ++k)

@@ -32,7 +32,8 @@ const char* sample_path() {
 qs::System& sample() {
   static qs::System s = [] {
     qs::System x;
-    x.materials = qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{0.8, 0.5, 0.1, 0.3});
+    x.set_materials(
+        qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{0.8, 0.5, 0.1, 0.3}));
     x.settings.dt = 2e-9;
     x.settings.skin = 0.11e-3 * 0.25;
     qs::read_liggghts_data(sample_path(), x);
@@ -62,9 +63,9 @@ void run_kernel(benchmark::State& state, bool simd) {
   kp.update_history = mix == Sticking;
   for (auto _ : state) {
     if (simd)
-      qs::pair_forces_simd(s.particles, s.domain, s.materials, kp, pl);
+      qs::pair_forces_simd(s.particles, s.domain, s.materials(), kp, pl);
     else
-      qs::pair_forces(s.particles, s.domain, s.materials, kp, pl);
+      qs::pair_forces(s.particles, s.domain, s.materials(), kp, pl);
     benchmark::ClobberMemory();
   }
   const double touching = static_cast<double>(s.contact_count());

@@ -35,8 +35,8 @@ constexpr double kDt = 2e-9;
 
 qs::System paper_system(double density_scale) {
   qs::System s;
-  s.materials = qs::MaterialTable({qs::Material{"sand", 2650 * density_scale, 7e10, 0.25}},
-                                  qs::PairCoefficients{0.8, 0.5, 0.1, 0.3});
+  s.set_materials(qs::MaterialTable({qs::Material{"sand", 2650 * density_scale, 7e10, 0.25}},
+                                    qs::PairCoefficients{0.8, 0.5, 0.1, 0.3}));
   s.domain.periodic = {true, true, true};
   s.settings.rolling = qs::RollingModel::Epsd3;
   s.settings.rolling_stiffness = 2.25;
@@ -97,7 +97,7 @@ int prepare(std::size_t n, const std::string& out) {
     s.particles.add(static_cast<std::int64_t>(k + 1), 0, 0.5 * d[k], 2650 * mscale, x);
   }
   // Preparation friction mu_1 = 0.1 (as PA-D), then the paper's 0.5 in the result.
-  s.materials.set_pair(0, 0, qs::PairCoefficients{0.8, 0.1, 0.1, 0.3});
+  s.set_pair_coefficients(0, 0, qs::PairCoefficients{0.8, 0.1, 0.1, 0.3});
   s.setup();
   const double target = 1e5;
   // Strain-rate servo on the periodic cell: fast while the packing is a gas (mean
@@ -299,7 +299,7 @@ int features(const std::string& state, std::int64_t steps, int threads) {
     double pair_ns = 0;
     for (int r = 0; r < 3; ++r) {
       qs::System s = load(state);
-      s.materials.set_pair(0, 0, c.c);
+      s.set_pair_coefficients(0, 0, c.c);
       s.settings.light_kernels = c.light;
       s.setup();
       s.times = {};
@@ -359,11 +359,11 @@ double median(std::vector<double> v) {
 //   the touching contacts of the exported state are used. The cap mu_r |F_n| R* is the same.
 // The restitution is a variable (e_tsuji) so a run can override it (-var e_tsuji 0.8).
 void write_lammps(const qs::System& s, const std::string& dir, std::int64_t steps, const std::string& data_file) {
-  if (s.materials.ntypes() != 1) throw qs::Error("LAMMPS export: the bench writes one material only");
+  if (s.materials().ntypes() != 1) throw qs::Error("LAMMPS export: the bench writes one material only");
   if (!s.walls.empty()) throw qs::Error("LAMMPS export: the bench writes no walls");
   if (s.settings.rolling != qs::RollingModel::Epsd3) throw qs::Error("LAMMPS export: the bench maps EPSD3 only");
-  const qs::Material& m = s.materials.material(0);
-  const qs::PairCoefficients& c = s.materials.pair(0, 0);
+  const qs::Material& m = s.materials().material(0);
+  const qs::PairCoefficients& c = s.materials().pair(0, 0);
   const double Y = qs::effective_youngs(m, m), G = qs::effective_shear(m, m);
   const double e_l = tsuji_equivalent_restitution(c.restitution);
   const double x_gamma_t = std::sqrt(4.0 * G / Y);

@@ -39,7 +39,8 @@ struct EngineConfig {
   double dt = 2e-9;   // s
   double skin = 0.0;  // m; 0 = 0.5 r_min
   double dt_fraction = 0.2;
-  int threads = 0;  // 0 = OpenMP default
+  int threads = 0;              // 0 = OpenMP default
+  bool allow_large_dt = false;  // run with dt above the stable limit (loudly reported)
 };
 
 // Servo law (the same for walls and periodic lengths): every `interval` steps the

@@ -38,20 +38,20 @@ MaterialTable case_materials(const MaterialConfig& m, double mu, double density_
 }
 
 void set_grain_friction(System& s, double mu, double mu_r) {
-  PairCoefficients c = s.materials.pair(kGrain, kGrain);
+  PairCoefficients c = s.materials().pair(kGrain, kGrain);
   c.friction = mu;
   c.rolling_friction = mu_r;
-  s.materials.set_pair(kGrain, kGrain, c);
+  s.set_pair_coefficients(kGrain, kGrain, c);
 }
 
 void set_density_scale(System& s, const MaterialConfig& m, double factor) {
-  MaterialTable t = s.materials;
+  MaterialTable t = s.materials();
   std::vector<Material> mats = t.materials();
   mats[kGrain].density = m.density * factor;
   MaterialTable nt(mats, t.pair(kGrain, kGrain));
   for (int a = 0; a < t.ntypes(); ++a)
     for (int b = a; b < t.ntypes(); ++b) nt.set_pair(a, b, t.pair(a, b));
-  s.materials = nt;
+  s.set_materials(nt);
   const double rho = mats[kGrain].density;
   for (std::size_t i = 0; i < s.particles.size(); ++i) {
     if (s.particles.type[i] != kGrain) continue;
@@ -67,10 +67,11 @@ Gradation case_gradation(const SampleConfig& c) {
 
 System build_sample(const CaseConfig& c, const Gradation& g, double friction, double density_scale) {
   System s;
-  s.materials = case_materials(c.material, friction, density_scale);
+  s.set_materials(case_materials(c.material, friction, density_scale));
   s.settings.dt = c.engine.dt;
   s.settings.skin = c.engine.skin;
   s.settings.dt_fraction = c.engine.dt_fraction;
+  s.settings.allow_large_dt = c.engine.allow_large_dt;
   s.settings.rolling = c.material.rolling_friction > 0 || c.material.wall_rolling_friction > 0 ? RollingModel::Epsd3
                                                                                                : RollingModel::None;
   s.settings.rolling_stiffness = c.material.rolling_stiffness;

@@ -11,8 +11,10 @@ cmake -S . -B build -G Ninja -DCMAKE_BUILD_TYPE=Release
 cmake --build build --target quicksand
 # One thread: 1000 spheres are below the size where a second thread pays, and a busy
 # machine stalls OpenMP teams (README, "Threads").
-./build/quicksand prepare examples/demo.toml --threads 1 "$@"
-./build/quicksand shear examples/demo.toml --from out/demo/prepared.h5 --threads 1
+# --overwrite: a second quickstart moves the first one's results into replaced-<k>/
+# instead of refusing the folders.
+./build/quicksand prepare examples/demo.toml --threads 1 --overwrite "$@"
+./build/quicksand shear examples/demo.toml --from out/demo/prepared.h5 --threads 1 --overwrite
 ./build/quicksand analyze out/demo/csr-0.12
 ./build/quicksand figures out --out out/figures
 echo "outputs: out/demo/ (prepared.h5, PA_stage*.h5, sample.h5), out/demo/csr-0.12/ (series.h5, series.csv, shear_end.h5), out/figures/ (PNG, table2.md)"

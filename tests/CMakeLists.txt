@@ -21,6 +21,20 @@ gtest_discover_tests(qs_protocols DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "protoc
 add_test(NAME protocol_cli COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/protocol_cli_test.sh $<TARGET_FILE:quicksand>)
 set_tests_properties(protocol_cli PROPERTIES LABELS "protocols" TIMEOUT 900)
 
+# Mutation fuzzing of every input (tests/fuzz/fuzz.py): each mutant must end as a
+# clear refusal or a valid run, never a signal, a sanitizer report or a hang. A bounded
+# number here (under the sanitizer build too, scripts/test.sh); scripts/fuzz.sh for hours.
+find_program(QS_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(QS_PYTHON3)
+  add_test(NAME fuzz_inputs COMMAND ${QS_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/fuzz/fuzz.py $<TARGET_FILE:quicksand>
+           --cases 210 --seed 1 --timeout 120)
+  set_tests_properties(fuzz_inputs PROPERTIES LABELS "fuzz" TIMEOUT 900)
+endif()
+
+# Output ownership: refused folders, --overwrite, locks (test names say "overwrite").
+add_test(NAME output_overwrite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_overwrite.sh $<TARGET_FILE:quicksand>)
+set_tests_properties(output_overwrite PROPERTIES LABELS "protocols" TIMEOUT 900)
+
 # Bitwise determinism across thread counts and kernel flavours.
 add_executable(qs_determinism test_determinism.cpp)
 target_link_libraries(qs_determinism PRIVATE quicksand_app GTest::gtest GTest::gtest_main)

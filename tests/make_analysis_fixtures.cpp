@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
     s.domain.lo = {0, 0, 0};
     s.domain.hi = {m * d, m * d, m * d};
     s.domain.periodic = {true, true, true};
-    s.materials = qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{});
+    s.set_materials(qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{}));
     s.settings.dt = 1e-8;
     std::int64_t id = 0;
     for (int i = 0; i < m; ++i)

@@ -21,7 +21,7 @@ struct Lattice {
 
 // Sets s.domain to [0, nx s] x [0, ny s] x [0, nz s + 2 rmax], periodic in x and y, and
 // adds one sphere per site (ids 1, 2, ... in x-fastest order) at ((i + 1/2) s,
-// (j + 1/2) s, rmax + (k + 1/2) s) with the density of its material (s.materials must be
+// (j + 1/2) s, rmax + (k + 1/2) s) with the density of its material (s.materials() must be
 // set). Per particle, rng draws the radius, then the velocity, then the spin.
 inline void fill_lattice(qs::System& s, const Lattice& l, std::mt19937_64& rng) {
   s.domain.lo = {0, 0, 0};
@@ -37,7 +37,7 @@ inline void fill_lattice(qs::System& s, const Lattice& l, std::mt19937_64& rng) 
         const qs::Vec3 v{uv(rng), uv(rng), uv(rng)};
         qs::Vec3 w{};
         if (l.spin_scale > 0) w = {uv(rng) * l.spin_scale, uv(rng) * l.spin_scale, uv(rng) * l.spin_scale};
-        s.particles.add(id++, type, r, s.materials.material(type).density,
+        s.particles.add(id++, type, r, s.materials().material(type).density,
                         {(i + 0.5) * l.spacing, (j + 0.5) * l.spacing, l.rmax + (k + 0.5) * l.spacing}, v, w);
       }
 }

@@ -49,7 +49,8 @@ qs::System empty_system(std::array<bool, 3> periodic, std::array<double, 3> lo, 
   s.domain.lo = lo;
   s.domain.hi = hi;
   s.domain.periodic = periodic;
-  s.materials = qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{0.8, 0.5, 0.1, 0.3});
+  s.set_materials(
+      qs::MaterialTable({qs::Material{"sand", 2650, 7e10, 0.25}}, qs::PairCoefficients{0.8, 0.5, 0.1, 0.3}));
   s.settings.dt = 1e-8;
   return s;
 }
@@ -800,7 +801,11 @@ TEST(Figures, CampaignAnalysisAndScript) {
   while (std::getline(csv, line)) lines.push_back(line);
   ASSERT_EQ(lines.size(), 5u);
   EXPECT_EQ(lines[0].rfind("sample,protocol,mu_1,e0,D_r_percent,z_m0,a_c0", 0), 0u) << lines[0];
-  EXPECT_EQ(lines[1].rfind("PA-D,PA,0.1,0.586,52.2,5.45,0.06,3,2,0.3000,0.2000,1.000,", 0), 0u) << lines[1];
+  // A fit through 2 points is exact: no R^2, and the row says so (and that its CRR at
+  // N = 20 lies beyond the tests' N_IL).
+  EXPECT_EQ(lines[1].rfind("PA-D,PA,0.1,0.586,52.2,5.45,0.06,3,2,0.3000,0.2000,,", 0), 0u) << lines[1];
+  EXPECT_NE(lines[1].find("fit through 2 points (exact, no R2)"), std::string::npos) << lines[1];
+  EXPECT_NE(lines[1].find("CRR extrapolated"), std::string::npos) << lines[1];
   EXPECT_TRUE(fs::file_size(fs::path(opt.out) / "table2.md") > 200u);
   // A broken script is reported with its exit status.
   const fs::path broken = tmp.path / "broken.py";

@@ -24,6 +24,7 @@ expect write-summary 0 "wrote" -- "$qs" analyze "$tmp/lattice.h5" --write "$tmp/
 expect read-summary 0 "sample X \(protocol PA\)" -- "$qs" analyze "$tmp/s.h5"
 expect series 0 "N_IL = 2.5000 \(by r_u" -- "$qs" analyze "$tmp/series.h5"
 expect series-folder 0 "cycles run: 4.0000" -- "$qs" analyze "$tmp"
+expect sample-folder 0 "sample PA-D" -- "$qs" analyze "$tmp/campaign/PA-D"
 expect series-stable 0 "cyclic instability: none" -- "$qs" analyze "$tmp/series.h5"
 expect series-json 0 '"n_il":2.5' -- "$qs" analyze "$tmp/series.h5" --json
 expect series-threshold 0 "not reached" -- "$qs" analyze "$tmp/series.h5" --ru-threshold 1.5 --p-threshold -1
@@ -39,6 +40,15 @@ if /usr/bin/python3 -c "import matplotlib, h5py, numpy" 2>/dev/null; then
   for f in fig4_PA-D_n3.png fig5_csr_vs_nil.png fig6_crr_vs_dr.png fig7_crr_vs_fabric.png table2.md table2.csv; do
     [ -s "$tmp/figs/$f" ] || { echo "FAIL figure $f missing"; fail=$((fail + 1)); }
   done
+  # A sample folder itself is a campaign of one sample (figures and analyze both take it).
+  expect figures-one-sample 0 "wrote .*fig5_csr_vs_nil.png" -- "$qs" figures "$tmp/campaign/PA-D/" --out "$tmp/figs-one"
+  # A figure without the data it needs is not drawn, and the command says why.
+  mkdir -p "$tmp/nocrr/S" && cp "$tmp/campaign/PA-D/sample.h5" "$tmp/nocrr/S/"
+  expect figures-skip-blank 0 "skipped fig6_crr_vs_dr.png: no sample has a CRR" -- "$qs" figures "$tmp/nocrr" --out "$tmp/figs-nocrr"
+  for f in fig5_csr_vs_nil.png fig6_crr_vs_dr.png fig7_crr_vs_fabric.png; do
+    [ ! -e "$tmp/figs-nocrr/$f" ] || { echo "FAIL blank $f was written"; fail=$((fail + 1)); }
+  done
+  [ -s "$tmp/figs-nocrr/table2.md" ] || { echo "FAIL table2.md missing without CRRs"; fail=$((fail + 1)); }
   expect no-python 2 "no Python interpreter" -- "$qs" figures "$tmp/campaign" --python /nonexistent/python3
   # An installed binary (PREFIX/bin) runs the figure script installed beside it
   # (PREFIX/share/quicksand), not the source tree's: a stand-in script leaves a mark.

@@ -26,7 +26,12 @@ grep -q 'status = "done"' serial/manifest.toml && [ "$(grep -c 'status = "done"'
 h=$(grep -A6 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^checkpoint_hash = "\(.*\)"/\1/p')
 h2=$(grep -A6 'id = "A/csr-0.3"' serial/manifest.toml | sed -n 's/^checkpoint_hash = "\(.*\)"/\1/p')
 [ -n "$h" ] && [ "$h" = "$h2" ] && ok "shear cases record their sample's checkpoint hash" || bad "hashes '$h' '$h2'"
-[ -s serial/report/table2.md ] && [ -s serial/report/fig5_csr_vs_nil.png ] && ok "report written" || bad "no report in serial/report"
+# Fig. 5 is drawn when a test reached initial liquefaction, and only then (no blank figure).
+liq=$(awk -F, 'NR > 1 { s += $9 } END { print s + 0 }' serial/report/table2.csv 2>/dev/null)
+if [ -s serial/report/table2.md ] && { { [ "${liq:-0}" -gt 0 ] && [ -s serial/report/fig5_csr_vs_nil.png ]; } ||
+   { [ "${liq:-0}" -eq 0 ] && [ ! -e serial/report/fig5_csr_vs_nil.png ]; }; }; then
+  ok "report written ($liq tests liquefied; Fig. 5 drawn only if some did)"
+else bad "report in serial/report: $(ls serial/report 2>&1 | tr '\n' ' ')"; fi
 cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds = //p')
 awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <random>
 #include <set>
 #include <string>
@@ -36,9 +37,9 @@ constexpr std::int64_t kSqueeze = 5000;  // steps over which the periodic cell s
 // friction and EPSD3 rolling resistance.
 qs::System scene(qs::HistoryLifetime lifetime) {
   qs::System s;
-  s.materials = qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}},
-                                  qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
-  s.materials.set_pair(0, 1, qs::PairCoefficients{0.7, 0.4, 0.05, 0.3});
+  s.set_materials(qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}},
+                                    qs::PairCoefficients{0.6, 0.5, 0.1, 0.3}));
+  s.set_pair_coefficients(0, 1, qs::PairCoefficients{0.7, 0.4, 0.05, 0.3});
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
   s.settings.gravity = {0, 0, -9.81};
@@ -393,6 +394,79 @@ TEST(Checkpoint, RefusesMissingTruncatedCorruptAndForeignFiles) {
 // Flips a byte inside the particle positions: the whole-file hash refuses it; with
 // the hash re-stamped (damage the hash cannot see, e.g. before it was computed) the
 // Fletcher32 checksum catches it and the message names the dataset.
+// A file with a valid whole-file hash may still hold a state no scene could give (a
+// buggy writer, another tool, an edited file): restore holds it to what set-up checks,
+// through the same System::validate, and names the item. Each of these reached the
+// kernels out of bounds, or ran on silently with no neighbour rebuilds, before.
+TEST(Checkpoint, RefusesAValidHashWithAnInconsistentState) {
+  const qs::System base = scene_at(50);
+  ASSERT_FALSE(base.walls.empty());
+  struct Mutant {
+    const char* name;
+    std::function<void(qs::System&)> apply;
+    const char* message;
+  };
+  const std::vector<Mutant> mutants = {
+      {"glue_beyond_walls", [](qs::System& s) { s.particles.glue[0] = static_cast<std::int8_t>(s.walls.size() + 2); },
+       "glued to a wall that does not exist"},
+      {"wall_material_beyond_table", [](qs::System& s) { s.walls[0].type = 7; }, "unknown material"},
+      {"material_table_shrunk",
+       [](qs::System& s) { s.set_materials(qs::MaterialTable({s.materials().material(0)}, s.materials().pair(0, 0))); },
+       "unknown material"},
+      {"wall_axis_outside_0_2", [](qs::System& s) { s.walls[0].axis = 3; }, "axis must be x, y or z"},
+      {"nan_skin", [](qs::System& s) { s.settings.skin = std::nan(""); }, "skin"},
+      {"zero_dt", [](qs::System& s) { s.settings.dt = 0.0; }, "dt must be > 0"},
+      {"negative_guard_every", [](qs::System& s) { s.settings.guard_every = -1; }, "guard_every"},
+      {"negative_radius", [](qs::System& s) { s.particles.radius[3] = -1e-3; }, "radius must be > 0"},
+      {"duplicate_id", [](qs::System& s) { s.particles.id[1] = s.particles.id[0]; }, "appears twice"},
+      {"box_lo_above_hi", [](qs::System& s) { std::swap(s.domain.lo[0], s.domain.hi[0]); }, "domain"},
+      {"nan_wall_position", [](qs::System& s) { s.walls[1].position = std::nan(""); }, "non-finite position"},
+  };
+  for (const Mutant& m : mutants) {
+    qs::System s = base;
+    m.apply(s);
+    const std::string path = tmp_path(std::string("inconsistent_") + m.name + ".h5");
+    qs::WriteOptions opt;
+    opt.xdmf = false;
+    qs::write_checkpoint(s, path, {}, opt);
+    EXPECT_NO_THROW(qs::checkpoint_hash(path)) << m.name << ": the hash must be valid for the test to mean anything";
+    expect_refused(path, m.message);
+  }
+}
+
+// A forged dataset behind a re-stamped (valid) hash: rows it does not hold are refused
+// before anything is allocated, and data held in another file (an external link) is
+// refused, since the hash cannot cover it.
+TEST(Checkpoint, RefusesForgedExtentsAndLinksOutOfTheFile) {
+  const std::string good = good_checkpoint("forge_base.h5");
+  auto edit = [](const std::string& path, const std::function<void(hid_t)>& change) {
+    const hid_t f = H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    ASSERT_GE(f, 0);
+    change(f);
+    H5Fclose(f);
+    qs::restamp_checkpoint_hash(path);
+    EXPECT_NO_THROW(qs::checkpoint_hash(path));
+  };
+  const std::string huge = copy_of(good, "forged_rows.h5");
+  edit(huge, [](hid_t f) {
+    const hid_t d = H5Dopen2(f, "/particles/id", H5P_DEFAULT);
+    ASSERT_GE(d, 0);
+    const hsize_t rows[1] = {hsize_t{1} << 33};  // 64 GiB of ids
+    EXPECT_GE(H5Dset_extent(d, rows), 0);
+    H5Dclose(d);
+  });
+  expect_refused(huge, "/particles/id claims 8589934592 rows");
+
+  const std::string other = copy_of(good, "link_target.h5");
+  const std::string linked = copy_of(good, "forged_link.h5");
+  edit(linked, [&](hid_t f) {
+    EXPECT_GE(H5Ldelete(f, "/particles/radius", H5P_DEFAULT), 0);
+    EXPECT_GE(H5Lcreate_external(other.c_str(), "/particles/radius", f, "/particles/radius", H5P_DEFAULT, H5P_DEFAULT),
+              0);
+  });
+  expect_refused(linked, "/particles/radius is a link out of the file");
+}
+
 TEST(Checkpoint, ChecksumNamesTheDataset) {
   const std::string good = good_checkpoint("good2.h5");
   const std::string bad = copy_of(good, "bad_data.h5");

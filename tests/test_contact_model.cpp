@@ -147,7 +147,7 @@ ImpactRun run_two_sphere_impact(const qs::Material& mat, double r, double v, dou
   s.domain.lo = {-0.1, -0.1, -0.1};
   s.domain.hi = {0.1, 0.1, 0.1};
   // e = 1 (beta = 0: no normal or tangential dashpot), mu = 0, mu_r = 0: elastic Hertz.
-  s.materials = qs::MaterialTable({mat}, qs::PairCoefficients{1.0, 0.0, 0.0, 0.0});
+  s.set_materials(qs::MaterialTable({mat}, qs::PairCoefficients{1.0, 0.0, 0.0, 0.0}));
   s.settings.dt = dt;
   s.settings.impact_velocity = v;
   s.settings.rolling = qs::RollingModel::Epsd3;
@@ -169,7 +169,7 @@ ImpactRun run_sphere_wall_impact(const qs::Material& mat, const qs::Material& wa
   qs::System s;
   s.domain.lo = {-1, -1, 0};
   s.domain.hi = {1, 1, 1};
-  s.materials = qs::MaterialTable({mat, wall_mat}, qs::PairCoefficients{1.0, 0.0, 0.0, 0.0});
+  s.set_materials(qs::MaterialTable({mat, wall_mat}, qs::PairCoefficients{1.0, 0.0, 0.0, 0.0}));
   s.settings.dt = dt;
   s.settings.impact_velocity = v;
   s.settings.rolling = qs::RollingModel::Epsd3;
@@ -291,7 +291,8 @@ qs::System restitution_scene(double e, bool wall) {
   qs::System s;
   s.domain.lo = {-0.1, -0.1, wall ? 0.0 : -0.1};
   s.domain.hi = {0.1, 0.1, 0.1};
-  s.materials = qs::MaterialTable({qs::Material{"glass", 2800, 4.8e10, 0.2}}, qs::PairCoefficients{e, 0.5, 0.1, 0.3});
+  s.set_materials(
+      qs::MaterialTable({qs::Material{"glass", 2800, 4.8e10, 0.2}}, qs::PairCoefficients{e, 0.5, 0.1, 0.3}));
   s.settings.dt = 1e-8;
   s.settings.skin = 0.001;
   s.settings.rolling = qs::RollingModel::Epsd3;
@@ -528,7 +529,7 @@ TEST(ContactModelRolling, Epsd3StoppingDistanceOnPlane) {
   qs::System s;
   s.domain.lo = {-0.1, -0.1, 0.0};
   s.domain.hi = {1.5, 0.1, 0.1};
-  s.materials = qs::MaterialTable({qs::Material{"soft", rho, E, nu}}, qs::PairCoefficients{0.5, mu, mu_r, 0.3});
+  s.set_materials(qs::MaterialTable({qs::Material{"soft", rho, E, nu}}, qs::PairCoefficients{0.5, mu, mu_r, 0.3}));
   s.settings.dt = 5e-5;
   s.settings.rolling = qs::RollingModel::Epsd3;
   s.settings.rolling_stiffness = 2.25;
@@ -765,7 +766,7 @@ constexpr double kDt = 1e-6;
 void set_up_glass_steel(qs::System& s, const qs::PairCoefficients& pc) {
   s.domain.lo = {0, 0, 0};
   s.domain.hi = {0.1, 0.1, 0.1};
-  s.materials = qs::MaterialTable({kGlass, kSteel}, pc);
+  s.set_materials(qs::MaterialTable({kGlass, kSteel}, pc));
   s.settings.dt = kDt;
   s.settings.rolling = qs::RollingModel::Epsd3;
   s.settings.rolling_stiffness = kKr;

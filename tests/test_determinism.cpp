@@ -18,7 +18,7 @@ namespace {
 // walls, then stirred so that contacts slide and rolling caps.
 qs::System dense_sample(const qs::PairCoefficients& coeff) {
   qs::System s;
-  s.materials = qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}}, coeff);
+  s.set_materials(qs::MaterialTable({{"grain", 2650, 5e8, 0.25}, {"steel", 7800, 2e9, 0.28}}, coeff));
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
   s.settings.gravity = {0, 0, -9.81};

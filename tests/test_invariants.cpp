@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "engine/system.hpp"
+#include "state/error.hpp"
 #include "kernels/kernels.hpp"
 #include "test_util.hpp"
 
@@ -38,7 +39,7 @@ qs::System one_material_system(std::array<double, 3> lo, std::array<double, 3> h
   s.domain.lo = lo;
   s.domain.hi = hi;
   s.domain.periodic = periodic;
-  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, pc);
+  s.set_materials(qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, pc));
   s.settings.dt = dt;
   s.settings.skin = skin;
   return s;
@@ -329,7 +330,7 @@ double total_energy(const qs::System& s) {
       if (dsq >= rs * rs) continue;
       const double delta = rs - std::sqrt(dsq);
       const double reff = p.radius[i] * p.radius[j] / rs;
-      const double Y = s.materials.constants(p.type[i], p.type[j]).Yeff;
+      const double Y = s.materials().constants(p.type[i], p.type[j]).Yeff;
       u += 8.0 / 15.0 * Y * std::sqrt(reff) * std::pow(delta, 2.5);
     }
   return s.kinetic_energy() + s.rotational_energy() + u;
@@ -473,6 +474,50 @@ TEST(InvariantDeterminism, SameSceneTwiceBitwise) {
   EXPECT_GT(a.contact_count(), 10u);
   std::printf("[determinism] %d steps, %lld builds, %zu contacts, %zu wall contacts at the end: bitwise identical\n",
               steps, static_cast<long long>(a.neighbor_stats.builds), a.contact_count(), a.wall_contact_count());
+}
+
+// System guards its derived state: friction and rolling resistance switched on after
+// set-up, without another setup(), reach the light kernels at once. The run must equal
+// one that forces the full kernels throughout (they give the same bits when a part is
+// used), and differ from one that keeps the frictionless coefficients.
+TEST(InvariantGuards, CoefficientsChangedAfterSetupReachTheLightKernels) {
+  auto frictionless = [] {
+    qs::System s = determinism_scene();
+    s.set_pair_coefficients(0, 0, qs::PairCoefficients{0.5, 0.0, 0.0, 0.0});
+    return s;
+  };
+  qs::System light = frictionless(), full = frictionless(), unchanged = frictionless();
+  full.settings.light_kernels = false;
+  for (qs::System* s : {&light, &full, &unchanged}) s->setup();
+  light.set_pair_coefficients(0, 0, qs::PairCoefficients{0.5, 0.5, 0.1, 0.3});
+  full.set_pair_coefficients(0, 0, qs::PairCoefficients{0.5, 0.5, 0.1, 0.3});
+  for (int k = 0; k < 600; ++k)
+    for (qs::System* s : {&light, &full, &unchanged}) s->advance();
+  std::size_t differ_full = 0, differ_unchanged = 0;
+  for (std::size_t i = 0; i < light.particles.size(); ++i)
+    for (int c = 0; c < 3; ++c) {
+      differ_full += !same_bits(light.particles.omega[c][i], full.particles.omega[c][i]);
+      differ_unchanged += !same_bits(light.particles.omega[c][i], unchanged.particles.omega[c][i]);
+    }
+  EXPECT_EQ(differ_full, 0u);
+  EXPECT_GT(differ_unchanged, 0u);
+  EXPECT_GT(light.contact_count(), 0u);
+}
+// A run gone non-finite with the guards off stops at the next step's neighbour build
+// with an InstabilityError naming a particle: a NaN displacement forces the build, and
+// the build refuses to cast NaN to a cell index (undefined behaviour, flagged by UBSan
+// before; the run went on with NaN in the kernels).
+TEST(InvariantGuards, NonFinitePositionStopsAtTheNeighbourBuild) {
+  qs::System s = determinism_scene();
+  s.settings.guard_every = 0;
+  s.setup();
+  s.particles.v[2][3] = std::numeric_limits<double>::quiet_NaN();
+  try {
+    s.advance();
+    ADD_FAILURE() << "a step with a NaN velocity ran on";
+  } catch (const qs::InstabilityError& e) {
+    EXPECT_NE(std::string(e.what()).find("non-finite position of particle id"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

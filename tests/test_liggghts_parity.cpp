@@ -40,7 +40,7 @@ qs::MaterialTable parity_materials() {
 // with random velocities and spins so that contacts slide and rolling caps.
 qs::System make_dense_state(qs::RollingModel rolling) {
   qs::System s;
-  s.materials = parity_materials();
+  s.set_materials(parity_materials());
   s.settings.dt = 5e-7;
   s.settings.skin = 2e-4;
   s.settings.lifetime = qs::HistoryLifetime::Liggghts;
@@ -79,7 +79,7 @@ qs::System make_dense_state(qs::RollingModel rolling) {
 qs::System fresh_copy(const qs::System& src) {
   qs::System s;
   s.domain = src.domain;
-  s.materials = src.materials;
+  s.set_materials(src.materials());
   s.settings = src.settings;
   s.settings.gravity = {0, 0, -9.81};
   s.walls = src.walls;
@@ -90,7 +90,7 @@ qs::System fresh_copy(const qs::System& src) {
   for (std::size_t k = 0; k < order.size(); ++k) order[k] = k;
   std::sort(order.begin(), order.end(), [&](auto a, auto b) { return p.id[a] < p.id[b]; });
   for (auto i : order)
-    s.particles.add(p.id[i], p.type[i], p.radius[i], src.materials.material(p.type[i]).density, p.pos(i), p.vel(i),
+    s.particles.add(p.id[i], p.type[i], p.radius[i], src.materials().material(p.type[i]).density, p.pos(i), p.vel(i),
                     p.ang(i));
   return s;
 }
@@ -157,7 +157,7 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
     const qs::Vec3 F{s.pairs.force[0][k], s.pairs.force[1][k], s.pairs.force[2][k]};
     const double Fn = qs::dot(F, en);
     const qs::Vec3 Ft = F - Fn * en;
-    const auto& c = s.materials.constants(s.particles.type[i], s.particles.type[j]);
+    const auto& c = s.materials().constants(s.particles.type[i], s.particles.type[j]);
     if (qs::norm(Ft) >= c.mu * std::abs(Fn) * (1 - 1e-9)) ++sliding;
     const double delta = s.particles.radius[i] + s.particles.radius[j] - r;
     const double cri = s.particles.radius[i] - 0.5 * delta;

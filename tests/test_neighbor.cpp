@@ -190,7 +190,7 @@ qs::Wall plane(int axis, bool upper, double position) {
 qs::System lists_system(const qs::Domain& dom, const qs::Particles& p, double skin) {
   qs::System s;
   s.domain = dom;
-  s.materials = qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{});
+  s.set_materials(qs::MaterialTable({qs::Material{"m", 2500, 1e7, 0.25}}, qs::PairCoefficients{}));
   s.particles = p;
   s.settings.skin = skin;
   s.settings.dt = 1e-7;
@@ -462,7 +462,7 @@ void run_dynamic(const DynamicOptions& o) {
   s.domain.lo = {0, 0, 0};
   s.domain.hi = {Lx, Ly, Lz};
   s.domain.periodic = {true, true, !o.walls};
-  s.materials = qs::MaterialTable({qs::Material{"soft", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.7, 0.4, 0.1, 0.3});
+  s.set_materials(qs::MaterialTable({qs::Material{"soft", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.7, 0.4, 0.1, 0.3}));
   s.settings.dt = 8e-6;
   s.settings.skin = 0.25e-3;
   if (o.walls) {

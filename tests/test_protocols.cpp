@@ -295,6 +295,17 @@ TEST(Protocols, CaseFilesAreValidated) {
   refused("[preparation.servo]\nloaded_gain = -1.0\n", {"'preparation.servo.loaded_gain'"});
   refused("[preparation.servo]\nfree_below = 1.5\n", {"'preparation.servo.free_below'"});
   refused("[preparation]\nmu_r_1 = -0.1\n", {"'preparation.mu_r_1'"});
+  refused("[engine]\ndt = nan\n", {"'engine.dt' must be a finite number"});
+  refused("[sample]\ngradation = \"classes\"\ndiameters = [1e-4, 2e-4]\ncounts = [1e12, 1]\n",
+          {"'sample.counts'", "more than 1e8"});
+  refused("[sample]\ngradation = \"classes\"\ndiameters = [1e-4, 2e-4]\ncounts = [2.5, 3.9]\n",
+          {"'sample.counts'", "whole numbers"});
+  // 4294967297 = 2^32 + 1 became 1 when narrowed to int before the check.
+  refused("[sample]\nclasses = 4294967297\n", {"'sample.classes'", "[1, 1000]"});
+  refused("[engine]\nthreads = 4294967297\n", {"'engine.threads'"});
+  refused("[sample]\nd_min = inf\n", {"'sample.d_min' must be a finite number"});
+  // The key the time-step error suggests exists in case files too.
+  EXPECT_TRUE(qs::parse_case("[engine]\nallow_large_dt = true\n", "ok.toml").engine.allow_large_dt);
   // A valid minimal case takes every default.
   const pr::CaseConfig c = qs::parse_case("[case]\nname = \"x\"\n", "ok.toml");
   EXPECT_EQ(c.sample.count, 15625);
@@ -332,8 +343,8 @@ TEST(Protocols, LowFrictionStagesMayDropRollingResistance) {
   pr::RunControl rc = control(tmpdir("mur1"));
   rc.stop_after = [](std::int64_t step) { return step >= 20; };
   prep.run(s, rc);
-  EXPECT_EQ(s.materials.pair(pr::kGrain, pr::kGrain).rolling_friction, 0.0);
-  EXPECT_EQ(s.materials.pair(pr::kGrain, pr::kGrain).friction, 0.1);
+  EXPECT_EQ(s.materials().pair(pr::kGrain, pr::kGrain).rolling_friction, 0.0);
+  EXPECT_EQ(s.materials().pair(pr::kGrain, pr::kGrain).friction, 0.1);
   fs::remove_all(rc.directory);
 }
 

@@ -113,6 +113,13 @@ expect resume-import nonzero "resume of 'import' checkpoints is not supported by
 expect import-missing nonzero "data file '.*none.lmp' does not exist" -- "$qs" import none.lmp --scene scene.toml --out x.h5
 sed 's/^1 1 /1 7 /' exp/liggghts/data.lmp > badtype.lmp
 expect import-bad-type nonzero "badtype.lmp:.*atom type 7 has no material" -- "$qs" import badtype.lmp --scene scene.toml --out x.h5
+# Numbers must be numbers as a whole, and masses positive.
+sed 's/^1 1 \([^ ]*\) /1 1 \1abc /' exp/liggghts/data.lmp > garbage.lmp
+expect import-trailing-garbage nonzero "garbage.lmp:.*abc' is not a finite number" -- "$qs" import garbage.lmp --scene scene.toml --out x.h5
+sed 's/^950 atoms/9.5e2 atoms/' exp/liggghts/data.lmp > count.lmp
+expect import-count-not-integer nonzero "'9.5e2' is not an integer" -- "$qs" import count.lmp --scene scene.toml --out x.h5
+sed 's/^1 1 \([^ ]*\) [^ ]* /1 1 \1 0 /' exp/liggghts/data.lmp > zero_density.lmp
+expect import-zero-density nonzero "zero_density.lmp:.*density must be > 0" -- "$qs" import zero_density.lmp --scene scene.toml --out x.h5
 expect import-no-scene nonzero "scene is required" -- "$qs" import exp/liggghts/data.lmp --out x.h5
 # A scene with materials and settings only (no particles of its own) is enough.
 grep -v "^\[\[generate\]\]" scene.toml | sed '/^count = \|^material = "sand"\|^radius_m\|^region_\|^spacing\|^seed\|^velocity_max\|^angular_velocity_max/d' > materials_only.toml

@@ -6,7 +6,11 @@
 
 #include <string>
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "app/scene.hpp"
+#include "checkpoint/config.hpp"
 #include "state/error.hpp"
 
 namespace {
@@ -76,8 +80,8 @@ TEST(Scene, ValidSceneLoads) {
   EXPECT_EQ(sc.steps, 10);
   EXPECT_EQ(sc.system.particles.size(), 2u);
   EXPECT_EQ(sc.system.walls.size(), 2u);
-  EXPECT_DOUBLE_EQ(sc.system.materials.pair(0, 0).restitution, 0.8);
-  EXPECT_DOUBLE_EQ(sc.system.materials.pair(0, 0).friction, 0.5);  // default
+  EXPECT_DOUBLE_EQ(sc.system.materials().pair(0, 0).restitution, 0.8);
+  EXPECT_DOUBLE_EQ(sc.system.materials().pair(0, 0).friction, 0.5);  // default
   sc.system.setup();
   sc.system.run(sc.steps);
   EXPECT_EQ(sc.system.step, 10);
@@ -101,6 +105,66 @@ TEST(Scene, WrongTypeNamesKey) {
 TEST(Scene, NegativeRadiusRefused) {
   expect_refused(with("\n[[particle]]\nposition = [0.005, 0.005, 0.002]\nradius = -0.001\n"),
                  {"'particle[0].radius' must be > 0"});
+}
+
+// nan and inf are TOML numbers: refused for every key, naming it (a wall at nan let
+// the particles fall through the floor; an infinite box listed no pair).
+TEST(Scene, NonFiniteNumbersRefused) {
+  for (const char* v : {"nan", "inf", "-inf"}) {
+    std::string t = with(kTwo);
+    t.replace(t.find("position = 0.01"), 15, std::string("position = ") + v);
+    expect_refused(t, {"'wall[1].position' must be a finite number"});
+  }
+  std::string t = with(kTwo);
+  t.replace(t.find("dt = 1e-6"), 9, "dt = inf");
+  expect_refused(t, {"'run.dt' must be a finite number, got inf"});
+}
+
+// Deep nesting overflowed toml11's recursive parser (a crash, 20 KB of text): refused
+// before parsing, naming the line; brackets in strings and comments do not count.
+TEST(Scene, DeepNestingRefusedBeforeParsing) {
+  const std::string deep = "x = " + std::string(10000, '[') + std::string(10000, ']') + "\n";
+  expect_refused(with(kTwo) + "\n[output]\n" + deep, {"scene.toml:", "nest deeper than 64 levels"});
+  const std::string tables = "x = " + [] {
+    std::string t;
+    for (int k = 0; k < 5000; ++k) t += "{a = ";
+    return t + "1" + std::string(5000, '}');
+  }() + "\n";
+  expect_refused(with(kTwo) + "\n[output]\n" + tables, {"nest deeper than 64 levels"});
+  // 200 brackets inside a string, a literal string and a comment are text, not nesting.
+  const std::string b(200, '[');
+  EXPECT_NO_THROW(qs::check_toml_nesting(
+      "a = \"" + b + "\"\nb = '" + b + "'\n# " + b + "\nc = \"\"\"\n" + b + "\"\"\"\n", "t.toml"));
+  // The scene hash of a checkpoint's stored text does not crash on it either.
+  EXPECT_EQ(qs::scene_hash(deep).rfind("fnv1a64:", 0), 0u);
+}
+
+// A FIFO would block the read and /dev/zero never end it: only regular files are read.
+TEST(Scene, OnlyRegularFilesAreRead) {
+  const std::string fifo = ::testing::TempDir() + "qs_scene_fifo_" + std::to_string(::getpid());
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  for (const std::string& path : {fifo, std::string("/dev/zero"), ::testing::TempDir()}) {
+    try {
+      qs::load_scene(path);
+      ADD_FAILURE() << path << " was read";
+    } catch (const qs::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("is not a regular file"), std::string::npos) << e.what();
+    }
+  }
+  ::unlink(fifo.c_str());
+}
+
+// id = INT64_MAX overflowed the next id (UBSan); ids beyond the engine's range are
+// refused where they are written.
+TEST(Scene, IdOutOfRangeRefused) {
+  expect_refused(with("\n[[particle]]\nid = 9223372036854775807\nposition = [0.005, 0.005, 0.002]\nradius = 0.0005\n"),
+                 {"particle[0].id", "[1, 2^31)"});
+}
+
+// A radius in mm where metres were meant made [[generate]] list ~1e14 lattice sites.
+TEST(Scene, HugeLatticeRefusedBeforeAllocating) {
+  expect_refused(with("\n[[generate]]\ncount = 10\nmaterial = \"sand\"\nradius = 1e-7\n"),
+                 {"generate[0].spacing", "more than 1e8", "metres"});
 }
 
 TEST(Scene, RestitutionRangeRefused) {

@@ -78,7 +78,7 @@ void compressed_lattice(qs::System& s, int n, double r, double spacing, double v
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < n; ++i) {
         const double ri = ur(rng);
-        s.particles.add(id++, 0, ri, s.materials.material(0).density,
+        s.particles.add(id++, 0, ri, s.materials().material(0).density,
                         {(i + 0.5) * spacing, (j + 0.5) * spacing, (k + 0.5) * spacing}, {uv(rng), uv(rng), uv(rng)});
       }
 }
@@ -91,7 +91,7 @@ double elastic_energy(const qs::System& s) {
     const double ri = s.particles.radius[i], rj = s.particles.radius[j];
     const double d = ri + rj - norm(s.pair_branch(k));
     if (d <= 0) continue;
-    const double Y = s.materials.constants(s.particles.type[i], s.particles.type[j]).Yeff;
+    const double Y = s.materials().constants(s.particles.type[i], s.particles.type[j]).Yeff;
     u += 8.0 / 15.0 * Y * std::sqrt(ri * rj / (ri + rj)) * std::pow(d, 2.5);
   }
   return u;
@@ -113,7 +113,7 @@ struct DenseCase {
   qs::System s;
   double limit = 0;
   DenseCase() {
-    s.materials = table(7e8, 1.0);  // elastic, frictionless: total energy is conserved
+    s.set_materials(table(7e8, 1.0));  // elastic, frictionless: total energy is conserved
     compressed_lattice(s, 3, 1e-3, 1.99e-3, 0.5, 11);
     limit = s.estimate_time_step().limit(s.settings.dt_fraction);
   }
@@ -201,7 +201,7 @@ std::set<std::pair<std::int64_t, std::int64_t>> listed_contacts(const qs::System
 
 TEST(Stability, SizeRatio10ContactsMatchBruteForce) {
   qs::System s;
-  s.materials = table(7e8, 0.5, 0.3);
+  s.set_materials(table(7e8, 0.5, 0.3));
   const double R = 5e-3, r = 0.5e-3;
   box(s, 0.0, 0.024, true);
   // The big sphere near a corner: its neighbourhood wraps across three boundaries.
@@ -266,7 +266,7 @@ struct Impact {
 // sphere at v onto a wall at x = 0. dt = `dt_scale` x the engine's limit.
 qs::System impact_system(double v, bool wall, double impact_velocity) {
   qs::System s;
-  s.materials = table(7e10, 1.0);
+  s.set_materials(table(7e10, 1.0));
   const double r = 1e-3;
   box(s, -0.01, 0.01, false);
   if (wall) {
@@ -321,7 +321,7 @@ void check_impact(bool wall) {
   // Hertz theory: delta_max = (15 m* v^2 / (16 Y* sqrt(R*)))^(2/5).
   const double m = s.particles.mass[0], r = im.radius;
   const double mstar = wall ? m : 0.5 * m, rstar = wall ? r : 0.5 * r;
-  const double Y = wall ? s.materials.constants(0, 0).Yeff : s.materials.constants(0, 0).Yeff;
+  const double Y = wall ? s.materials().constants(0, 0).Yeff : s.materials().constants(0, 0).Yeff;
   const double dmax = std::pow(15 * mstar * 100.0 * 100.0 / (16 * Y * std::sqrt(rstar)), 0.4);
   std::printf(
       "100 m/s %s: dt = %.4g s (0.99 x 0.2 x min(Rayleigh %.4g, Hertz %.4g at %.4g m/s)), %lld steps in "
@@ -373,7 +373,7 @@ TEST(Stability, Impact100WithTheDefaultImpactVelocityIsRayleighLimited) {
 
 TEST(Stability, NearCoincidentCentresAreRefusedNamingBothIds) {
   qs::System s;
-  s.materials = table(7e8, 0.8, 0.5, 0.1);
+  s.set_materials(table(7e8, 0.8, 0.5, 0.1));
   box(s, 0.0, 0.01, false);
   s.particles.add(7, 0, 1e-3, 2500, {5e-3, 5e-3, 5e-3});
   s.particles.add(42, 0, 1e-3, 2500, {5e-3 + 1e-12, 5e-3, 5e-3});
@@ -395,7 +395,7 @@ TEST(Stability, NearCoincidentCentresAreRefusedNamingBothIds) {
 
 void check_on_boundary(bool at_hi) {
   qs::System s;
-  s.materials = table(7e8, 0.8, 0.5, 0.1);
+  s.set_materials(table(7e8, 0.8, 0.5, 0.1));
   const double L = 0.01, r = 1e-3;
   box(s, 0.0, L, true);
   // Particle 1 exactly at x = lo (or x = hi, which wraps to lo); particle 2 across the
@@ -433,7 +433,7 @@ TEST(Stability, ParticleOnPeriodicBoundaryHi) { check_on_boundary(true); }
 
 qs::System wall_system(double vz) {
   qs::System s;
-  s.materials = table(7e8, 0.8, 0.5, 0.1);
+  s.set_materials(table(7e8, 0.8, 0.5, 0.1));
   box(s, 0.0, 0.01, false);
   qs::Wall w;
   w.axis = 2;
@@ -489,7 +489,7 @@ TEST(Stability, WallFasterThanHalfTheSkinPerStepIsRefused) {
 
 TEST(Stability, QuietPackingMomentumDriftIsRoundOff) {
   qs::System s;
-  s.materials = table(7e8, 0.3, 0.5, 0.1);
+  s.set_materials(table(7e8, 0.3, 0.5, 0.1));
   compressed_lattice(s, 3, 1e-3, 1.99e-3, 1e-3, 3, 0.997);  // 27 spheres, all 81 neighbours touching
   s.settings.dt = 0.5 * s.estimate_time_step().limit(0.2);
   // Start with zero total momentum up to round-off.
@@ -555,7 +555,7 @@ struct Track {
 
 Track run_two_sphere(double e, double dt, double T, int samples, double t_end) {
   qs::System s;
-  s.materials = table(7e8, e);
+  s.set_materials(table(7e8, e));
   const double r = 1e-3, d0 = 1e-3 * r;
   box(s, -0.01, 0.01, false);
   s.particles.add(1, 0, r, 2500, {-r + 0.5 * d0, 0, 0}, {0.5, 0, 0});
