@@ -143,9 +143,9 @@ def fig4(campaign, sample, case, out):
 
 
 def fig5(samples, out, n_ref):
-    fig, ax = plt.subplots(figsize=(7, 5))
     if not any(fit_points(s) for s in samples):
         return skipped("fig5_csr_vs_nil.png", "no test reached initial liquefaction")
+    fig, ax = plt.subplots(figsize=(7, 5))
     for k, s in enumerate(samples):
         color = f"C{k % 10}"
         pts = fit_points(s)
@@ -241,7 +241,8 @@ def fig7(samples, out):
 
 def skipped(name, why):
     """A figure without the data it needs is not drawn: says so instead."""
-    print(f"skipped {name}: {why}")
+    if not QUIET:
+        print(f"skipped {name}: {why}")
     return None
 
 
@@ -293,12 +294,13 @@ def table2(samples, protocols, out, n_ref):
 
 
 def main():
-    global campaign_root
+    global campaign_root, QUIET
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("summary", help="campaign_summary.h5 written by `quicksand figures`")
     ap.add_argument("--out", default=None, help="output folder (default: the summary's folder)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args()
+    QUIET = args.quiet
     out = args.out or os.path.dirname(os.path.abspath(args.summary))
     os.makedirs(out, exist_ok=True)
     campaign_root, samples, protocols = read_summary(args.summary)
@@ -319,6 +321,7 @@ def main():
 
 
 campaign_root = {}
+QUIET = False
 
 if __name__ == "__main__":
     main()

@@ -140,13 +140,15 @@ void read_liggghts_data(const std::string& path, System& s) {
   // as a count are refused, not read as 0.0014, 1 and 1.
   auto integer = [&](const std::string& t) -> std::int64_t {
     std::int64_t v = 0;
-    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    const char* begin = t.data() + (t.size() > 1 && t[0] == '+');  // stod's leading '+'
+    const auto [end, ec] = std::from_chars(begin, t.data() + t.size(), v);
     if (ec != std::errc() || end != t.data() + t.size()) fail("'" + t + "' is not an integer");
     return v;
   };
   auto real = [&](const std::string& t) -> double {
     double v = 0;
-    const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v);
+    const char* begin = t.data() + (t.size() > 1 && t[0] == '+');
+    const auto [end, ec] = std::from_chars(begin, t.data() + t.size(), v);
     if (ec != std::errc() || end != t.data() + t.size() || !std::isfinite(v))
       fail("'" + t + "' is not a finite number");
     return v;

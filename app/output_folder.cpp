@@ -1,6 +1,9 @@
 #include "output_folder.hpp"
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -18,9 +21,13 @@ FolderLock::FolderLock(const std::string& dir, const std::string& file, const st
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
   if (fd_ < 0) throw Error("cannot open the lock file " + path);
   if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int err = errno;
     ::close(fd_);
     fd_ = -1;
-    throw Error("folder '" + dir + "' is in use: " + holder + " holds " + path);
+    if (err == EWOULDBLOCK) throw Error("folder '" + dir + "' is in use: " + holder + " holds " + path);
+    // A filesystem without flock (some NFS and Lustre mounts): run, unguarded, and say so.
+    std::fprintf(stderr, "WARNING: cannot lock %s (%s); running without the folder lock\n", path.c_str(),
+                 std::strerror(err));
   }
 }
 

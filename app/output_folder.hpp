@@ -10,6 +10,7 @@ namespace qs {
 
 // An exclusive advisory lock (flock) on <dir>/<file>, held until destruction. A second
 // holder, in this or another process, gets qs::Error naming the folder and `holder`.
+// Where the filesystem has no flock (ENOLCK, ENOSYS), it warns and holds nothing.
 class FolderLock {
  public:
   explicit FolderLock(const std::string& dir, const std::string& file = ".quicksand.lock",

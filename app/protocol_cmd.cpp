@@ -218,6 +218,13 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   want.allowed_overrides = kShearOverrides;
   expect_checkpoint(from, info, want);
   const std::string dir = out.empty() ? (fs::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
+  {  // --overwrite would move the sample itself aside
+    std::error_code ec;
+    const fs::path f = fs::weakly_canonical(from, ec).parent_path(), d = fs::weakly_canonical(dir, ec);
+    if (f == d)
+      throw Error("--out '" + dir + "' is the folder of the sample '" + from +
+                  "': a shear test goes into a folder of its own (the default is <sample folder>/csr-<CSR>)");
+  }
   fs::create_directories(dir);
   const FolderLock lock(dir);
   claim_folder(dir, overwrite);

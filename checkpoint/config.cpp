@@ -155,7 +155,12 @@ void check_toml_nesting(const std::string& t, const std::string& name) {
           continue;
         }
         if (t[i] == c && (!multi || starts(i, c == '"' ? "\"\"\"" : "'''"))) {
-          if (multi) i += 2;
+          // A multi-line string may end in up to 5 quotes (up to 2 of them content).
+          if (multi) {
+            std::size_t end = i;
+            while (end < n && end - i < 5 && t[end] == c) ++end;
+            i = end - 1;
+          }
           break;
         }
       }

@@ -64,7 +64,7 @@ void System::set_pair_coefficients(int a, int b, const PairCoefficients& c) {
   features_ = kernel_features(materials_);
 }
 
-void System::validate() const {
+void System::validate(bool layout) const {
   materials_.validate();
   if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0, got " + num(settings.dt));
   if (!(settings.skin >= 0.0) || !std::isfinite(settings.skin))
@@ -107,7 +107,7 @@ void System::validate() const {
     const int g = particles.glue[i];
     if (g != kFree && g != kFrozen && (g < 0 || g >= static_cast<int>(walls.size())))
       throw Error(who + "glued to a wall that does not exist");
-    for (std::size_t w = 0; w < walls.size(); ++w) {
+    for (std::size_t w = 0; w < walls.size() && layout; ++w) {
       const double dist = walls[w].distance(particles.x[static_cast<std::size_t>(walls[w].axis)][i]);
       if (dist < 0.0) throw Error(who + "centre lies outside wall '" + walls[w].name + "'");
       // Glued particles have no wall contacts: touching their own wall is harmless (a
@@ -307,7 +307,7 @@ void System::restore_from_checkpoint(RestartState state) {
       particles.type.size() != n || particles.id.size() != n)
     bad("particle arrays of different lengths");
   try {
-    validate();
+    validate(false);  // a run may legitimately have moved a wall past glued particles
   } catch (const Error& e) {
     bad(e.what());
   }

@@ -105,8 +105,10 @@ class System {
   // velocity), the box, and each particle (id, radius, mass, material, glue, finite
   // state, inside the walls), unique ids. setup() and restore_from_checkpoint() both
   // call it, so a checkpoint is held to what a scene is. Throws qs::Error naming the
-  // item.
-  void validate() const;
+  // item. `layout` adds the checks of a starting layout only (every centre inside the
+  // walls, glued particles clear of the other walls): restore leaves them out, since
+  // glued and frozen particles have no wall contacts and a moving wall may pass them.
+  void validate(bool layout = true) const;
 
   // Validates the state (validate()), checks the time step, the wall speeds and the overlaps
   // (engine/guards.hpp), builds the lists and evaluates the forces at the current

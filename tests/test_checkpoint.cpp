@@ -434,6 +434,22 @@ TEST(Checkpoint, RefusesAValidHashWithAnInconsistentState) {
   }
 }
 
+// Glued and frozen particles have no wall contacts, so a wall moving with a set
+// velocity may pass them during a run: such a state is what the run wrote, and restore
+// accepts it (set-up, starting a run from it, would refuse the layout).
+TEST(Checkpoint, RestoresGluedParticlesThatAMovingWallPassed) {
+  qs::System s = scene_at(50);
+  ASSERT_EQ(s.walls.size(), 2u);
+  s.particles.glue[0] = 0;                           // glued to the lower wall,
+  s.particles.x[2][0] = s.walls[1].position + 1e-4;  // beyond the upper one
+  const std::string path = tmp_path("glued_past_wall.h5");
+  qs::write_checkpoint(s, path, {});
+  qs::System r;
+  EXPECT_NO_THROW(qs::read_checkpoint(path, r));
+  qs::System fresh = r;
+  EXPECT_THROW(fresh.setup(), qs::Error);  // as a starting layout it is refused
+}
+
 // A forged dataset behind a re-stamped (valid) hash: rows it does not hold are refused
 // before anything is allocated, and data held in another file (an external link) is
 // refused, since the hash cannot cover it.

@@ -32,6 +32,10 @@ expect shear-overwrite 0 "moved the earlier results" -- \
   ok "--overwrite wrote the new series" || bad "no new series after --overwrite"
 expect overwrite-again 0 "replaced-2" -- \
   "$qs" shear "$tmp/tiny.toml" --from "$tmp/p/prepared.h5" --csr 0.4 --out "$tmp/x" -t 1 --overwrite
+# A shear test into its sample's own folder is refused (with --overwrite it would move the sample).
+expect shear-into-sample-folder nonzero "is the folder of the sample" -- \
+  "$qs" shear "$tmp/tiny.toml" --from "$tmp/p/prepared.h5" --out "$tmp/p" -t 1 --overwrite
+[ -s "$tmp/p/prepared.h5" ] && ok "the sample stayed in place" || bad "the sample was moved"
 # prepare --overwrite moves the sample, its stage files and its shear folders aside.
 "$qs" shear "$tmp/tiny.toml" --from "$tmp/p/prepared.h5" --csr 0.3 -t 1 -q --out "$tmp/p/csr-0.3" || bad "shear into the sample folder"
 expect prepare-overwrite 0 "prepared:" -- "$qs" prepare "$tmp/other.toml" --out "$tmp/p" -t 1 --overwrite

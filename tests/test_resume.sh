@@ -116,6 +116,8 @@ expect import-bad-type nonzero "badtype.lmp:.*atom type 7 has no material" -- "$
 # Numbers must be numbers as a whole, and masses positive.
 sed 's/^1 1 \([^ ]*\) /1 1 \1abc /' exp/liggghts/data.lmp > garbage.lmp
 expect import-trailing-garbage nonzero "garbage.lmp:.*abc' is not a finite number" -- "$qs" import garbage.lmp --scene scene.toml --out x.h5
+sed 's/^1 1 \([^ ]*\) /1 1 +\1 /' exp/liggghts/data.lmp > plus.lmp
+expect import-leading-plus 0 "950 particles" -- "$qs" import plus.lmp --scene scene.toml --out plus.h5
 sed 's/^950 atoms/9.5e2 atoms/' exp/liggghts/data.lmp > count.lmp
 expect import-count-not-integer nonzero "'9.5e2' is not an integer" -- "$qs" import count.lmp --scene scene.toml --out x.h5
 sed 's/^1 1 \([^ ]*\) [^ ]* /1 1 \1 0 /' exp/liggghts/data.lmp > zero_density.lmp

@@ -135,6 +135,16 @@ TEST(Scene, DeepNestingRefusedBeforeParsing) {
   const std::string b(200, '[');
   EXPECT_NO_THROW(qs::check_toml_nesting(
       "a = \"" + b + "\"\nb = '" + b + "'\n# " + b + "\nc = \"\"\"\n" + b + "\"\"\"\n", "t.toml"));
+  // A multi-line string may close with 4 or 5 quotes: the nesting after it still counts.
+  for (const std::string close : {"\"\"\"\"", "\"\"\"\"\"", "''''", "'''''"}) {
+    const std::string str = close.substr(0, 3) + "x" + close;  // """x"""" and the like
+    std::string deep_after = "a = [";
+    deep_after.append(str).append(", ").append(100, '[').append(100, ']').append("]\n");
+    EXPECT_THROW(qs::check_toml_nesting(deep_after, "t.toml"), qs::Error) << close;
+    std::string fine;
+    for (int k = 0; k < 100; ++k) fine.append("a").append(std::to_string(k)).append(" = [").append(str).append("]\n");
+    EXPECT_NO_THROW(qs::check_toml_nesting(fine, "t.toml")) << close;
+  }
   // The scene hash of a checkpoint's stored text does not crash on it either.
   EXPECT_EQ(qs::scene_hash(deep).rfind("fnv1a64:", 0), 0u);
 }
