@@ -2,7 +2,7 @@
 # campaigns. Its library is used by the tests and benchmarks too.
 add_library(quicksand_app STATIC scene.cpp liggghts_bridge.cpp run.cpp case.cpp protocol_cmd.cpp
   analysis_cmd.cpp checkpoint_cmd.cpp spawn.cpp campaign.cpp campaign_file.cpp campaign_manifest.cpp campaign_mpi.cpp
-  output_folder.cpp)
+  output_folder.cpp console.cpp)
 target_include_directories(quicksand_app PUBLIC ${TOML11_INCLUDE} ${CLI11_INCLUDE} ${PROJECT_BINARY_DIR}/generated)
 target_compile_definitions(quicksand_app PUBLIC QS_VERSION="${PROJECT_VERSION}")
 add_dependencies(quicksand_app qs_revision)

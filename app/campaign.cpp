@@ -25,6 +25,7 @@
 
 #include "analysis/campaign.hpp"
 #include "app/campaign_manifest.hpp"
+#include "app/console.hpp"
 #include "app/output_folder.hpp"
 #include "app/campaign_transport.hpp"
 #include "app/case.hpp"
@@ -64,12 +65,6 @@ std::vector<std::string> unpack(const std::string& s) {
   return out;
 }
 
-std::string host_name() {
-  char buf[256] = {};
-  ::gethostname(buf, sizeof buf - 1);
-  return buf;
-}
-
 // The cases this process runs as children.
 class LocalSlots {
  public:
@@ -84,7 +79,7 @@ class LocalSlots {
     args.push_back(std::to_string(threads_));
     {
       std::ofstream log(fields[1], std::ios::app);
-      log << "# quicksand campaign " << now_utc() << " on " << host_name() << ":";
+      log << "# quicksand campaign " << console::now_utc() << " on " << console::host_name() << ":";
       for (const auto& a : args) log << " " << a;
       log << "\n";
     }
@@ -139,7 +134,7 @@ bool interrupted_status(int st) { return st == 128 + SIGTERM || st == 128 + SIGI
 int worker(Transport& t, int jobs, int threads) {
   LocalSlots slots(jobs, threads);
   const StopSignals catcher(on_signal);
-  const std::string where = fmt::format("{} rank {}", host_name(), t.rank());
+  const std::string where = fmt::format("{} rank {}", console::host_name(), t.rank());
   bool stop = false;
   int forwarded = 0;
   while (!stop || slots.busy()) {
@@ -191,6 +186,7 @@ class Scheduler {
     if (!opt_.dry_run) {
       fs::create_directories(spec_.root);
       lock.emplace(spec_.root, ".campaign.lock", "another `quicksand campaign`");
+      console::open_log(spec_.root);
     }
     cases_ = make_cases(spec_);
     for (std::size_t i = 0; i < cases_.size(); ++i) index_[cases_[i].id] = i;
@@ -199,7 +195,7 @@ class Scheduler {
     std::tie(jobs_, threads_) = split_cores(opt_.jobs > 0 ? opt_.jobs : spec_.jobs,
                                             opt_.threads > 0 ? opt_.threads : spec_.threads, t_ != nullptr);
     if (!opt_.quiet)
-      fmt::print("campaign {}: {} sample(s), {} cases ({} done before) in {}; {} case(s) at once x {} thread(s){}\n",
+      console::print("campaign {}: {} sample(s), {} cases ({} done before) in {}; {} case(s) at once x {} thread(s){}\n",
                  spec_.name, spec_.samples.size(), cases_.size(), skipped_, spec_.root, jobs_, threads_,
                  ranks_ > 1 ? fmt::format(" on each of {} MPI ranks", ranks_) : "");
     if (opt_.dry_run) return dry_run();
@@ -217,7 +213,7 @@ class Scheduler {
     const auto old = read_manifest(spec_);
     for (const auto& [id, c] : old)
       if (!index_.count(id) && !opt_.quiet)
-        fmt::print("campaign: note: {} is in the manifest but not in {} any more (its folder is left alone)\n", id,
+        console::print("campaign: note: {} is in the manifest but not in {} any more (its folder is left alone)\n", id,
                    spec_.file);
     std::map<std::string, const SampleSpec*> sample_of;
     for (const auto& x : spec_.samples) sample_of[x.name] = &x;
@@ -241,7 +237,7 @@ class Scheduler {
       if (c.status == Status::Failed) continue;
       const bool outputs = finished_outputs(c);
       if (c.status == Status::Done && !outputs) {
-        if (!opt_.quiet) fmt::print("campaign: {} was done but its outputs are missing: running it again\n", c.id);
+        if (!opt_.quiet) console::print("campaign: {} was done but its outputs are missing: running it again\n", c.id);
         c.status = Status::Pending;
       } else if (c.status != Status::Done) {
         // Done if it finished after the last manifest write (or the manifest is new).
@@ -250,7 +246,7 @@ class Scheduler {
       if (c.status == Status::Done) {
         ++skipped_;
         if (!opt_.dry_run) record_results(c);
-        if (c.ended.empty()) c.ended = now_utc();
+        if (c.ended.empty()) c.ended = console::now_utc();
       }
     }
   }
@@ -299,7 +295,7 @@ class Scheduler {
         for (std::size_t k = 2; k < f.size(); ++k) what += " " + f[k];
         what = "would run: quicksand" + what;
       }
-      fmt::print("  {:<28} {:<8} {}\n", c.id, status_name(c.status), what.empty() ? c.error : what);
+      console::print("  {:<28} {:<8} {}\n", c.id, status_name(c.status), what.empty() ? c.error : what);
     }
     return 0;
   }
@@ -309,7 +305,7 @@ class Scheduler {
     local_.emplace(jobs_, threads_);
     remote_free_.assign(static_cast<std::size_t>(ranks_), 0);
     for (int r = 1; r < ranks_; ++r) remote_free_[static_cast<std::size_t>(r)] = jobs_;
-    here_ = t_ ? fmt::format("{} rank 0", host_name()) : host_name();
+    here_ = t_ ? fmt::format("{} rank 0", console::host_name()) : console::host_name();
     const StopSignals catcher(on_signal);
     for (;;) {
       bool event = forward_signal();
@@ -333,7 +329,7 @@ class Scheduler {
     if (!g_signal || g_signal == forwarded_) return false;
     forwarded_ = g_signal;
     if (!opt_.quiet)
-      fmt::print("campaign: signal {}: stopping; the running cases write their checkpoints\n", forwarded_);
+      console::print("campaign: signal {}: stopping; the running cases write their checkpoints\n", forwarded_);
     local_->signal_all(forwarded_);
     for (int r = 1; r < ranks_; ++r) t_->send(r, kSignal, std::to_string(forwarded_));
     return false;
@@ -368,13 +364,13 @@ class Scheduler {
       fs::create_directories(c.dir);
       const auto f = command(c);
       c.status = Status::Running;
-      c.started = now_utc();
+      c.started = console::now_utc();
       c.ended.clear();
       ++c.attempts;
       ++running_;
       event = true;
       if (!opt_.quiet)
-        fmt::print("campaign: {} {} ({})\n", c.id, f[2] == "resume" ? "resumes from its checkpoint" : "started",
+        console::print("campaign: {} {} ({})\n", c.id, f[2] == "resume" ? "resumes from its checkpoint" : "started",
                    target == 0 ? here_ : fmt::format("rank {}", target));
       if (target == 0) {
         c.host = here_;
@@ -416,7 +412,7 @@ class Scheduler {
     Case& c = cases_[index_.at(id)];
     --running_;
     c.cpu_seconds += cpu_seconds;
-    c.ended = now_utc();
+    c.ended = console::now_utc();
     c.host = where;
     if (status == 0 && finished_outputs(c)) {
       try {
@@ -436,14 +432,14 @@ class Scheduler {
     }
     if (!opt_.quiet) {
       if (c.status == Status::Done)
-        fmt::print(
+        console::print(
             "campaign: {} done{} ({})\n", c.id,
             c.kind == Kind::Shear ? (c.liquefied ? fmt::format(", N_IL = {:.4f}", c.n_il) : ", no liquefaction") : "",
             where);
       else if (c.status == Status::Interrupted)
-        fmt::print("campaign: {} interrupted (the next run resumes it)\n", c.id);
+        console::print("campaign: {} interrupted (the next run resumes it)\n", c.id);
       else
-        fmt::print("campaign: {} FAILED: {} (log {}/log.txt)\n", c.id, c.error, c.dir);
+        console::print("campaign: {} FAILED: {} (log {}/log.txt)\n", c.id, c.error, c.dir);
     }
     write_manifest(spec_, cases_);
   }
@@ -458,16 +454,16 @@ class Scheduler {
     }
     if (forwarded_) {
       if (!opt_.quiet)
-        fmt::print("campaign {}: stopped by signal {}; {} of {} cases done; run the same command to continue\n",
+        console::print("campaign {}: stopped by signal {}; {} of {} cases done; run the same command to continue\n",
                    spec_.name, forwarded_, done, cases_.size());
       return 128 + forwarded_;
     }
     if (!opt_.quiet) {
-      fmt::print("campaign {}: {} of {} cases done, {} failed, {} blocked by a failed sample; manifest {}\n",
+      console::print("campaign {}: {} of {} cases done, {} failed, {} blocked by a failed sample; manifest {}\n",
                  spec_.name, done, cases_.size(), failed, blocked, manifest_path(spec_));
       for (const auto& c : cases_)
-        if (c.status == Status::Failed) fmt::print("  failed: {}: {}\n", c.id, c.error);
-      if (failed) fmt::print("  (`quicksand campaign {} --retry-failed` runs them again)\n", spec_.file);
+        if (c.status == Status::Failed) console::print("  failed: {}: {}\n", c.id, c.error);
+      if (failed) console::print("  (`quicksand campaign {} --retry-failed` runs them again)\n", spec_.file);
     }
     return (failed + blocked > 0 ? 1 : 0) | report();
   }
@@ -483,9 +479,9 @@ class Scheduler {
     fo.quiet = true;
     try {
       analysis::make_figures(fo);
-      if (!opt_.quiet) fmt::print("report: {}/ (table2.md, table2.csv, fig4-fig7 PNGs, campaign_summary.h5)\n", fo.out);
+      if (!opt_.quiet) console::print("report: {}/ (table2.md, table2.csv, fig4-fig7 PNGs, campaign_summary.h5)\n", fo.out);
     } catch (const std::exception& e) {
-      fmt::print(stderr, "quicksand: error: campaign report: {}\n", e.what());
+      console::error(fmt::format("quicksand: error: campaign report: {}", e.what()));
       return 1;
     }
     return 0;
@@ -524,7 +520,7 @@ int run(const std::string& file, const Options& opt) {
   try {
     return coordinate(spec, opt, t.get());
   } catch (const std::exception& e) {
-    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    console::error(fmt::format("quicksand: error: {}", e.what()));
     t->abort(2);
   }
   return 2;

@@ -1,4 +1,5 @@
 #include "app/campaign_manifest.hpp"
+#include "app/console.hpp"
 
 #include <algorithm>
 #include <ctime>
@@ -43,15 +44,6 @@ Status parse_status(const std::string& s) {
   return Status::Pending;
 }
 
-std::string now_utc() {
-  const std::time_t t = std::time(nullptr);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  char buf[32];
-  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
-  return buf;
-}
-
 namespace {
 
 std::string toml_string(const std::string& s) {
@@ -82,7 +74,7 @@ void write_manifest(const Spec& s, const std::vector<Case>& cases) {
   o << "# quicksand campaign manifest, rewritten after every change. Do not edit while the campaign runs.\n";
   o << "campaign = " << toml_string(s.name) << "\n";
   o << "file = " << toml_string(s.file) << "\n";
-  o << "updated = " << toml_string(now_utc()) << "\n";
+  o << "updated = " << toml_string(console::now_utc()) << "\n";
   for (const auto& c : cases) {
     o << "\n[[case]]\n";
     o << "id = " << toml_string(c.id) << "\n";

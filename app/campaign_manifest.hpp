@@ -40,7 +40,6 @@ struct Case {
   double n_il = std::nan(""), cycles = std::nan("");
 };
 
-std::string now_utc();  // "2026-12-20T23:19:27Z"
 std::string manifest_path(const Spec& s);
 
 // Written atomically (tmp + rename) after every change, by rank 0 only.

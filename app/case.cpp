@@ -109,8 +109,24 @@ void apply_preset(Reader& r, CaseConfig& c) {
 
 }  // namespace
 
+static bool is_case_text(const toml::value& root) {
+  if (!root.is_table() || root.contains("run")) return false;
+  for (const char* t : {"case", "sample", "preparation", "shear", "engine"})
+    if (root.contains(t)) return true;
+  return false;
+}
+
+bool is_case_file(const std::string& path) {
+  return is_case_text(cfg::parse_toml(cfg::read_text_file(path, "input file"), path));
+}
+
 CaseConfig parse_case(const std::string& text, const std::string& name) {
   const toml::value root = cfg::parse_toml(text, name);
+  if (root.is_table() && root.contains("run"))
+    throw Error(name +
+                ": this is a scene file (it has a [run] table): `quicksand run` runs it and `quicksand check` "
+                "validates it; prepare, shear, sweep and campaign take a case file ([case], [sample], "
+                "[preparation], [shear]; docs/user-guide.md)");
   CaseConfig c;
   c.text = text;
   c.source = name;

@@ -11,5 +11,8 @@ namespace qs {
 
 protocols::CaseConfig parse_case(const std::string& text, const std::string& name);
 protocols::CaseConfig load_case(const std::string& path);
+// Whether a TOML file is a case file rather than a scene file: no [run] table, and one
+// of [case], [sample], [preparation], [shear], [engine]. Throws on unreadable TOML.
+bool is_case_file(const std::string& path);
 
 }  // namespace qs

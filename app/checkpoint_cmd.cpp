@@ -10,6 +10,7 @@
 #include <sstream>
 #include <toml.hpp>
 
+#include "app/console.hpp"
 #include "app/liggghts_bridge.hpp"
 #include "app/output_folder.hpp"
 #include "app/protocol_cmd.hpp"
@@ -134,6 +135,7 @@ int resume(const std::string& dir_or_file, int threads) {
     throw Error("cannot resume '" + dir_or_file + "': no such directory");
   }
   const FolderLock lock(dir);  // two resumes of one folder would write over each other
+  console::open_log(dir);
   const std::string path = run_checkpoint_path(dir);
   if (!fs::exists(path, ec))
     throw Error("cannot resume '" + dir + "': there is no " + path +
@@ -149,7 +151,7 @@ int resume(const std::string& dir_or_file, int threads) {
   return h->second(dir, info, threads);
 }
 
-std::string describe_checkpoint(const std::string& path) {
+std::string describe_checkpoint(const std::string& path, bool exact) {
   System s;
   CheckpointInfo info;
   read_checkpoint(path, s, &info);
@@ -194,7 +196,15 @@ std::string describe_checkpoint(const std::string& path) {
                    to_string(s.settings.rolling)));
   std::string proto;
   for (const auto& [k, v] : info.protocol) {
-    std::string shown = v.size() > 60 ? v.substr(0, 57) + "..." : v;
+    std::string shown = v;
+    // The protocol state keeps doubles as exact hex floats ("0x1.86ap+16"); shown as
+    // decimals unless --exact.
+    if (!exact && v.size() > 2 && (v.rfind("0x", 0) == 0 || v.rfind("-0x", 0) == 0) && v.find('p') != std::string::npos) {
+      char* end = nullptr;
+      const double d = std::strtod(v.c_str(), &end);
+      if (end && *end == '\0') shown = fmt::format("{:.10g}", d);
+    }
+    if (!exact && shown.size() > 60) shown = shown.substr(0, 57) + "...";
     proto += (proto.empty() ? "" : ", ") + k + "=" + shown;
   }
   line("  protocol: " + (proto.empty() ? std::string("(none)") : proto));
@@ -207,8 +217,12 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
                                   "Describe a checkpoint (format, stage, lineage, step, box, walls, particles, "
                                   "contacts, protocol state); refuses a damaged file");
   info->add_option("checkpoint", *info_path, "Checkpoint file (.h5)")->required();
-  info->callback([info_path, &exit_code] {
-    fmt::print("{}", describe_checkpoint(*info_path));
+  auto exact = std::make_shared<bool>(false);
+  info->add_flag("--exact", *exact,
+                 "Show the protocol state as stored: doubles as exact hex floats, long values in full (default: "
+                 "decimals to 10 digits, long values cut at 60 characters)");
+  info->callback([info_path, exact, &exit_code] {
+    fmt::print("{}", describe_checkpoint(*info_path, *exact));
     exit_code = 0;
   });
 
@@ -239,9 +253,20 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
   auto dir = std::make_shared<std::string>();
   auto threads = std::make_shared<int>(0);
   auto* res = app.add_subcommand("resume",
-                                 "Continue the work in an output directory from its checkpoint.h5 (written "
-                                 "by `run` with [output] checkpoint_every / checkpoint_minutes, and at the "
-                                 "end) to the end; outputs end as if never interrupted");
+                                 "Continue the work in an output directory from its checkpoint.h5 to the end; "
+                                 "the outputs end as if never interrupted, bit for bit");
+  res->footer(
+      "Folders it resumes (the checkpoint's protocol key 'command' says which):\n"
+      "  run      a `quicksand run` folder: checkpoint.h5 written every [output] checkpoint_every steps or "
+      "checkpoint_minutes, at SIGTERM/SIGINT and at the end; thermo.csv is cut back to the checkpoint and "
+      "continued.\n"
+      "  prepare  a `quicksand prepare` folder: checkpoint.h5 written at every stage end, every [output] "
+      "checkpoint_interval steps or checkpoint_minutes (default 30), at SIGTERM/SIGINT and when a stage fails "
+      "to converge; the preparation continues in its stage.\n"
+      "  shear    a `quicksand shear` (or sweep or campaign case) folder: checkpoint.h5 written likewise; "
+      "series.h5/.csv are cut back to the checkpoint and continued.\n"
+      "A finished run, preparation or test is left as it is. The folder is locked while it runs; what it prints "
+      "is appended to DIR/log.txt.");
   res->add_option("dir", *dir, "Output directory of the interrupted run")->required();
   res->add_option("--threads,-t", *threads,
                   "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "

@@ -27,6 +27,6 @@ void register_resume_handler(const std::string& command, ResumeHandler handler);
 int resume(const std::string& dir, int threads);
 
 // The text of `quicksand info` for a checkpoint file.
-std::string describe_checkpoint(const std::string& path);
+std::string describe_checkpoint(const std::string& path, bool exact = false);
 
 }  // namespace qs

@@ -8,7 +8,9 @@
 
 #include "app/analysis_cmd.hpp"
 #include "app/campaign.hpp"
+#include "app/case.hpp"
 #include "app/checkpoint_cmd.hpp"
+#include "app/console.hpp"
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
@@ -20,6 +22,7 @@ int main(int argc, char** argv) {
   // Progress and campaign lines reach a log file (a batch job's output, `> log`) as they
   // are printed, not when a block buffer fills or the process ends.
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
+  qs::console::set_command_line(argc, argv);
   CLI::App app{
       "quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
       "resistance, as LIGGGHTS 3.8.0). Units are SI."};
@@ -54,11 +57,14 @@ int main(int argc, char** argv) {
                   "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
                   "bitwise the same for any count")
       ->check(CLI::PositiveNumber);
+  qs::add_progress_options(run);
   run->add_flag("--scalar", scalar, "Use the scalar reference kernels instead of the SIMD ones (same bits, slower)");
 
   std::string check_path;
-  auto* check = app.add_subcommand("check", "Validate a scene file and print its time-step estimates");
-  check->add_option("scene", check_path, "Scene file")->required()->check(CLI::ExistingFile);
+  auto* check = app.add_subcommand("check",
+                                   "Validate a scene file (and print its time-step estimates) or a case file (as "
+                                   "`prepare --dry-run`: the initial sample, the time step, the stages)");
+  check->add_option("file", check_path, "Scene file or case file")->required()->check(CLI::ExistingFile);
 
   int exit_code = 0;
   qs::add_checkpoint_commands(app, exit_code);
@@ -79,11 +85,12 @@ int main(int argc, char** argv) {
       if (liggghts) sc.output.liggghts = true;
       if (scalar) sc.system.settings.kernel = qs::KernelFlavour::Scalar;
       qs::RunOptions opt;
-      opt.quiet = quiet;
+      qs::console::set_quiet(quiet);
       opt.threads = threads;
       return qs::run_scene(sc, opt);
     }
     if (*check) {
+      if (qs::is_case_file(check_path)) return qs::check_case(check_path);
       qs::Scene sc = qs::load_scene(check_path);
       sc.system.setup();
       const auto e = sc.system.estimate_time_step();
@@ -99,13 +106,13 @@ int main(int argc, char** argv) {
       return 0;
     }
   } catch (const qs::Interrupted& e) {
-    fmt::print(stderr, "quicksand: interrupted: {}\n", e.what());
+    qs::console::error(fmt::format("quicksand: interrupted: {}", e.what()));
     return 128 + e.signal();
   } catch (const qs::Error& e) {
-    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    qs::console::error(fmt::format("quicksand: error: {}", e.what()));
     return 2;
   } catch (const std::exception& e) {
-    fmt::print(stderr, "quicksand: error: {}\n", e.what());
+    qs::console::error(fmt::format("quicksand: error: {}", e.what()));
     return 3;
   }
   return exit_code;

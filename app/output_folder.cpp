@@ -10,6 +10,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include "app/console.hpp"
 #include "state/error.hpp"
 
 namespace qs {
@@ -26,8 +27,8 @@ FolderLock::FolderLock(const std::string& dir, const std::string& file, const st
     fd_ = -1;
     if (err == EWOULDBLOCK) throw Error("folder '" + dir + "' is in use: " + holder + " holds " + path);
     // A filesystem without flock (some NFS and Lustre mounts): run, unguarded, and say so.
-    std::fprintf(stderr, "WARNING: cannot lock %s (%s); running without the folder lock\n", path.c_str(),
-                 std::strerror(err));
+    console::warn(fmt::format("WARNING: cannot lock {} ({}); running without the folder lock", path,
+                              std::strerror(err)));
   }
 }
 
@@ -74,7 +75,7 @@ std::string claim_folder(const std::string& dir, bool overwrite, const std::stri
   const fs::path aside = fs::path(dir) / fmt::format("replaced-{}", k);
   fs::create_directory(aside);
   for (const std::string& name : found) fs::rename(fs::path(dir) / name, aside / name);
-  fmt::print("--overwrite: moved the earlier results of {} ({}) into {}\n", dir, list, aside.string());
+  console::print("--overwrite: moved the earlier results of {} ({}) into {}\n", dir, list, aside.string());
   return aside.string();
 }
 

@@ -1,6 +1,8 @@
 #include "protocol_cmd.hpp"
 
+#include <chrono>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <sstream>
 #include <fmt/format.h>
@@ -13,6 +15,7 @@
 #include "measures/measures.hpp"
 #include "app/case.hpp"
 #include "app/checkpoint_cmd.hpp"
+#include "app/console.hpp"
 #include "app/output_folder.hpp"
 #include "app/spawn.hpp"
 #include "state/error.hpp"
@@ -47,72 +50,98 @@ void set_threads(int threads, const CaseConfig& c) {
 
 }  // namespace
 
-// A progress line on a terminal (rewritten in place, every second), nothing otherwise;
-// with --progress also lines when stderr is a file or a pipe, every g_progress_seconds.
-bool g_progress_lines = false;
-double g_progress_seconds = 0.0;  // 0: 1 s on a terminal, 60 s as lines
-
 void add_progress_options(CLI::App* cmd) {
-  cmd->add_flag("--progress", g_progress_lines,
-                "Progress lines also when stderr is not a terminal (a log file: one a minute by default)");
-  cmd->add_option("--progress-every", g_progress_seconds,
-                  "Seconds between progress reports (default: 1 on a terminal, 60 as lines; implies --progress)")
-      ->check(CLI::Range(0.1, 1e6))
-      ->each([](const std::string&) { g_progress_lines = true; });
+  cmd->add_flag_function(
+      "--progress", [](std::int64_t) {},
+      "Accepted for old scripts: progress lines always go to the log, and to stdout "
+                              "when it is a file or a pipe");
+  cmd->add_option_function<double>(
+         "--progress-every", [](double sec) { console::set_line_seconds(sec); },
+         "Seconds between progress lines in log.txt and a redirected stdout (default 60; a terminal's line is "
+         "rewritten every second)")
+      ->check(CLI::Range(0.1, 1e6));
 }
 
 namespace {
 
-std::function<void(const Progress&)> progress_printer(bool quiet, bool shear) {
-  const bool tty = ::isatty(STDERR_FILENO);
-  if (quiet || (!tty && !g_progress_lines)) return {};
-  return [shear, tty](const Progress& p) {
-    std::string s;
-    if (shear)
-      s = fmt::format(
-          "{} | step {} | t {:.4g} s | p {:.2f} kPa | tau {:.2f} kPa | gamma {:.3e} | r_u {:.3f} | {} | {:.0f} steps/s",
-          p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2], p.extra, p.note,
-          p.steps_per_second);
-    else
-      s = fmt::format(
-          "{} | step {} | t {:.4g} s | stress {:.2f} {:.2f} {:.2f} kPa (target {:.4g} {:.4g} {:.4g}) | {} | {:.0f} "
-          "steps/s",
-          p.stage, p.step, p.time, p.stress[0] / 1e3, p.stress[1] / 1e3, p.stress[2] / 1e3, p.target[0] / 1e3,
-          p.target[1] / 1e3, p.target[2] / 1e3, p.note, p.steps_per_second);
-    if (tty)
-      fmt::print(stderr, "\r\033[K{}", s);
-    else
-      fmt::print(stderr, "{}\n", s);
+std::string kpa(double pa) { return fmt::format("{:.2f}", pa / 1e3); }
+
+// Progress lines: labelled stresses against their targets, the criteria the stage waits
+// for, and an ETA where the run's length is bounded.
+std::function<void(const Progress&)> progress_printer(bool shear) {
+  struct Start {
+    bool set = false;
+    double fraction = 0;
+    std::chrono::steady_clock::time_point t;
+  };
+  auto start = std::make_shared<Start>();
+  return [shear, start](const Progress& p) {
+    std::string s = fmt::format("{} | step {} | t {:.4g} s | ", p.stage, p.step, p.time);
+    if (shear) {
+      s += fmt::format("p {} kPa | tau {} kPa | gamma {:.3e} | r_u {:.3f}", kpa(p.stress[0]), kpa(p.stress[1]),
+                       p.stress[2], p.extra);
+    } else {
+      const char* name[] = {"sigma_x", "sigma_y", "sigma_z"};
+      for (int a = 0; a < 3; ++a) {
+        const auto k = static_cast<std::size_t>(a);
+        s += fmt::format("{}{} {}", a ? ", " : "", name[a], kpa(p.stress[k]));
+        if (p.target[k] != 0) s += fmt::format(" / {:.4g}", p.target[k] / 1e3);
+        s += " kPa";
+      }
+    }
+    s += fmt::format(" | {} | {:.0f} steps/s", p.note, p.steps_per_second);
+    const auto now = std::chrono::steady_clock::now();
+    if (p.fraction >= 0) {
+      if (!start->set) *start = {true, p.fraction, now};
+      const double df = p.fraction - start->fraction;
+      if (df > 0 && p.fraction < 1)
+        s += fmt::format(" | ETA <= {} ({})",
+                         console::duration((1 - p.fraction) / df *
+                                           std::chrono::duration<double>(now - start->t).count()),
+                         p.eta_basis);
+    }
+    console::progress(s);
   };
 }
 
-void end_progress(bool quiet) {
-  if (!quiet && ::isatty(STDERR_FILENO)) fmt::print(stderr, "\n");
+// One line per finished preparation stage.
+void print_stage(const StageReport& r) {
+  std::string st;
+  const char* name[] = {"sigma_x", "sigma_y", "sigma_z"};
+  for (int a = 0; a < 3; ++a) {
+    const auto k = static_cast<std::size_t>(a);
+    st += fmt::format("{}{} {}", a ? ", " : "", name[a], kpa(r.stress[k]));
+    if (r.target[k] != 0) st += fmt::format(" / {:.4g}", r.target[k] / 1e3);
+    st += " kPa";
+  }
+  console::print("done: {}: {} steps, {:.6g} s simulated, {} wall{}; {}; e = {:.4f}, z = {:.3f}, z_m = {:.3f}\n",
+                 r.stage, r.steps, r.simulated, console::duration(r.wall), r.resumed ? " since the resume" : "", st,
+                 r.void_ratio, r.z, r.z_m);
 }
 
-RunControl run_control(const CaseConfig& c, const std::string& dir, bool quiet, bool shear) {
+RunControl run_control(const CaseConfig& c, const std::string& dir, bool shear) {
   RunControl rc;
   rc.directory = dir;
   rc.checkpoint_interval = c.shear.checkpoint_interval;
   rc.checkpoint_minutes = c.shear.checkpoint_minutes;
-  rc.progress = progress_printer(quiet, shear);
-  rc.progress_seconds = g_progress_seconds > 0 ? g_progress_seconds : ::isatty(STDERR_FILENO) ? 1.0 : 60.0;
+  rc.progress = progress_printer(shear);
+  rc.progress_seconds = console::tick_seconds();
+  if (!shear) rc.stage_done = print_stage;
   rc.engine_version = engine_version();
   return rc;
 }
 
-void report_prepared(const System& s, const std::string& path, bool quiet) {
-  if (quiet) return;
+void report_prepared(const System& s, const std::string& path) {
   const auto st = axis_stresses(s);
-  fmt::print(
+  console::print(
       "prepared: {} (step {}, t = {:.6g} s): sigma_xx {:.2f}, sigma_yy {:.2f}, sigma_zz {:.2f} kPa, e = {:.4f}, "
       "{} contacts\n",
       path, s.step, s.time, st[0] / 1e3, st[1] / 1e3, st[2] / 1e3, analysis::void_ratio(s), s.contact_count());
 }
 
-int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool quiet) {
-  if (!quiet) {
-    fmt::print(
+int finish_shear(const Shear& sh, const System& s, const std::string& dir) {
+  {
+    console::print(
         "shear: {} after {} steps (t = {:.6g} s); p0 = {:.2f} kPa, tau_amp = {:.2f} kPa; {} quarter cycles; "
         "initial liquefaction {}{}\n",
         sh.stop_reason(), s.step, s.time, sh.p0() / 1e3, sh.tau_amp() / 1e3,
@@ -121,7 +150,7 @@ int finish_shear(const Shear& sh, const System& s, const std::string& dir, bool 
         sh.limit_reversals()
             ? fmt::format("; {} reversals at the strain limit (cyclic instability)", sh.limit_reversals())
             : "");
-    fmt::print("outputs: {}/series.h5 (and series.csv), {}/shear_end.h5\n", dir, dir);
+    console::print("outputs: {}/series.h5 (and series.csv), {}/shear_end.h5\n", dir, dir);
   }
   return 0;
 }
@@ -149,7 +178,7 @@ std::string earlier_sample(const std::string& dir, const CaseConfig& c) {
   return "";
 }
 
-int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, bool dry_run, bool overwrite) {
+int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run, bool overwrite) {
   set_threads(threads, c);
   if (!out.empty()) c.output = out;
   Preparation prep(c);
@@ -158,6 +187,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
   if (!dry_run) {
     fs::create_directories(c.output);
     lock.emplace(c.output);
+    console::open_log(c.output);
     claim_folder(c.output, overwrite, earlier_sample(c.output, c));
     std::FILE* f = std::fopen((fs::path(c.output) / "gradation.txt").c_str(), "w");
     if (f) {
@@ -165,8 +195,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
       std::fclose(f);
     }
   }
-  if (!quiet)
-    fmt::print("{}: {} {} particles, protocol {}{}, output {}\n{}", c.source, c.name, c.sample.count,
+  console::print("{}: {} {} particles, protocol {}{}, output {}\n{}", c.source, c.name, c.sample.count,
                c.preparation.protocol, c.preset == "reference" ? "" : ", preset " + c.preset,
                dry_run ? "(dry run)" : c.output, g.describe());
   System s = prep.initial_state();
@@ -179,14 +208,13 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool quiet, b
     for (int k = 1; k <= prep.stage_count(); ++k) fmt::print("  {}\n", prep.stage_description(k));
     return 0;
   }
-  const auto rc = run_control(c, c.output, quiet, false);
+  const auto rc = run_control(c, c.output, false);
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
-  end_progress(quiet);
+  console::end_progress();
   write_sample_measures(s, c, c.output);
-  report_prepared(s, path, quiet);
-  if (!quiet)
-    fmt::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
+  report_prepared(s, path);
+  console::print("outputs: {}/prepared.h5 (the sample), {}_stage<k>.h5 (every stage), sample.h5 (its measures)\n",
                c.output, (fs::path(c.output) / c.preparation.protocol).string());
   return 0;
 }
@@ -205,7 +233,7 @@ System read_prepared(const std::string& path, CheckpointInfo& info) {
   return s;
 }
 
-int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool quiet, bool overwrite) {
+int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool overwrite) {
   set_threads(threads, c);
   CheckpointInfo info;
   System s = read_prepared(from, info);
@@ -227,21 +255,21 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   }
   fs::create_directories(dir);
   const FolderLock lock(dir);
+  console::open_log(dir);
   claim_folder(dir, overwrite);
   Shear sh(c);
   sh.begin(s, c.preparation.p0);
-  auto rc = run_control(c, dir, quiet, true);
+  auto rc = run_control(c, dir, true);
   rc.parent_hash = checkpoint_hash(from);
-  if (!quiet)
-    fmt::print(
+  console::print(
         "shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
         "volume: {})\n",
         c.shear.csr, from, dir, sh.height(), sh.p0() / 1e3, c.shear.p0_source, sh.p_start() / 1e3,
         c.shear.stress_volume == "wall_gap" ? "the wall gap" : "between the glued layers");
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
-  end_progress(quiet);
-  return finish_shear(sh, s, dir, quiet);
+  console::end_progress();
+  return finish_shear(sh, s, dir);
 }
 
 std::vector<double> parse_csr_list(const std::string& s) {
@@ -260,12 +288,13 @@ std::vector<double> parse_csr_list(const std::string& s) {
 }
 
 int run_sweep(const std::string& case_path, const std::string& from, const std::vector<double>& csrs,
-              const std::string& out, int jobs, int threads, bool quiet, bool overwrite) {
+              const std::string& out, int jobs, int threads, bool overwrite) {
   const CaseConfig c = load_case(case_path);
   CheckpointInfo info;
   (void)read_prepared(from, info);  // refuse a bad checkpoint before starting anything
   const std::string root = out.empty() ? c.output : out;
   fs::create_directories(root);
+  console::open_log(root);
   const std::string self = self_executable();
   if (jobs <= 0) jobs = usable_cores();
   const int per = threads > 0 ? threads : 1;
@@ -285,7 +314,7 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
         "--out", j.dir,   "--threads", std::to_string(per)};
     if (overwrite) args.push_back("--overwrite");
     j.pid = spawn_logged(args, (fs::path(j.dir) / "log.txt").string(), false);
-    if (!quiet) fmt::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
+    console::print("sweep: started CSR {} (pid {}) -> {}\n", j.csr, j.pid, j.dir);
     ++running;
   };
   while (next < all.size() || running > 0) {
@@ -297,20 +326,20 @@ int run_sweep(const std::string& case_path, const std::string& from, const std::
       if (j.pid == pid) {
         j.status = exit_status(status);
         --running;
-        if (!quiet)
-          fmt::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr,
+        console::print("sweep: CSR {} {} (log {}/log.txt)\n", j.csr,
                      j.status == 0 ? "finished" : fmt::format("FAILED with status {}", j.status), j.dir);
       }
   }
   int failed = 0;
   for (const auto& j : all) failed += j.status != 0;
-  if (!quiet)
-    fmt::print("sweep: {} of {} cases finished, {} failed; outputs under {}\n", all.size() - failed, all.size(), failed,
+  console::print("sweep: {} of {} cases finished, {} failed; outputs under {}\n", all.size() - failed, all.size(), failed,
                root);
   return failed ? 1 : 0;
 }
 
 }  // namespace
+
+int check_case(const std::string& path) { return run_prepare(load_case(path), "", 0, true, false); }
 
 // The prepared sample's measures, <dir>/sample.h5, for `figures` and Table 2.
 void write_sample_measures(const System& s, const CaseConfig& c, const std::string& dir) {
@@ -321,7 +350,7 @@ void write_sample_measures(const System& s, const CaseConfig& c, const std::stri
   analysis::write_sample_summary((fs::path(dir) / "sample.h5").string(), sum);
 }
 
-int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
+int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads) {
   CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
   c.output = dir;
@@ -332,20 +361,20 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   if (prep.finished()) {
     // A run killed between prepared.h5 and sample.h5 leaves the measures to write.
     if (!fs::exists(fs::path(dir) / "sample.h5")) write_sample_measures(s, c, dir);
-    if (!quiet) fmt::print("{}: the preparation has already finished\n", dir);
+    console::print("{}: the preparation has already finished\n", dir);
     return 0;
   }
-  auto rc = run_control(c, dir, quiet, false);
+  auto rc = run_control(c, dir, false);
   rc.parent_hash = info.parent_hash;
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
-  end_progress(quiet);
+  console::end_progress();
   write_sample_measures(s, c, dir);
-  report_prepared(s, path, quiet);
+  report_prepared(s, path);
   return 0;
 }
 
-int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet) {
+int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads) {
   CaseConfig c = parse_case(info.scene_text, "the case stored in " + dir + "/checkpoint.h5");
   set_threads(threads, c);
   c.shear.csr = protocols::get_double(info.protocol, "shear.csr");
@@ -358,24 +387,24 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
   System s;
   read_checkpoint((fs::path(dir) / "checkpoint.h5").string(), s);
   sh.load_rows(dir, s.step);
-  auto rc = run_control(c, dir, quiet, true);
+  auto rc = run_control(c, dir, true);
   rc.parent_hash = info.parent_hash;
   if (!sh.stop_reason().empty()) {
-    if (!quiet) fmt::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
+    console::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
     return 0;
   }
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
-  end_progress(quiet);
-  return finish_shear(sh, s, dir, quiet);
+  console::end_progress();
+  return finish_shear(sh, s, dir);
 }
 
 void add_protocol_commands(CLI::App& app, int& exit_code) {
   register_resume_handler("prepare", [](const std::string& dir, const CheckpointInfo& info, int threads) {
-    return resume_prepare(dir, info, threads, false);
+    return resume_prepare(dir, info, threads);
   });
   register_resume_handler("shear", [](const std::string& dir, const CheckpointInfo& info, int threads) {
-    return resume_shear(dir, info, threads, false);
+    return resume_shear(dir, info, threads);
   });
   struct Opts {
     std::string case_path, from, out, csr_list, dir;
@@ -404,7 +433,8 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   prep->add_flag("--dry-run", o->dry_run,
                  "Validate the case, build the initial sample and check the time step; run nothing");
   prep->callback([o, &exit_code] {
-    exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->quiet, o->dry_run, o->overwrite);
+    console::set_quiet(o->quiet);
+    exit_code = run_prepare(load_case(o->case_path), o->out, o->threads, o->dry_run, o->overwrite);
   });
 
   auto* sh = app.add_subcommand("shear", "Constant-volume cyclic simple shear at one CSR from a prepared sample");
@@ -429,7 +459,8 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
     CaseConfig c = load_case(o->case_path);
     if (o->csr > 0) c.shear.csr = o->csr;
     if (o->cycles_after >= 0) c.shear.cycles_after_liquefaction = o->cycles_after;
-    exit_code = run_shear(c, o->from, o->out, o->threads, o->quiet, o->overwrite);
+    console::set_quiet(o->quiet);
+    exit_code = run_shear(c, o->from, o->out, o->threads, o->overwrite);
   });
 
   auto* sw = app.add_subcommand("sweep",
@@ -444,7 +475,8 @@ void add_protocol_commands(CLI::App& app, int& exit_code) {
   sw->add_flag("--quiet,-q", o->quiet, "Print nothing but errors");
   sw->add_flag("--overwrite", o->overwrite, "Pass --overwrite to every shear test (see `quicksand shear --help`)");
   sw->callback([o, &exit_code] {
-    exit_code = run_sweep(o->case_path, o->from, parse_csr_list(o->csr_list), o->out, o->jobs, o->threads, o->quiet,
+    console::set_quiet(o->quiet);
+    exit_code = run_sweep(o->case_path, o->from, parse_csr_list(o->csr_list), o->out, o->jobs, o->threads,
                           o->overwrite);
   });
 }

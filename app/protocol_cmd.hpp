@@ -18,9 +18,14 @@ void add_progress_options(CLI::App* cmd);
 // preparation does not read them).
 inline const std::vector<std::string> kShearOverrides = {"shear", "output", "engine.threads"};
 
-// Continue a preparation or shear run from <dir>/checkpoint.h5 (info read from it).
-int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
-int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads, bool quiet);
+// `quicksand check` of a case file: `prepare --dry-run` (validate, build the initial
+// sample, check the time step, list the stages).
+int check_case(const std::string& path);
+
+// Continue a preparation or shear run from <dir>/checkpoint.h5 (info read from it);
+// what they print follows app/console.hpp (quiet, log.txt).
+int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threads);
+int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads);
 
 // Writes <dir>/sample.h5: the measures of a prepared sample (e, D_r, z_m, fabric, ...)
 // with the case's name, protocol and mu_1, for `figures` and Table 2.

@@ -11,9 +11,12 @@
 
 #include "kernels/kernels.hpp"
 
+#include "app/console.hpp"
 #include "app/liggghts_bridge.hpp"
+#include "app/spawn.hpp"
 #include "app/text_file.hpp"
 #include "checkpoint/checkpoint.hpp"
+#include "protocols/runner.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
 
@@ -46,7 +49,7 @@ namespace {
 // The per-phase timing table: printed at the end of every run and stored beside the
 // other outputs, so users see where time goes without a profiler.
 void write_profile(const System& s, double wall_seconds, double io_seconds, std::int64_t steps, int threads,
-                   const std::string& path, bool print) {
+                   const std::string& path) {
   const PhaseTimes& t = s.times;
   const double other = std::max(0.0, wall_seconds - t.total() - io_seconds);
   const std::pair<const char*, double> rows[] = {{"neighbour build and sort", t.neighbor},
@@ -68,12 +71,11 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
   fmt::print(f, "# particles {} steps {} threads {} kernel {} particle_steps_per_s {:.6g}\n", s.particles.size(), steps,
              threads, s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar", ps);
   std::fclose(f);
-  if (!print) return;
-  fmt::print("{:<26}{:>10}{:>8}\n", "phase", "seconds", "%");
+  console::print("{:<26}{:>10}{:>8}\n", "phase", "seconds", "%");
   for (const auto& [name, sec] : rows)
-    fmt::print("{:<26}{:>10.3f}{:>8.1f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
-  fmt::print("{:<26}{:>10.3f}{:>8.1f}\n", "total", wall_seconds, 100.0);
-  fmt::print("{:.3g} particle-steps/s on {} thread(s), kernel {}\n", ps, threads,
+    console::print("{:<26}{:>10.3f}{:>8.1f}\n", name, sec, wall_seconds > 0 ? 100 * sec / wall_seconds : 0.0);
+  console::print("{:<26}{:>10.3f}{:>8.1f}\n", "total", wall_seconds, 100.0);
+  console::print("{:.3g} particle-steps/s on {} thread(s), kernel {}\n", ps, threads,
              s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar");
 }
 
@@ -141,7 +143,7 @@ void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std
 // The time loop from the current step to ctx.target, with thermo rows, periodic
 // checkpoints, the profile, the final particles and the final checkpoint. `th` is
 // open for appending, the rows up to the current step already in it.
-int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FILE* th,
+int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
              const std::string& thermo_path) {
   System& s = scene.system;
   const auto& out = scene.output;
@@ -149,10 +151,11 @@ int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FI
   s.times = {};
   double io = 0.0;
   const std::int64_t first = s.step, nsteps = ctx.target - s.step;
-  const bool tty = opt.progress && !opt.quiet && isatty(STDOUT_FILENO);
+  const double tick = console::tick_seconds();
   const auto t0 = std::chrono::steady_clock::now();
   auto last = t0, last_ckpt = t0;
   std::int64_t checkpoints = 0;
+  const StopSignals graceful(protocols::request_stop);
   while (s.step < ctx.target) {
     s.advance();
     const bool end = s.step == ctx.target;
@@ -173,38 +176,51 @@ int run_loop(Scene& scene, const RunOptions& opt, const RunContext& ctx, std::FI
         io += std::chrono::duration<double>(last_ckpt - now).count();
       }
     }
-    if (tty && (s.step & 255) == 0) {
+    if (!end) {
+      if (const int sig = protocols::stop_requested()) {
+        // SIGTERM (a batch limit, `kill`) or Ctrl-C: checkpoint here, so resume continues exactly.
+        checkpoint_run(s, scene, ctx, th, thermo_path);
+        console::end_progress();
+        throw Interrupted(fmt::format("stopped by signal {} at step {} of {}; {} written (`quicksand resume {}` "
+                                      "continues)",
+                                      sig, s.step, ctx.target, run_checkpoint_path(ctx.dir), ctx.dir),
+                          sig);
+      }
+    }
+    if ((s.step & 63) == 0) {
       const auto now = std::chrono::steady_clock::now();
-      if (now - last > std::chrono::milliseconds(500)) {
+      if (std::chrono::duration<double>(now - last).count() >= tick) {
         last = now;
         const double el = std::chrono::duration<double>(now - t0).count();
         const double sps = static_cast<double>(s.step - first) / el;
-        fmt::print("\rstep {}/{}  t = {:.4g} s  {:.0f} steps/s  ETA {:.0f} s   ", s.step, ctx.target, s.time, sps,
-                   static_cast<double>(ctx.target - s.step) / sps);
-        std::fflush(stdout);
+        console::progress(fmt::format(
+            "run | step {}/{} ({:.1f}%) | t {:.4g} s | KE {:.4g} J | {} contacts | {:.0f} steps/s | ETA {}", s.step,
+            ctx.target, 100.0 * static_cast<double>(s.step) / static_cast<double>(ctx.target), s.time,
+            s.kinetic_energy(), s.contact_count(), sps,
+            console::duration(static_cast<double>(ctx.target - s.step) / sps)));
       }
     }
   }
   if (std::fflush(th) != 0) throw Error("cannot write '" + thermo_path + "'");
   const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (tty) fmt::print("\n");
-  write_profile(s, el, io, nsteps, threads, (fs::path(ctx.dir) / "profile.csv").string(), !opt.quiet);
+  console::end_progress();
+  write_profile(s, el, io, nsteps, threads, (fs::path(ctx.dir) / "profile.csv").string());
   write_final_particles(s, (fs::path(ctx.dir) / "final_particles.csv").string());
   // Last: a run killed before this point resumes from its previous checkpoint and
   // writes the same final files again.
   checkpoint_run(s, scene, ctx, th, thermo_path);
   std::fclose(th);
 
-  if (!opt.quiet) {
+  {
     const double ps = el > 0 ? static_cast<double>(s.particles.size()) * static_cast<double>(nsteps) / el : 0.0;
     if (ctx.resumed)
-      fmt::print("done: resumed at step {}, {} steps to step {} in {:.3f} s ({:.3g} particle-steps/s), ", first, nsteps,
+      console::print("done: resumed at step {}, {} steps to step {} in {:.3f} s ({:.3g} particle-steps/s), ", first, nsteps,
                  ctx.target, el, ps);
     else
-      fmt::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), ", nsteps, el, ps);
-    fmt::print("{} neighbour builds, {} contacts, KE = {:.6g} J\n", s.neighbor_stats.builds, s.contact_count(),
+      console::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), ", nsteps, el, ps);
+    console::print("{} neighbour builds, {} contacts, KE = {:.6g} J\n", s.neighbor_stats.builds, s.contact_count(),
                s.kinetic_energy());
-    fmt::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv, checkpoint.h5{}{})\n", ctx.dir,
+    console::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv, checkpoint.h5{}{})\n", ctx.dir,
                checkpoints ? fmt::format(" written {} times before the end", checkpoints) : "",
                out.liggghts && !ctx.resumed ? ", liggghts/" : "");
   }
@@ -236,12 +252,12 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   ctx.dir = out.directory;
   ctx.scene_text = opt.scene_text.empty() ? cfg::read_text_file(scene.source, "scene file") : opt.scene_text;
   fs::create_directories(out.directory);
+  console::open_log(out.directory);
   s.setup();
   ctx.target = s.step + scene.steps;
-  if (!s.dt_warning().empty()) fmt::print(stderr, "{}\n", s.dt_warning());
+  if (!s.dt_warning().empty()) console::warn(s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
-  if (!opt.quiet)
-    fmt::print(
+  console::print(
         "quicksand {}: {} particles, {} walls, dt = {:.4g} s ({:.1f}% of Rayleigh {:.4g} s, {:.1f}% of Hertz "
         "{:.4g} s), skin = {:.4g} m, {} steps\n",
         QS_VERSION, s.particles.size(), s.walls.size(), s.settings.dt, 100 * s.settings.dt / e.rayleigh, e.rayleigh,
@@ -261,7 +277,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   write_thermo_header(th, s);
   write_thermo_row(th, s);
   try {
-    return run_loop(scene, opt, ctx, th, thermo_path);
+    return run_loop(scene, ctx, th, thermo_path);
   } catch (...) {
     std::fclose(th);
     throw;
@@ -321,11 +337,10 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
   ctx.scene_text = info.scene_text;
   ctx.parent_hash = info.parent_hash;  // the same run: its origin stays the lineage
   ctx.resumed = true;
-  if (!opt.quiet)
-    fmt::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
+  console::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
                path, scene.system.step, target, scene.system.particles.size(), info.stage, info.engine_version);
   try {
-    return run_loop(scene, opt, ctx, th, thermo_path);
+    return run_loop(scene, ctx, th, thermo_path);
   } catch (...) {
     std::fclose(th);
     throw;

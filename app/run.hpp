@@ -9,15 +9,14 @@
 namespace qs {
 
 struct RunOptions {
-  bool quiet = false;    // no progress lines
-  bool progress = true;  // progress line on a terminal
   int threads = 0;       // OpenMP threads; 0 = OpenMP's default (OMP_NUM_THREADS or all cores)
   // The scene text stored in checkpoints (resume re-reads the scene from it); empty:
   // the file scene.source is read.
   std::string scene_text;
 };
 
-// Returns 0 on success. Writes into scene.output.directory:
+// Returns 0 on success; what it prints (and log.txt) follows app/console.hpp. SIGTERM
+// and SIGINT checkpoint the run at the next step and throw qs::Interrupted. Writes into scene.output.directory:
 //   thermo.csv  step, time, kinetic and rotational energy, contacts, stress tensor,
 //               wall forces (one row every thermo_every steps, plus the first and last)
 //   final_particles.csv  id, type, radius, glue, position, velocity, angular velocity

@@ -130,6 +130,8 @@ void Preparation::begin_stage(System& s) {
   hold_start_ = -1;
   kicks_ = 0;
   started_ = true;
+  stage_clock_ = std::chrono::steady_clock::now();
+  stage_resumed_ = false;
 }
 
 bool Preparation::control(System& s, Progress& pr) {
@@ -173,14 +175,20 @@ bool Preparation::control(System& s, Progress& pr) {
     const double ratio = energy_ratio(s);
     pr.extra = ratio;
     const bool kicks_done = !(stage_ == 2 && p.protocol == "PC") || kicks_ >= p.pc_kicks;
-    pr.note = fmt::format("Ek/Ee = {:.2e}{}", ratio,
-                          p.protocol == "PC" && stage_ == 2 ? fmt::format(", kicks {}/{}", kicks_, p.pc_kicks) : "");
-    if (in_tol && ratio < sv.quiet_ratio && kicks_done) {
+    const bool quiet = ratio < sv.quiet_ratio;
+    if (in_tol && quiet && kicks_done) {
       if (hold_start_ < 0) hold_start_ = s.step;
-      if (s.step - hold_start_ >= sv.hold_steps) return true;
     } else {
       hold_start_ = -1;
     }
+    // What the stage waits for: stresses within the tolerance, Ek/Ee below quiet_ratio
+    // (and PC's kicks done), then held for hold_steps.
+    pr.note = fmt::format("{} | Ek/Ee {:.2e} ({} {:.0e}){}{}", in_tol ? "in tolerance" : fmt::format("tolerance {:g}%", 100 * sv.tolerance), ratio,
+                          quiet ? "quiet, <" : "not quiet, >=", sv.quiet_ratio,
+                          p.protocol == "PC" && stage_ == 2 ? fmt::format(" | kicks {}/{}", kicks_, p.pc_kicks) : "",
+                          hold_start_ >= 0 ? fmt::format(" | hold {}/{} steps", s.step - hold_start_, sv.hold_steps)
+                                           : "");
+    if (hold_start_ >= 0 && s.step - hold_start_ >= sv.hold_steps) return true;
   }
   if (rel >= sv.max_steps) {
     throw Error(
@@ -199,6 +207,21 @@ void Preparation::write(const System& s, const RunControl& rc, const std::string
 }
 
 void Preparation::end_stage(System& s, const RunControl& rc) {
+  if (rc.stage_done) {
+    StageReport r;
+    r.stage = fmt::format("{} {}", c_.preparation.protocol, stage_description(stage_));
+    r.steps = s.step - stage_start_;
+    r.simulated = static_cast<double>(r.steps) * s.settings.dt;
+    r.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - stage_clock_).count();
+    r.resumed = stage_resumed_;
+    r.stress = axis_stresses(s);
+    r.target = targets(stage_);
+    r.void_ratio = analysis::void_ratio(s);
+    const auto z = analysis::coordination(s);
+    r.z = z.z;
+    r.z_m = z.z_m;
+    rc.stage_done(r);
+  }
   for (auto& w : s.walls) w.velocity = Vec3{};
   const int done = stage_;
   ++stage_;
@@ -213,6 +236,10 @@ void Preparation::end_stage(System& s, const RunControl& rc) {
 std::string Preparation::run(System& s, const RunControl& rc) {
   std::filesystem::create_directories(rc.directory);
   Cadence cad(rc, s.step);
+  if (started_) {  // resumed within a stage
+    stage_clock_ = std::chrono::steady_clock::now();
+    stage_resumed_ = true;
+  }
   while (!finished()) {
     if (!started_) begin_stage(s);
     if (const int sig = stop_requested()) {

@@ -8,6 +8,7 @@
 // A checkpoint <dir>/<protocol>_stage<k>.h5 is written after every stage, the last one
 // also as <dir>/prepared.h5; <dir>/checkpoint.h5 holds the latest state for `resume`.
 #pragma once
+#include <chrono>
 #include <random>
 
 #include "config.hpp"
@@ -54,6 +55,9 @@ class Preparation {
   std::int64_t hold_start_ = -1;  // step since which the stage has been in tolerance and quiet
   std::int64_t kicks_ = 0;
   std::mt19937_64 rng_;
+  // Wall time of the current stage in this process, for its summary (not saved).
+  std::chrono::steady_clock::time_point stage_clock_{};
+  bool stage_resumed_ = false;
 };
 
 // Gives every free particle, in id order, velocity components uniform in [-v1, v1].

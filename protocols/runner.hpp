@@ -20,6 +20,20 @@ struct Progress {
   double extra = 0;  // protocol-specific (energy ratio, r_u)
   std::string note;  // free text, e.g. "e = 1.84"
   double steps_per_second = 0;
+  double fraction = -1;   // of the run's longest possible course done, for an ETA; < 0: unknown
+  std::string eta_basis;  // what the ETA assumes, e.g. "max_cycles = 50"
+};
+
+// The end of a preparation stage, for its summary line.
+struct StageReport {
+  std::string stage;        // e.g. "PA stage 2: isotropic servo to 10 kPa"
+  std::int64_t steps = 0;   // in the stage
+  double simulated = 0;     // s of simulated time in the stage
+  double wall = 0;          // s of wall time in this process (since the resume, if resumed within the stage)
+  bool resumed = false;     // the stage began before this process started
+  std::array<double, 3> stress{}, target{};  // Pa; target 0: none (stage 1)
+  double void_ratio = 0;                     // e (box volume between the walls)
+  double z = 0, z_m = 0;                     // coordination 2 N_c / N_p and the mechanical z_m
 };
 
 struct RunControl {
@@ -28,6 +42,7 @@ struct RunControl {
   double checkpoint_minutes = 30;                 // wall-clock minutes between them, 0 = off
   std::function<void(const Progress&)> progress;  // called every progress_seconds (may be empty)
   double progress_seconds = 1.0;
+  std::function<void(const StageReport&)> stage_done;  // after every preparation stage (may be empty)
   std::string engine_version;
   std::string parent_hash;
   // Test hook: called after every control point with the step; returning true stops the

@@ -178,8 +178,12 @@ bool Shear::run(System& s, const RunControl& rc) {
       pr.time = s.time;
       pr.stress = {r.p, r.tau, r.gamma};
       pr.extra = r.r_u;
-      pr.note = fmt::format("quarter cycles {}{}", quarters_, liq_step_ >= 0 ? ", liquefied" : "");
+      pr.note = fmt::format("cycle {:.2f} of at most {:g} ({} quarters){}", 0.25 * static_cast<double>(quarters_),
+                            sh.max_cycles, quarters_,
+                            liq_step_ >= 0 ? fmt::format(" | liquefied at step {}", liq_step_) : "");
       pr.steps_per_second = cad.steps_per_second(s.step);
+      pr.fraction = sh.max_cycles > 0 ? static_cast<double>(quarters_) / (4.0 * sh.max_cycles) : -1.0;
+      pr.eta_basis = fmt::format("max_cycles = {:g}", sh.max_cycles);
       rc.progress(pr);
     }
     if (rc.stop_after && rc.stop_after(s.step)) return false;

@@ -34,6 +34,9 @@ endif()
 # Output ownership: refused folders, --overwrite, locks (test names say "overwrite").
 add_test(NAME output_overwrite COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_overwrite.sh $<TARGET_FILE:quicksand>)
 set_tests_properties(output_overwrite PROPERTIES LABELS "protocols" TIMEOUT 900)
+add_test(NAME live_log COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_live_log.sh $<TARGET_FILE:quicksand>
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(live_log PROPERTIES LABELS "protocols" TIMEOUT 900)
 
 # Bitwise determinism across thread counts and kernel flavours.
 add_executable(qs_determinism test_determinism.cpp)

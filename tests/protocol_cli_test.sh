@@ -6,11 +6,21 @@
 set -u
 source "$(dirname "$0")/lib.sh"
 qs="$1"
+src="$(cd "$(dirname "$0")/.." && pwd)"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 tiny_case "$tmp/tiny.toml" tiny 5 216 0.05 1e-2 500 "" "csr = 0.3"
 expect prepare 0 "prepared: $tmp/prep/prepared.h5" -- "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1
 for k in 1 2 3 4; do [ -s "$tmp/prep/PA_stage$k.h5" ] || bad "PA_stage$k.h5 missing"; done
 expect gradation 0 "D50" -- cat "$tmp/prep/gradation.txt"
+# Scene files and case files: each command names the kind it was given.
+expect check-case 0 "valid; dt = .* 4 stages" -- "$qs" check "$tmp/tiny.toml"
+expect prepare-scene nonzero "is a scene file (it has a \[run\] table): .quicksand run. runs it" -- \
+  "$qs" prepare "$src/examples/default.toml" --out "$tmp/never"
+expect run-case nonzero "is a case file (it has \[case\] and no \[run\]): .quicksand prepare. runs it" -- \
+  "$qs" run "$tmp/tiny.toml" --out "$tmp/never"
+[ ! -e "$tmp/never" ] && ok "a refused kind of file creates no folder" || bad "a refused file created $tmp/never"
+expect info-decimal 0 "prep.stage=5, .*status=done" -- "$qs" info "$tmp/prep/prepared.h5"
+expect info-exact 0 "prep.rng=[0-9 ]\{80,\}" -- "$qs" info --exact "$tmp/prep/prepared.h5"
 # Redirected to a file, a run shows its progress while it runs (--progress-every).
 "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prog" --threads 1 --progress-every 0.2 > "$tmp/prog.log" 2>&1 &
 pid=$!; seen=0

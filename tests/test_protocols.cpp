@@ -265,7 +265,7 @@ TEST(Protocols, PreparationResumesBitwise) {
     qs::System probe;
     qs::CheckpointInfo info;
     qs::read_checkpoint((fs::path(b) / "checkpoint.h5").string(), probe, &info);
-    EXPECT_EQ(qs::resume_prepare(b, info, 0, true), 0);
+    EXPECT_EQ(qs::resume_prepare(b, info, 0), 0);
   }
   qs::System sa, sb;
   qs::read_checkpoint(prepared_path(), sa);  // the same case run straight through
