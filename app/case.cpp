@@ -268,6 +268,9 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     c.shear.checkpoint_interval = r->integer("checkpoint_interval", c.shear.checkpoint_interval);
     if (c.shear.checkpoint_interval < 0) r->fail("checkpoint_interval", "must be >= 0 (0 = off)");
     c.shear.checkpoint_minutes = r->nonnegative("checkpoint_minutes", c.shear.checkpoint_minutes);
+    c.dump_every = r->integer("dump_every", c.dump_every);
+    if (c.dump_every < 0) r->fail("dump_every", "must be >= 0 (0 = off)");
+    c.dump_contacts = r->boolean("dump_contacts", c.dump_contacts);
     r->finish();
   }
   top.finish();

@@ -47,7 +47,12 @@ int main(int argc, char** argv) {
   std::int64_t steps = -1;
   bool liggghts = false, quiet = false, scalar = false;
   int threads = 0;
-  auto* run = app.add_subcommand("run", "Run a scene file (TOML; see docs/scene-format.md)");
+  auto* run = app.add_subcommand(
+      "run",
+      "Run a scene file (TOML; see docs/scene-format.md): thermo.csv, final_particles.csv, profile.csv and "
+      "checkpoint.h5 in the output folder; with [output] dump_every, trajectory dumps (dump/frame_<step>.h5 and "
+      "dump.xdmf, which ParaView opens as an animation). What it prints also goes to <out>/log.txt; SIGTERM or "
+      "Ctrl-C checkpoints it for `quicksand resume`");
   run->add_option("scene", scene_path, "Scene file")->required()->check(CLI::ExistingFile);
   run->add_option("--out", out_dir, "Output directory (overrides [output] directory)");
   run->add_option("--steps", steps, "Number of steps (overrides [run] steps)")->check(CLI::NonNegativeNumber);

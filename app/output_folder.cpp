@@ -40,7 +40,7 @@ namespace {
 
 bool is_result(const fs::directory_entry& e) {
   const std::string name = e.path().filename().string();
-  if (e.is_directory()) return name.rfind("csr-", 0) == 0 || name == "liggghts";
+  if (e.is_directory()) return name.rfind("csr-", 0) == 0 || name == "liggghts" || name == "dump";
   const std::string ext = e.path().extension().string();
   return ext == ".h5" || ext == ".xdmf" || ext == ".csv";
 }

@@ -23,7 +23,7 @@ class FolderLock {
   int fd_ = -1;
 };
 
-// The results of an earlier run in dir, sorted: HDF5, XDMF and CSV files, the csr-*
+// The results of an earlier run in dir, sorted: HDF5, XDMF and CSV files, dump/, the csr-*
 // folders of shear tests and a liggghts/ export. Logs and gradation.txt (rewritten by
 // every start) and folders moved aside before (replaced-*) do not count.
 std::vector<std::string> earlier_results(const std::string& dir);

@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include "checkpoint/config.hpp"
+#include "checkpoint/dump.hpp"
 #include "checkpoint/results.hpp"
 #include "measures/measures.hpp"
 #include "app/case.hpp"
@@ -102,6 +103,19 @@ std::function<void(const Progress&)> progress_printer(bool shear) {
     }
     console::progress(s);
   };
+}
+
+// Trajectory frames at the protocol's control points ([output] dump_every), and one of
+// the final state.
+std::shared_ptr<DumpSeries> attach_dumps(RunControl& rc, const CaseConfig& c, const std::string& dir, bool fresh,
+                                         const System& s) {
+  auto d = std::make_shared<DumpSeries>(dir, DumpSettings{c.dump_every, c.dump_contacts}, fresh, s.step);
+  if (d->enabled()) rc.after_control = [d](const System& sys) { d->maybe_write(sys); };
+  return d;
+}
+
+void final_dump(DumpSeries& d, const System& s) {
+  if (d.enabled()) d.write(s);
 }
 
 // One line per finished preparation stage.
@@ -208,9 +222,11 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run,
     for (int k = 1; k <= prep.stage_count(); ++k) fmt::print("  {}\n", prep.stage_description(k));
     return 0;
   }
-  const auto rc = run_control(c, c.output, false);
+  auto rc = run_control(c, c.output, false);
+  const auto dumps = attach_dumps(rc, c, c.output, true, s);
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
+  final_dump(*dumps, s);
   console::end_progress();
   write_sample_measures(s, c, c.output);
   report_prepared(s, path);
@@ -261,6 +277,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   sh.begin(s, c.preparation.p0);
   auto rc = run_control(c, dir, true);
   rc.parent_hash = checkpoint_hash(from);
+  const auto dumps = attach_dumps(rc, c, dir, true, s);
   console::print(
         "shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
         "volume: {})\n",
@@ -268,6 +285,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
         c.shear.stress_volume == "wall_gap" ? "the wall gap" : "between the glued layers");
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
+  final_dump(*dumps, s);
   console::end_progress();
   return finish_shear(sh, s, dir);
 }
@@ -366,8 +384,10 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   }
   auto rc = run_control(c, dir, false);
   rc.parent_hash = info.parent_hash;
+  const auto dumps = attach_dumps(rc, c, dir, false, s);
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
+  final_dump(*dumps, s);
   console::end_progress();
   write_sample_measures(s, c, dir);
   report_prepared(s, path);
@@ -393,8 +413,10 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
     console::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
     return 0;
   }
+  const auto dumps = attach_dumps(rc, c, dir, false, s);
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);
+  final_dump(*dumps, s);
   console::end_progress();
   return finish_shear(sh, s, dir);
 }

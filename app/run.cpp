@@ -16,6 +16,7 @@
 #include "app/spawn.hpp"
 #include "app/text_file.hpp"
 #include "checkpoint/checkpoint.hpp"
+#include "checkpoint/dump.hpp"
 #include "protocols/runner.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -120,6 +121,10 @@ struct RunContext {
   bool resumed = false;
 };
 
+DumpSeries dump_series(const Scene& sc, const RunContext& ctx) {
+  return DumpSeries(ctx.dir, {sc.output.dump_every, sc.output.dump_contacts}, !ctx.resumed, sc.system.step);
+}
+
 // Makes thermo.csv durable up to now and checkpoints the run there.
 void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std::FILE* th,
                     const std::string& thermo_path) {
@@ -156,8 +161,15 @@ int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
   auto last = t0, last_ckpt = t0;
   std::int64_t checkpoints = 0;
   const StopSignals graceful(protocols::request_stop);
+  DumpSeries dumps = dump_series(scene, ctx);
+  dumps.maybe_write(s);  // the first frame of a fresh run (a resume has it)
   while (s.step < ctx.target) {
     s.advance();
+    if (dumps.enabled() && s.step % out.dump_every == 0) {
+      const auto t_io = std::chrono::steady_clock::now();
+      dumps.write(s);
+      io += std::chrono::duration<double>(std::chrono::steady_clock::now() - t_io).count();
+    }
     const bool end = s.step == ctx.target;
     if ((out.thermo_every > 0 && s.step % out.thermo_every == 0) || end) {
       const auto t_io = std::chrono::steady_clock::now();
@@ -220,8 +232,9 @@ int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
       console::print("done: {} steps in {:.3f} s ({:.3g} particle-steps/s), ", nsteps, el, ps);
     console::print("{} neighbour builds, {} contacts, KE = {:.6g} J\n", s.neighbor_stats.builds, s.contact_count(),
                s.kinetic_energy());
-    console::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv, checkpoint.h5{}{})\n", ctx.dir,
+    console::print("outputs in {}/ (thermo.csv, final_particles.csv, profile.csv, checkpoint.h5{}{}{})\n", ctx.dir,
                checkpoints ? fmt::format(" written {} times before the end", checkpoints) : "",
+               dumps.enabled() ? fmt::format(", dump.xdmf with {} frames in dump/", dumps.frames()) : "",
                out.liggghts && !ctx.resumed ? ", liggghts/" : "");
   }
   return 0;

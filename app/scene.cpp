@@ -276,6 +276,9 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     if (sc.output.checkpoint_every < 0) o->fail("checkpoint_every", "must be >= 0 (0 = off)");
     sc.output.checkpoint_minutes = o->nonnegative("checkpoint_minutes", 0.0);
     sc.output.checkpoint_compress = o->boolean("checkpoint_compress", false);
+    sc.output.dump_every = o->integer("dump_every", 0);
+    if (sc.output.dump_every < 0) o->fail("dump_every", "must be >= 0 (0 = off)");
+    sc.output.dump_contacts = o->boolean("dump_contacts", false);
     o->finish();
   }
   top.finish();

@@ -21,6 +21,8 @@ struct OutputSettings {
   std::int64_t checkpoint_every = 0;  // steps between checkpoints; 0 = off
   double checkpoint_minutes = 0.0;    // wall-clock minutes between checkpoints; 0 = off
   bool checkpoint_compress = false;   // shuffle + deflate on the datasets
+  std::int64_t dump_every = 0;        // steps between trajectory frames (checkpoint/dump.hpp); 0 = off
+  bool dump_contacts = false;         // frames also hold the touching contacts
 };
 
 struct Scene {

@@ -261,6 +261,13 @@ void Node::write_strings(const std::string& name, const std::vector<std::string>
   write_raw(*this, name, t.get(), t.get(), buf.data(), {v.size()});
 }
 
+void Node::units(const std::string& name, const std::string& u) const {
+  const QuietErrors q;
+  Id ds(H5Dopen2(get(), name.c_str(), H5P_DEFAULT), H5Dclose);
+  if (!ds.valid()) fail("missing dataset " + child(name));
+  Node(std::move(ds), file_, child(name), what_).attr("units", u);
+}
+
 std::vector<double> Node::read_doubles(const std::string& name, std::vector<hsize_t>* dims_out) const {
   std::vector<hsize_t> dims;
   Id ds = open_dataset(*this, name, dims);
@@ -302,7 +309,13 @@ std::vector<std::string> Node::read_strings(const std::string& name) const {
 // ---- files -----------------------------------------------------------------------
 
 // Makes a fully written tmp file the file at path: fsync, rename, fsync the directory.
-void commit_file(const std::string& tmp, const std::string& path, const std::string& what) {
+void commit_file(const std::string& tmp, const std::string& path, const std::string& what, bool durable) {
+  if (!durable) {
+    std::error_code ec;
+    std::filesystem::rename(tmp, path, ec);
+    if (ec) throw Error(what + " '" + path + "': cannot rename " + tmp + ": " + ec.message());
+    return;
+  }
   const int fd = ::open(tmp.c_str(), O_RDONLY);
   if (fd < 0 || ::fsync(fd) != 0) {
     if (fd >= 0) ::close(fd);
@@ -321,7 +334,8 @@ void commit_file(const std::string& tmp, const std::string& path, const std::str
   }
 }
 
-void write_atomic(const std::string& path, const std::string& what, const std::function<void(const Node&)>& fill) {
+void write_atomic(const std::string& path, const std::string& what, const std::function<void(const Node&)>& fill,
+                  bool durable) {
   const std::string tmp = path + ".tmp";
   try {
     {
@@ -338,7 +352,7 @@ void write_atomic(const std::string& path, const std::string& what, const std::f
       fill(root);
       if (H5Fflush(fid, H5F_SCOPE_GLOBAL) < 0) root.fail("cannot flush " + tmp);
     }  // closed here
-    commit_file(tmp, path, what);
+    commit_file(tmp, path, what, durable);
   } catch (...) {
     std::remove(tmp.c_str());
     throw;

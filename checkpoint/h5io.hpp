@@ -116,6 +116,8 @@ class Node {
   void write(const std::string& name, const std::vector<std::int64_t>& v) const;
   void write(const std::string& name, const std::vector<std::int8_t>& v) const;
   void write_strings(const std::string& name, const std::vector<std::string>& v) const;
+  // The string attribute "units" of the dataset `name` (SI: "m", "m/s", "N", "1").
+  void units(const std::string& name, const std::string& u) const;
   // Reads a dataset of any numeric type converted to T; dims_out receives its shape.
   std::vector<double> read_doubles(const std::string& name, std::vector<hsize_t>* dims_out = nullptr) const;
   std::vector<std::int64_t> read_ints(const std::string& name) const;
@@ -127,12 +129,14 @@ class Node {
 };
 
 // Makes a fully written tmp file the file at path: fsync, rename, fsync the directory.
-// `what` names the file in the errors ("checkpoint", "XDMF file").
-void commit_file(const std::string& tmp, const std::string& path, const std::string& what);
+// `what` names the file in the errors ("checkpoint", "XDMF file"). Not `durable`: the
+// rename alone (atomic against a killed process, not against a power cut; for dumps).
+void commit_file(const std::string& tmp, const std::string& path, const std::string& what, bool durable = true);
 
 // Creates `path` through `fill(root)` atomically: written to path + ".tmp", synced,
 // renamed over path. On error the tmp file is removed and path is untouched.
-void write_atomic(const std::string& path, const std::string& what, const std::function<void(const Node&)>& fill);
+void write_atomic(const std::string& path, const std::string& what, const std::function<void(const Node&)>& fill,
+                  bool durable = true);
 
 // Opens an existing file read-only; fails naming the file if missing or not HDF5.
 Node open_file(const std::string& path, const std::string& what);

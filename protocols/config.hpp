@@ -128,6 +128,8 @@ struct CaseConfig {
   PreparationConfig preparation;
   ShearConfig shear;
   std::string output = "out";
+  std::int64_t dump_every = 0;  // [output] dump_every: steps between trajectory frames, 0 = off
+  bool dump_contacts = false;   // [output] dump_contacts
   std::string text;    // the case file text, stored in checkpoints
   std::string source;  // file name, for messages
 };

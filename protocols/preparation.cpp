@@ -263,6 +263,7 @@ std::string Preparation::run(System& s, const RunControl& rc) {
       pr.steps_per_second = cad.steps_per_second(s.step);
       rc.progress(pr);
     }
+    if (rc.after_control) rc.after_control(s);
     if (rc.stop_after && rc.stop_after(s.step)) return "";
     if (done) {
       end_stage(s, rc);

@@ -43,6 +43,7 @@ struct RunControl {
   std::function<void(const Progress&)> progress;  // called every progress_seconds (may be empty)
   double progress_seconds = 1.0;
   std::function<void(const StageReport&)> stage_done;  // after every preparation stage (may be empty)
+  std::function<void(const System&)> after_control;   // at every control point (trajectory dumps; may be empty)
   std::string engine_version;
   std::string parent_hash;
   // Test hook: called after every control point with the step; returning true stops the

@@ -186,6 +186,7 @@ bool Shear::run(System& s, const RunControl& rc) {
       pr.eta_basis = fmt::format("max_cycles = {:g}", sh.max_cycles);
       rc.progress(pr);
     }
+    if (rc.after_control) rc.after_control(s);
     if (rc.stop_after && rc.stop_after(s.step)) return false;
     if (!stop_reason_.empty()) break;
     const double v = dir_ * sh.gamma_dot * h_;

@@ -86,6 +86,9 @@ set_tests_properties(resume_kill9 PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETU
 # The XDMF beside a checkpoint: datasets and shapes (h5dump), and ParaView's pvpython reads it (skipped without it).
 add_test(NAME xdmf_paraview COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_xdmf.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
 set_tests_properties(xdmf_paraview PROPERTIES LABELS "unit" TIMEOUT 180 SKIP_RETURN_CODE 77)
+# Trajectory dumps: frames = the engine's state bitwise, contacts, resume, ParaView's read.
+add_test(NAME dump_paraview COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_dump.sh $<TARGET_FILE:quicksand> ${CMAKE_SOURCE_DIR})
+set_tests_properties(dump_paraview PROPERTIES LABELS "protocols" TIMEOUT 600)
 
 # Campaigns: serial vs `mpirun -n 3` bitwise, kill the process group and
 # continue, refusals. Not under the sanitizers (OpenMPI's own allocations).

@@ -33,6 +33,18 @@ wait "$pid"
   bad "no progress line in the redirected output while it ran: $(head -c 300 "$tmp/prog.log")"
 
 expect single 0 "shear: " -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/single" -t 1
+# Trajectory dumps at the shear test's control points change nothing of the test, and
+# end with the final state.
+tiny_case "$tmp/tinyd.toml" tiny 5 216 0.05 1e-2 500 $'[output]\ndump_every = 20000\ndump_contacts = true' "csr = 0.3"
+expect shear-dump 0 "shear: " -- "$qs" shear "$tmp/tinyd.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/sdump" -t 1
+cmp -s "$tmp/single/series.csv" "$tmp/sdump/series.csv" && ok "a dumping shear test gives the same series" ||
+  bad "dumps changed the shear series"
+end_step=$("$qs" info "$tmp/sdump/shear_end.h5" | sed -n "s/.*', step \([0-9]*\),.*/\1/p")
+frames=$(($(wc -l < "$tmp/sdump/dump/index.csv") - 1))
+last=$(tail -1 "$tmp/sdump/dump/index.csv" | cut -d, -f1)
+[ "$frames" -ge 3 ] && [ "$last" = "$end_step" ] && [ -s "$tmp/sdump/dump.xdmf" ] &&
+  ok "shear dumps: $frames frames, the last at the end step $end_step" ||
+  bad "shear dumps: $frames frames, last at $last, end step $end_step"
 expect sweep 0 "2 of 2 cases finished, 0 failed" -- "$qs" sweep "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25,0.35 --out "$tmp/sweep" -j 2
 if cmp -s "$tmp/single/series.csv" "$tmp/sweep/csr-0.25/series.csv"; then ok "sweep case equals the single run bit for bit"; else bad "sweep csr-0.25 differs from the single run"; fi
 [ -s "$tmp/sweep/csr-0.35/series.h5" ] && ok "second sweep case has its series" || bad "sweep csr-0.35 has no series.h5"
