@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "checkpoint/config.hpp"
 #include "checkpoint/h5io.hpp"
 #include "state/error.hpp"
 
@@ -19,6 +20,12 @@ void write_series(const std::string& path, const ShearSeries& s) {
     root.attr("gamma_dot", s.gamma_dot);
     root.attr("height", s.height);
     root.attr("stress_volume", s.stress_volume);
+    root.attr("engine_version", s.engine_version);
+    root.attr("sample_hash", s.sample_hash);
+    root.attr("case_text", s.case_text);
+    root.attr("case_hash", scene_hash(s.case_text));
+    root.attr("dt", s.dt);
+    root.attr("units", std::string("p0, tau_amp Pa; gamma_dot 1/s; height m; stress_volume m^3; dt s"));
     const h5::Node g = root.create_group("series");
     const hsize_t n = s.size();
     g.write("step", s.step);
@@ -31,10 +38,16 @@ void write_series(const std::string& path, const ShearSeries& s) {
     g.write("cycle", s.cycle, {n});
     g.write("z_m", s.z_m, {n});
     g.write("direction", s.direction);
+    if (!s.quarters.empty()) g.write("quarters", s.quarters);
     std::vector<double> sig;
     sig.reserve(9 * s.size());
     for (const auto& row : s.sigma) sig.insert(sig.end(), row.begin(), row.end());
     g.write("sigma", sig, {n, 3, 3});
+    const std::pair<const char*, const char*> units[] = {{"time", "s"}, {"gamma", "1"},  {"tau", "Pa"},
+                                                         {"p", "Pa"},   {"q", "Pa"},     {"r_u", "1"},
+                                                         {"cycle", "cycles"}, {"z_m", "1"}, {"sigma", "Pa"}};
+    for (const auto& [name, u] : units) g.units(name, u);
+    g.attr("sigma_columns", std::string("s_xx s_xy s_xz s_yx s_yy s_yz s_zx s_zy s_zz (series.csv)"));
   });
 }
 
@@ -47,6 +60,10 @@ ShearSeries read_series(const std::string& path) {
   s.gamma_dot = root.attr_double("gamma_dot");
   s.height = root.attr_double("height");
   s.stress_volume = root.has_attr("stress_volume") ? root.attr_double("stress_volume") : 0.0;
+  if (root.has_attr("engine_version")) s.engine_version = root.attr_string("engine_version");
+  if (root.has_attr("sample_hash")) s.sample_hash = root.attr_string("sample_hash");
+  if (root.has_attr("case_text")) s.case_text = root.attr_string("case_text");
+  if (root.has_attr("dt")) s.dt = root.attr_double("dt");
   const h5::Node g = root.open_group("series");
   s.step = g.read_ints("step");
   const std::size_t n = s.step.size();
@@ -66,6 +83,11 @@ ShearSeries read_series(const std::string& path) {
   s.r_u = col("r_u");
   s.cycle = col("cycle");
   s.z_m = col("z_m");
+  if (g.has("quarters")) {
+    s.quarters = g.read_ints("quarters");
+    if (s.quarters.size() != n) g.fail("dataset /series/quarters has " + std::to_string(s.quarters.size()) +
+                                       " values, expected " + std::to_string(n));
+  }
   const std::vector<std::int64_t> dir = g.read_ints("direction");
   if (dir.size() != n)
     g.fail("dataset /series/direction has " + std::to_string(dir.size()) + " values, expected " + std::to_string(n));

@@ -39,6 +39,7 @@ void ShearSeries::check() const {
   same(z_m.size(), "z_m");
   same(sigma.size(), "sigma");
   same(direction.size(), "direction");
+  if (!quarters.empty()) same(quarters.size(), "quarters");
   for (std::size_t r = 0; r < n; ++r)
     if (direction[r] < -1 || direction[r] > 1)
       throw Error("shear series '" + sample + "': direction at row " + std::to_string(r) + " is " +

@@ -19,6 +19,10 @@ struct ShearSeries {
   std::vector<double> time, gamma, tau, p, q, r_u, cycle, z_m;  // s, -, Pa, Pa, Pa, -, cycles, -
   std::vector<std::array<double, 9>> sigma;                     // full stress tensor, row-major, Pa
   std::vector<std::int8_t> direction;                           // +1 / -1: top-wall direction at the row
+  std::vector<std::int64_t> quarters;  // the controller's reversals so far (series.csv's column); may be empty
+  // Provenance (empty/0 when not known, e.g. series written before they were stored).
+  std::string engine_version, sample_hash, case_text;  // the sample_hash: the prepared checkpoint's
+  double dt = 0;                                       // s
 
   double csr() const { return p0 > 0 ? tau_amp / p0 : 0.0; }
   std::size_t size() const { return step.size(); }

@@ -121,7 +121,7 @@ ShearRow Shear::measure(const System& s) const {
 
 void Shear::write_checkpoint_files(const System& s, const RunControl& rc, const std::string& file,
                                    const std::string& stage) const {
-  write_rows(rc.directory);
+  write_rows(rc, s.settings.dt);
   write_protocol_checkpoint(s, rc, file, stage, c_.text, save_state());
 }
 
@@ -241,9 +241,13 @@ constexpr const char* kHeader =
     "step,time,gamma,tau,p,q,r_u,s_xx,s_xy,s_xz,s_yx,s_yy,s_yz,s_zx,s_zy,s_zz,direction,quarters,z_m";
 }
 
-analysis::ShearSeries Shear::series() const {
+analysis::ShearSeries Shear::series(const RunControl& rc, double dt) const {
   analysis::ShearSeries out;
   out.sample = c_.name;
+  out.engine_version = rc.engine_version;
+  out.sample_hash = rc.parent_hash;
+  out.case_text = c_.text;
+  out.dt = dt;
   out.p0 = p0_;
   out.tau_amp = tau_amp_;
   out.gamma_dot = c_.shear.gamma_dot;
@@ -262,33 +266,38 @@ analysis::ShearSeries Shear::series() const {
     for (int a = 0; a < 3; ++a)
       for (int b = 0; b < 3; ++b) sig[a][b] = r.sigma[static_cast<std::size_t>(3 * a + b)];
     out.append_row(r.step, r.time, r.gamma, sig, r.direction, cycles[k], r.coordination);
+    out.quarters.push_back(r.quarters);
   }
   return out;
 }
 
-void Shear::write_rows(const std::string& dir) const {
+void Shear::write_rows(const RunControl& rc, double dt) const {
+  const std::string& dir = rc.directory;
+  const analysis::ShearSeries ser = series(rc, dt);
   const fs::path path = fs::path(dir) / "series.csv", tmp = fs::path(dir) / "series.csv.tmp";
   {
     std::ofstream o(tmp);
-    o << kHeader << "\n";
+    o << kHeader << ",cycle\n";
     char buf[64];
     auto num = [&](double v) {
       std::snprintf(buf, sizeof buf, ",%.17g", v);
       o << buf;
     };
-    for (const auto& r : rows_) {
+    for (std::size_t k = 0; k < rows_.size(); ++k) {
+      const auto& r = rows_[k];
       o << r.step;
       for (double v : {r.time, r.gamma, r.tau, r.p, r.q, r.r_u}) num(v);
       for (double v : r.sigma) num(v);
       o << "," << r.direction << "," << r.quarters;
       num(r.coordination);
+      num(ser.cycle[k]);
       o << "\n";
     }
     o.flush();
     if (!o) throw Error("cannot write " + tmp.string());
   }
   fs::rename(tmp, path);
-  analysis::write_series((fs::path(dir) / "series.h5").string(), series());
+  analysis::write_series((fs::path(dir) / "series.h5").string(), ser);
 }
 
 void Shear::load_rows(const std::string& dir, std::int64_t step) {
@@ -297,7 +306,9 @@ void Shear::load_rows(const std::string& dir, std::int64_t step) {
   if (!in) throw Error("cannot open " + path.string() + " (the shear series beside the checkpoint)");
   std::string line;
   std::getline(in, line);
-  if (line != kHeader) throw Error(path.string() + ": not a quicksand shear series (header differs)");
+  // Series written before the cycle column have 19 columns.
+  const std::size_t columns = line == kHeader ? 19 : line == std::string(kHeader) + ",cycle" ? 20 : 0;
+  if (columns == 0) throw Error(path.string() + ": not a quicksand shear series (header differs)");
   rows_.clear();
   std::size_t lineno = 1;
   while (std::getline(in, line)) {
@@ -311,7 +322,8 @@ void Shear::load_rows(const std::string& dir, std::int64_t step) {
         throw Error(fmt::format("{}:{}: malformed row", path.string(), lineno));
       c = *end ? end + 1 : end;
     }
-    if (f.size() != 19) throw Error(fmt::format("{}:{}: expected 19 columns, got {}", path.string(), lineno, f.size()));
+    if (f.size() != columns)
+      throw Error(fmt::format("{}:{}: expected {} columns, got {}", path.string(), lineno, columns, f.size()));
     ShearRow r;
     r.step = static_cast<std::int64_t>(f[0]);
     r.time = f[1];

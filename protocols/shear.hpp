@@ -56,10 +56,11 @@ class Shear {
   StateMap save_state() const;
   void load_state(const StateMap& m);
   // The recorded rows as the analysis' series (cycle column from analysis::count_cycles).
-  analysis::ShearSeries series() const;
+  // Provenance from rc (engine version, the sample's hash) and dt.
+  analysis::ShearSeries series(const RunControl& rc, double dt) const;
   // Reads <dir>/series.csv, keeping the rows up to `step` (for a resume).
   void load_rows(const std::string& dir, std::int64_t step);
-  void write_rows(const std::string& dir) const;
+  void write_rows(const RunControl& rc, double dt) const;  // series.csv and series.h5 in rc.directory
 
   const std::vector<ShearRow>& rows() const { return rows_; }
   double p0() const { return p0_; }

@@ -33,6 +33,26 @@ wait "$pid"
   bad "no progress line in the redirected output while it ran: $(head -c 300 "$tmp/prog.log")"
 
 expect single 0 "shear: " -- "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/single" -t 1
+# series.h5 is self-describing: provenance, units, the CSV's columns.
+hash=$("$qs" info "$tmp/prep/prepared.h5" | sed -n 's/^  hash \([^,]*\),.*/\1/p')
+/usr/bin/python3 - "$tmp/single" "$hash" "$tmp/tiny.toml" <<'PY' && ok "series.h5: provenance, units and the CSV's columns" || bad "series.h5 provenance/units"
+import csv, sys, h5py, numpy as np
+d, want_hash, case = sys.argv[1], sys.argv[2], sys.argv[3]
+f = h5py.File(d + "/series.h5", "r")
+a = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+assert a["sample_hash"] == want_hash, (a["sample_hash"], want_hash)
+assert a["engine_version"].startswith("0.") or "rev" in a["engine_version"], a["engine_version"]
+assert a["dt"] > 0 and a["case_hash"].startswith("fnv1a64:")
+assert "[shear]" in a["case_text"]
+g = f["series"]
+for name, unit in (("p", "Pa"), ("time", "s"), ("sigma", "Pa"), ("gamma", "1")):
+    u = g[name].attrs["units"]
+    assert (u.decode() if isinstance(u, bytes) else u) == unit, (name, u)
+rows = list(csv.DictReader(open(d + "/series.csv")))
+assert [int(r["quarters"]) for r in rows] == list(g["quarters"][:])
+assert [float(r["cycle"]) for r in rows] == list(g["cycle"][:])
+assert [float(r["s_xy"]) for r in rows] == list(g["sigma"][:, 0, 1])
+PY
 # Trajectory dumps at the shear test's control points change nothing of the test, and
 # end with the final state.
 tiny_case "$tmp/tinyd.toml" tiny 5 216 0.05 1e-2 500 $'[output]\ndump_every = 20000\ndump_contacts = true' "csr = 0.3"
