@@ -4,7 +4,8 @@
 Usage: scripts/table2.py ROOT [--out results/paper] [--copy-samples]
 
 ROOT is a campaign root (`quicksand campaign`): every <ROOT>/<sample>/ with a sample.h5
-and a prepared.h5 is one row. Writes OUT/table2.csv and OUT/table2.md; with
+and a prepared.h5 is one row. Rows of an existing OUT/table2.csv for samples that ROOT
+does not hold are kept (samples prepared by an earlier campaign root); --replace drops them. Writes OUT/table2.csv and OUT/table2.md; with
 --copy-samples also OUT/samples/<sample>.h5 (each sample.h5, a few kB). table2.md ends
 with the closeness targets (e0 within 0.01, z_m0 within 0.2, a_c0 within 0.05 of the
 paper) and the paper's orderings, each marked met or missed with its numbers. CPU seconds come
@@ -119,6 +120,7 @@ def main():
     ap.add_argument("root", help="campaign root")
     ap.add_argument("--out", default=os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "results", "paper")))
     ap.add_argument("--copy-samples", action="store_true", help="copy each sample.h5 to OUT/samples/<sample>.h5")
+    ap.add_argument("--replace", action="store_true", help="drop the rows of OUT/table2.csv that ROOT does not hold")
     args = ap.parse_args()
     cpu = cpu_seconds(args.root)
     names = sorted(d for d in os.listdir(args.root)
@@ -126,9 +128,19 @@ def main():
                    and os.path.isfile(os.path.join(args.root, d, "prepared.h5")))
     if not names:
         sys.exit(f"table2.py: no <sample>/sample.h5 with a prepared.h5 under {args.root}")
-    order = {k: i for i, k in enumerate(PAPER)}
-    names.sort(key=lambda n: (order.get(n, len(order)), n))
     rows = [row(args.root, n, cpu) for n in names]
+    kept = []
+    old = os.path.join(args.out, "table2.csv")
+    if not args.replace and os.path.exists(old):
+        with open(old, newline="") as f:
+            for r in csv.DictReader(f):
+                if r["sample"] not in names:
+                    for k in ("paper_e0", "paper_D_r", "paper_z_m0", "paper_a_c0"):
+                        r[k] = float(r[k])
+                    kept.append(r)
+    rows += kept
+    order = {k: i for i, k in enumerate(PAPER)}
+    rows.sort(key=lambda r: (order.get(r["sample"], len(order)), r["sample"]))
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, "table2.csv"), "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=COLUMNS)
@@ -159,7 +171,8 @@ def main():
         os.makedirs(os.path.join(args.out, "samples"), exist_ok=True)
         for n in names:
             shutil.copyfile(os.path.join(args.root, n, "sample.h5"), os.path.join(args.out, "samples", f"{n}.h5"))
-    print(f"table2.py: {len(rows)} samples -> {args.out}/table2.csv, table2.md")
+    print(f"table2.py: {len(rows)} samples ({len(names)} from {args.root}, {len(kept)} kept from the earlier "
+          f"table2.csv) -> {args.out}/table2.csv, table2.md")
 
 
 if __name__ == "__main__":
