@@ -265,8 +265,18 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
   if (auto r = top.table("output")) {
     c.output = r->string("directory", c.output);
     if (c.output.empty()) r->fail("directory", "must not be empty");
-    c.shear.checkpoint_interval = r->integer("checkpoint_interval", c.shear.checkpoint_interval);
-    if (c.shear.checkpoint_interval < 0) r->fail("checkpoint_interval", "must be >= 0 (0 = off)");
+    // checkpoint_every, as in scene files; checkpoint_interval is its old name.
+    const char* every = "checkpoint_every";
+    if (r->has("checkpoint_interval")) {
+      if (r->has("checkpoint_every"))
+        r->fail("checkpoint_interval", "is the old name of checkpoint_every: give one of them");
+      every = "checkpoint_interval";
+      c.deprecations.push_back(name +
+                               ": [output] checkpoint_interval is deprecated; call it checkpoint_every (the name "
+                               "scene files use)");
+    }
+    c.shear.checkpoint_interval = r->integer(every, c.shear.checkpoint_interval);
+    if (c.shear.checkpoint_interval < 0) r->fail(every, "must be >= 0 (0 = off)");
     c.shear.checkpoint_minutes = r->nonnegative("checkpoint_minutes", c.shear.checkpoint_minutes);
     c.dump_every = r->integer("dump_every", c.dump_every);
     if (c.dump_every < 0) r->fail("dump_every", "must be >= 0 (0 = off)");

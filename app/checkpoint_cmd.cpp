@@ -261,7 +261,7 @@ void add_checkpoint_commands(CLI::App& app, int& exit_code) {
       "checkpoint_minutes, at SIGTERM/SIGINT and at the end; thermo.csv is cut back to the checkpoint and "
       "continued.\n"
       "  prepare  a `quicksand prepare` folder: checkpoint.h5 written at every stage end, every [output] "
-      "checkpoint_interval steps or checkpoint_minutes (default 30), at SIGTERM/SIGINT and when a stage fails "
+      "checkpoint_every steps or checkpoint_minutes (default 30), at SIGTERM/SIGINT and when a stage fails "
       "to converge; the preparation continues in its stage.\n"
       "  shear    a `quicksand shear` (or sweep or campaign case) folder: checkpoint.h5 written likewise; "
       "series.h5/.csv are cut back to the checkpoint and continued.\n"

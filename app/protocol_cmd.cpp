@@ -118,6 +118,10 @@ void final_dump(DumpSeries& d, const System& s) {
   if (d.enabled()) d.write(s);
 }
 
+void warn_deprecations(const CaseConfig& c) {
+  for (const std::string& d : c.deprecations) console::warn("WARNING: " + d);
+}
+
 // One line per finished preparation stage.
 void print_stage(const StageReport& r) {
   std::string st;
@@ -202,6 +206,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run,
     fs::create_directories(c.output);
     lock.emplace(c.output);
     console::open_log(c.output);
+    warn_deprecations(c);
     claim_folder(c.output, overwrite, earlier_sample(c.output, c));
     std::FILE* f = std::fopen((fs::path(c.output) / "gradation.txt").c_str(), "w");
     if (f) {
@@ -214,6 +219,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run,
                dry_run ? "(dry run)" : c.output, g.describe());
   System s = prep.initial_state();
   if (dry_run) {
+    warn_deprecations(c);
     s.setup();  // validates the state and the time step
     const auto e = s.estimate_time_step();
     fmt::print("{}: valid; dt = {:.4g} s = {:.3f} of the smaller of Rayleigh {:.4g} s and Hertz {:.4g} s; {} stages\n",
@@ -272,6 +278,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   fs::create_directories(dir);
   const FolderLock lock(dir);
   console::open_log(dir);
+  warn_deprecations(c);
   claim_folder(dir, overwrite);
   Shear sh(c);
   sh.begin(s, c.preparation.p0);

@@ -274,7 +274,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     if (sc.output.liggghts_dump_every < 0) o->fail("liggghts_dump_every", "must be >= 0");
     sc.output.checkpoint_every = o->integer("checkpoint_every", 0);
     if (sc.output.checkpoint_every < 0) o->fail("checkpoint_every", "must be >= 0 (0 = off)");
-    sc.output.checkpoint_minutes = o->nonnegative("checkpoint_minutes", 0.0);
+    sc.output.checkpoint_minutes = o->nonnegative("checkpoint_minutes", OutputSettings{}.checkpoint_minutes);
     sc.output.checkpoint_compress = o->boolean("checkpoint_compress", false);
     sc.output.dump_every = o->integer("dump_every", 0);
     if (sc.output.dump_every < 0) o->fail("dump_every", "must be >= 0 (0 = off)");

@@ -19,7 +19,7 @@ struct OutputSettings {
   std::int64_t liggghts_dump_every = 0;  // 0 = thermo_every
   // Checkpoints of `run` (OUTDIR/checkpoint.h5, also always at the end):
   std::int64_t checkpoint_every = 0;  // steps between checkpoints; 0 = off
-  double checkpoint_minutes = 0.0;    // wall-clock minutes between checkpoints; 0 = off
+  double checkpoint_minutes = 30.0;   // wall-clock minutes between checkpoints (as case files); 0 = off
   bool checkpoint_compress = false;   // shuffle + deflate on the datasets
   std::int64_t dump_every = 0;        // steps between trajectory frames (checkpoint/dump.hpp); 0 = off
   bool dump_contacts = false;         // frames also hold the touching contacts

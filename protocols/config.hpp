@@ -130,6 +130,7 @@ struct CaseConfig {
   std::string output = "out";
   std::int64_t dump_every = 0;  // [output] dump_every: steps between trajectory frames, 0 = off
   bool dump_contacts = false;   // [output] dump_contacts
+  std::vector<std::string> deprecations;  // old key names used, one message each (the commands warn)
   std::string text;    // the case file text, stored in checkpoints
   std::string source;  // file name, for messages
 };

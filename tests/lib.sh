@@ -60,7 +60,7 @@ TOML
 # The case of the campaign tests (test_campaign.sh, test_slurm.sh): a loose servo and
 # checkpoints every 2000 steps.  Usage: campaign_case FILE SEED COUNT
 campaign_case() {
-  tiny_case "$1" "s$2" "$2" "$3" 0.1 5e-2 200 $'[output]\ncheckpoint_interval = 2000' ""
+  tiny_case "$1" "s$2" "$2" "$3" 0.1 5e-2 200 $'[output]\ncheckpoint_every = 2000' ""
 }
 
 # The campaign of those tests in the current folder: samples A and B (s5.toml and

@@ -19,6 +19,11 @@ expect prepare-scene nonzero "is a scene file (it has a \[run\] table): .quicksa
 expect run-case nonzero "is a case file (it has \[case\] and no \[run\]): .quicksand prepare. runs it" -- \
   "$qs" run "$tmp/tiny.toml" --out "$tmp/never"
 [ ! -e "$tmp/never" ] && ok "a refused kind of file creates no folder" || bad "a refused file created $tmp/never"
+# The old name of [output] checkpoint_every still works, with a warning; both at once are refused.
+sed 's/^\[shear\]/[output]\ncheckpoint_interval = 500\n[shear]/' "$tmp/tiny.toml" > "$tmp/old.toml"
+expect old-key-warns 0 "WARNING: .*checkpoint_interval is deprecated; call it checkpoint_every" -- "$qs" check "$tmp/old.toml"
+sed 's/^\[shear\]/[output]\ncheckpoint_interval = 500\ncheckpoint_every = 500\n[shear]/' "$tmp/tiny.toml" > "$tmp/both.toml"
+expect both-keys-refused nonzero "checkpoint_interval.*is the old name of checkpoint_every" -- "$qs" check "$tmp/both.toml"
 expect info-decimal 0 "prep.stage=5, .*status=done" -- "$qs" info "$tmp/prep/prepared.h5"
 expect info-exact 0 "prep.rng=[0-9 ]\{80,\}" -- "$qs" info --exact "$tmp/prep/prepared.h5"
 # Redirected to a file, a run shows its progress while it runs (--progress-every).
@@ -78,7 +83,7 @@ awk -v a="$last_p" -v b="$an_p" 'BEGIN { exit !(a > 0 && (a - b) * (a - b) <= 1e
   ok "analyze of shear_end.h5: p = the series' last p ($an_p)" || bad "analyze p $an_p, series' last p $last_p"
 
 # kill -9 mid-run, then resume: the series equals the uninterrupted run's.
-sed -i 's/^\[shear\]/[output]\ncheckpoint_interval = 2000\n[shear]/' "$tmp/tiny.toml"
+sed -i 's/^\[shear\]/[output]\ncheckpoint_every = 2000\n[shear]/' "$tmp/tiny.toml"
 "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/killed" -t 1 -q &
 pid=$!
 for _ in $(seq 1 600); do [ -s "$tmp/killed/checkpoint.h5" ] && break; sleep 0.05; done
