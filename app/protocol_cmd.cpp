@@ -67,6 +67,19 @@ namespace {
 
 std::string kpa(double pa) { return fmt::format("{:.2f}", pa / 1e3); }
 
+// "sigma_x 76.60 / 75 kPa, sigma_y ..., sigma_z ...": the axis stresses against their
+// targets (a target of 0, stage 1's, is left out).
+std::string against_targets(const std::array<double, 3>& stress, const std::array<double, 3>& target) {
+  std::string out;
+  const char* name[] = {"sigma_x", "sigma_y", "sigma_z"};
+  for (std::size_t k = 0; k < 3; ++k) {
+    out += fmt::format("{}{} {}", k ? ", " : "", name[k], kpa(stress[k]));
+    if (target[k] != 0) out += fmt::format(" / {:.4g}", target[k] / 1e3);
+    out += " kPa";
+  }
+  return out;
+}
+
 // Progress lines: labelled stresses against their targets, the criteria the stage waits
 // for, and an ETA where the run's length is bounded.
 std::function<void(const Progress&)> progress_printer(bool shear) {
@@ -82,13 +95,7 @@ std::function<void(const Progress&)> progress_printer(bool shear) {
       s += fmt::format("p {} kPa | tau {} kPa | gamma {:.3e} | r_u {:.3f}", kpa(p.stress[0]), kpa(p.stress[1]),
                        p.stress[2], p.extra);
     } else {
-      const char* name[] = {"sigma_x", "sigma_y", "sigma_z"};
-      for (int a = 0; a < 3; ++a) {
-        const auto k = static_cast<std::size_t>(a);
-        s += fmt::format("{}{} {}", a ? ", " : "", name[a], kpa(p.stress[k]));
-        if (p.target[k] != 0) s += fmt::format(" / {:.4g}", p.target[k] / 1e3);
-        s += " kPa";
-      }
+      s += against_targets(p.stress, p.target);
     }
     s += fmt::format(" | {} | {:.0f} steps/s", p.note, p.steps_per_second);
     const auto now = std::chrono::steady_clock::now();
@@ -124,14 +131,7 @@ void warn_deprecations(const CaseConfig& c) {
 
 // One line per finished preparation stage.
 void print_stage(const StageReport& r) {
-  std::string st;
-  const char* name[] = {"sigma_x", "sigma_y", "sigma_z"};
-  for (int a = 0; a < 3; ++a) {
-    const auto k = static_cast<std::size_t>(a);
-    st += fmt::format("{}{} {}", a ? ", " : "", name[a], kpa(r.stress[k]));
-    if (r.target[k] != 0) st += fmt::format(" / {:.4g}", r.target[k] / 1e3);
-    st += " kPa";
-  }
+  const std::string st = against_targets(r.stress, r.target);
   console::print("done: {}: {} steps, {:.6g} s simulated, {} wall{}; {}; e = {:.4f}, z = {:.3f}, z_m = {:.3f}\n",
                  r.stage, r.steps, r.simulated, console::duration(r.wall), r.resumed ? " since the resume" : "", st,
                  r.void_ratio, r.z, r.z_m);
