@@ -1,6 +1,6 @@
 # The command-line front end: scene and case files, the LIGGGHTS bridge, the commands,
 # campaigns. Its library is used by the tests and benchmarks too.
-add_library(quicksand_app STATIC scene.cpp liggghts_bridge.cpp run.cpp case.cpp protocol_cmd.cpp
+add_library(quicksand_app STATIC scene.cpp from_checkpoint.cpp liggghts_bridge.cpp run.cpp case.cpp protocol_cmd.cpp
   analysis_cmd.cpp checkpoint_cmd.cpp spawn.cpp campaign.cpp campaign_file.cpp campaign_manifest.cpp campaign_mpi.cpp
   output_folder.cpp console.cpp)
 target_include_directories(quicksand_app PUBLIC ${TOML11_INCLUDE} ${CLI11_INCLUDE} ${PROJECT_BINARY_DIR}/generated)

@@ -14,6 +14,7 @@
 #include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
+#include "app/text_file.hpp"
 #include "kernels/kernels.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
                                                 QS_VERSION, QS_GIT_REVISION, kernels, levels));
   app.require_subcommand(1);
 
-  std::string scene_path, out_dir;
+  std::string scene_path, out_dir, from;
   std::int64_t steps = -1;
   bool liggghts = false, quiet = false, scalar = false;
   int threads = 0;
@@ -52,9 +53,16 @@ int main(int argc, char** argv) {
       "Run a scene file (TOML; see docs/scene-format.md): thermo.csv, final_particles.csv, profile.csv and "
       "checkpoint.h5 in the output folder; with [output] dump_every, trajectory dumps (dump/frame_<step>.h5 and "
       "dump.xdmf, which ParaView opens as an animation). What it prints also goes to <out>/log.txt; SIGTERM or "
-      "Ctrl-C checkpoints it for `quicksand resume`");
+      "Ctrl-C checkpoints it for `quicksand resume`. With --from (or the scene's [run] from) the run starts from "
+      "a checkpoint's state: its particles, contacts and histories, step, box and wall positions, under the "
+      "scene's settings (the changes are listed)");
   run->add_option("scene", scene_path, "Scene file")->required()->check(CLI::ExistingFile);
   run->add_option("--out", out_dir, "Output directory (overrides [output] directory)");
+  run->add_option("--from", from,
+                  "Start from this checkpoint (a run's, a preparation stage's, a shear test's, or `quicksand "
+                  "import`'s): the scene then gives no particles, and the tables it omits are the checkpoint's "
+                  "(overrides [run] from)")
+      ->check(CLI::ExistingFile);
   run->add_option("--steps", steps, "Number of steps (overrides [run] steps)")->check(CLI::NonNegativeNumber);
   run->add_flag("--liggghts", liggghts, "Also write the LIGGGHTS data file and input script of the scene");
   run->add_flag("--quiet,-q", quiet, "Print nothing but errors");
@@ -84,7 +92,11 @@ int main(int argc, char** argv) {
       return app.exit(e);
     }
     if (*run) {
-      qs::Scene sc = qs::load_scene(scene_path);
+      const std::string text = qs::cfg::read_text_file(scene_path, "scene file");
+      if (from.empty()) from = qs::scene_from_key(text, scene_path);
+      qs::StartState start;
+      qs::Scene sc =
+          from.empty() ? qs::parse_scene(text, scene_path) : qs::scene_on_checkpoint(text, scene_path, from, &start);
       if (!out_dir.empty()) sc.output.directory = out_dir;
       if (steps >= 0) sc.steps = steps;
       if (liggghts) sc.output.liggghts = true;
@@ -92,11 +104,15 @@ int main(int argc, char** argv) {
       qs::RunOptions opt;
       qs::console::set_quiet(quiet);
       opt.threads = threads;
+      opt.scene_text = text;
+      if (!from.empty()) opt.start = &start;
       return qs::run_scene(sc, opt);
     }
     if (*check) {
       if (qs::is_case_file(check_path)) return qs::check_case(check_path);
-      qs::Scene sc = qs::load_scene(check_path);
+      const std::string text = qs::cfg::read_text_file(check_path, "scene file");
+      const std::string ck = qs::scene_from_key(text, check_path);
+      qs::Scene sc = ck.empty() ? qs::parse_scene(text, check_path) : qs::scene_on_checkpoint(text, check_path, ck, nullptr);
       sc.system.setup();
       const auto e = sc.system.estimate_time_step();
       fmt::print("{}: valid; {} particles, {} walls, {} materials\n", check_path, sc.system.particles.size(),

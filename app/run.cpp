@@ -118,6 +118,7 @@ struct RunContext {
   std::int64_t target = 0;  // the step to reach
   std::string scene_text;
   std::string parent_hash;
+  std::string from;  // the checkpoint the run started from ("" = the scene's own particles)
   bool resumed = false;
 };
 
@@ -140,6 +141,7 @@ void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std
                    {"steps", std::to_string(ctx.target)},
                    {"thermo_bytes", std::to_string(bytes)},
                    {"scene_source", sc.source}};
+  if (!ctx.from.empty()) info.protocol["from"] = ctx.from;
   WriteOptions wo;
   wo.compress = sc.output.checkpoint_compress;
   write_checkpoint(s, run_checkpoint_path(ctx.dir), info, wo);
@@ -266,7 +268,26 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   ctx.scene_text = opt.scene_text.empty() ? cfg::read_text_file(scene.source, "scene file") : opt.scene_text;
   fs::create_directories(out.directory);
   console::open_log(out.directory);
-  s.setup();
+  if (opt.start) {
+    const StartState& st = *opt.start;
+    ctx.from = fs::absolute(st.path).lexically_normal().string();  // resume reads the scene the same way
+    ctx.parent_hash = st.hash;
+    console::print("starting from {} (stage '{}', step {}, t = {:.6g} s, {} particles, {} contacts; written by {})\n",
+                   st.path, st.info.stage, s.step, s.time, s.particles.size(), s.contact_count(),
+                   st.info.engine_version);
+    for (const auto& k : st.kept) console::print("  kept from the checkpoint: {}\n", k);
+    for (const auto& c : st.changed) console::print("  changed: {}\n", c);
+    for (const auto& g : st.glued) console::print("  {}\n", g);
+    if (st.continues())
+      console::print("  the scene keeps the checkpoint's settings: the state continues exactly, without a set-up "
+                     "pass\n");
+    else
+      console::print("  a set-up pass evaluates the forces at the state under the scene's settings\n");
+    if (out.liggghts)
+      console::warn("WARNING: output.liggghts exports the particles of the state, not its contact histories: the "
+                    "LIGGGHTS twin of a run from a checkpoint starts with fresh contacts");
+  }
+  if (!opt.start || !opt.start->continues()) s.setup();  // else restored as set up
   ctx.target = s.step + scene.steps;
   if (!s.dt_warning().empty()) console::warn(s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
@@ -313,8 +334,10 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
     throw Error("checkpoint '" + path + "': step " + std::to_string(sys.step) + " is beyond the run's last step " +
                 std::to_string(target));
   Scene scene;
+  const auto from = info.protocol.find("from");
   try {
-    scene = parse_scene(info.scene_text, path + ":/scene");
+    // A run from a checkpoint: its scene gives no particles and reads on a base state.
+    scene = parse_scene(info.scene_text, path + ":/scene", from != info.protocol.end() ? &sys : nullptr);
   } catch (const Error& e) {
     throw Error("checkpoint '" + path + "': the stored scene does not load: " + e.what());
   }
@@ -322,6 +345,7 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
   if (it != info.protocol.end()) scene.source = it->second;
   scene.system = std::move(sys);
   scene.output.directory = dir;
+  scene.glued_layers.clear();  // applied when the run started; the state has them
 
   // thermo.csv back to its state at the checkpoint.
   const std::string thermo_path = (fs::path(dir) / "thermo.csv").string();
@@ -349,6 +373,7 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
   ctx.target = target;
   ctx.scene_text = info.scene_text;
   ctx.parent_hash = info.parent_hash;  // the same run: its origin stays the lineage
+  if (from != info.protocol.end()) ctx.from = from->second;
   ctx.resumed = true;
   console::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
                path, scene.system.step, target, scene.system.particles.size(), info.stage, info.engine_version);

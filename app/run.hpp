@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <string>
 
+#include "app/from_checkpoint.hpp"
 #include "app/scene.hpp"
 
 namespace qs {
@@ -13,10 +14,16 @@ struct RunOptions {
   // The scene text stored in checkpoints (resume re-reads the scene from it); empty:
   // the file scene.source is read.
   std::string scene_text;
+  // The checkpoint the run starts from (app/from_checkpoint.hpp), or null: the scene's
+  // System is then that state already, and the run records the checkpoint's path and
+  // hash (protocol key "from", parent_hash) so that resume reads the scene the same way.
+  const StartState* start = nullptr;
 };
 
 // Returns 0 on success; what it prints (and log.txt) follows app/console.hpp. SIGTERM
 // and SIGINT checkpoint the run at the next step and throw qs::Interrupted. Writes into scene.output.directory:
+// A run from a checkpoint starts at the checkpoint's step and time and runs
+// scene.steps steps from there.
 //   thermo.csv  step, time, kinetic and rotational energy, contacts, stress tensor,
 //               wall forces (one row every thermo_every steps, plus the first and last)
 //   final_particles.csv  id, type, radius, glue, position, velocity, angular velocity

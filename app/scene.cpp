@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <optional>
 #include <random>
@@ -15,6 +16,8 @@
 #include "state/models.hpp"
 
 namespace qs {
+
+namespace fs = std::filesystem;
 
 namespace {
 
@@ -116,7 +119,41 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
 
 }  // namespace
 
-Scene parse_scene(const std::string& text, const std::string& name) {
+std::size_t glue_layer(System& s, std::size_t w, double thickness) {
+  const Wall& wl = s.walls.at(w);
+  std::size_t count = 0;
+  for (std::size_t i = 0; i < s.particles.size(); ++i) {
+    if (s.particles.glue[i] != kFree) continue;
+    if (wl.distance(s.particles.x[static_cast<std::size_t>(wl.axis)][i]) < thickness) {
+      s.particles.glue[i] = static_cast<std::int8_t>(w);
+      ++count;
+    }
+  }
+  return count;
+}
+
+namespace {
+
+std::string resolve_from(const std::string& from, const std::string& name) {
+  if (from.empty() || fs::path(from).is_absolute()) return from;
+  return (fs::path(name).parent_path() / from).lexically_normal().string();
+}
+
+}  // namespace
+
+std::string scene_from_key(const std::string& text, const std::string& name) {
+  try {
+    const toml::value root = cfg::parse_toml(text, name);
+    if (!root.is_table() || !root.contains("run") || !root.at("run").is_table()) return "";
+    const auto& run = root.at("run");
+    if (!run.contains("from") || !run.at("from").is_string()) return "";
+    return resolve_from(run.at("from").as_string().str, name);
+  } catch (const Error&) {
+    return "";
+  }
+}
+
+Scene parse_scene(const std::string& text, const std::string& name, const System* base) {
   const toml::value root = cfg::parse_toml(text, name);
   Scene sc;
   sc.source = name;
@@ -152,12 +189,16 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     st.max_overlap_fraction = r->nonnegative("max_overlap_fraction", Settings{}.max_overlap_fraction);
     if (!(st.max_overlap_fraction < 1.0)) r->fail("max_overlap_fraction", "must be < 1 (0 = off)");
     st.energy_growth_limit = r->nonnegative("energy_growth_limit", Settings{}.energy_growth_limit);
+    if (r->has("from")) {
+      const std::string from = r->string("from");
+      if (from.empty()) r->fail("from", "must name a checkpoint file");
+      sc.from = resolve_from(from, name);
+    }
     r->finish();
   }
   // [domain]
-  {
-    auto d = top.table("domain");
-    if (!d) throw Error(name + ": missing table [domain]");
+  if (auto d = top.table("domain")) {
+    sc.given.domain = true;
     const Vec3 lo = d->vec3("lo"), hi = d->vec3("hi");
     for (int a = 0; a < 3; ++a) {
       if (!(hi[a] > lo[a])) d->fail("hi", "must exceed lo on every axis");
@@ -166,6 +207,11 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     }
     s.domain.periodic = d->bool3("periodic", {false, false, false});
     d->finish();
+  } else if (base) {
+    s.domain = base->domain;
+  } else {
+    throw Error(name + ": missing table [domain] (only a scene that starts from a checkpoint, with `run --from` or "
+                "[run] from, may omit it)");
   }
   // [[material]]
   std::vector<Material> mats;
@@ -180,13 +226,25 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     m.finish();
     mats.push_back(mt);
   }
+  sc.given.materials = !mats.empty();
+  if (mats.empty() && base) mats = base->materials().materials();
   if (mats.empty()) throw Error(name + ": at least one [[material]] is required");
   // [contact]
   {
     PairCoefficients def;
-    std::vector<std::pair<std::pair<int, int>, PairCoefficients>> overrides;
     s.set_materials(MaterialTable(mats, def));
+    // Omitted on a base state: the base's coefficients, pair by pair (the names of
+    // the materials agree or app/from_checkpoint.cpp refuses the scene).
+    if (base && !top.has("contact")) {
+      s.settings.rolling = base->settings.rolling;
+      s.settings.rolling_stiffness = base->settings.rolling_stiffness;
+      const int nb = base->materials().ntypes();
+      for (int a = 0; a < s.materials().ntypes() && a < nb; ++a)
+        for (int b = a; b < s.materials().ntypes() && b < nb; ++b)
+          s.set_pair_coefficients(a, b, base->materials().pair(a, b));
+    }
     if (auto c = top.table("contact")) {
+      sc.given.contact = true;
       s.settings.rolling = *value_named(kRollingModels, c->choice("rolling", names_of(kRollingModels), "epsd3"));
       s.settings.rolling_stiffness = c->in("rolling_stiffness", kRollingStiffnessRange, kDefaultRollingStiffness);
       def = read_coefficients(*c, def);
@@ -211,17 +269,30 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     wl.name = w.string("name", "wall" + std::to_string(s.walls.size()));
     wl.axis = axis_of(w, "axis");
     wl.upper = w.choice("side", {"lower", "upper"}, "lower") == "upper";
-    wl.position = w.number("position");
+    // On a base state a wall of the same name lends its position (the state's, kept
+    // anyway) and material as defaults.
+    const Wall* same = nullptr;
+    for (std::size_t k = 0; base && k < base->walls.size(); ++k)
+      if (base->walls[k].name == wl.name) same = &base->walls[k];
+    wl.position = same ? w.number("position", same->position) : w.number("position");
     wl.velocity = w.vec3("velocity", Vec3{});
-    wl.type = material_of(w, "material", s.materials());
+    wl.type = same && !w.has("material") ? same->type : material_of(w, "material", s.materials());
     if (s.domain.periodic[static_cast<std::size_t>(wl.axis)])
-      w.fail("axis", "is periodic in [domain]; walls need a bounded axis");
+      w.fail("axis", std::string("is periodic in ") + (sc.given.domain ? "[domain]" : "the checkpoint's box") +
+                         "; walls need a bounded axis");
     for (const auto& o : s.walls)
       if (o.name == wl.name) w.fail("name", "repeats wall name '" + wl.name + "'");
     w.finish();
     s.walls.push_back(wl);
   }
   if (s.walls.size() > kMaxWalls) throw Error(name + ": at most 6 [[wall]] tables");
+  sc.given.walls = !s.walls.empty();
+  if (base && !sc.given.walls) s.walls = base->walls;
+  if (base)
+    for (const char* t : {"particle", "generate"})
+      if (top.has(t))
+        throw Error(top.tables(t).front().context() + ": a scene that starts from a checkpoint takes its particles "
+                    "from it; [[" + t + "]] is not allowed here");
   // [[particle]] and [[generate]]
   std::int64_t next_id = 1;
   std::set<std::int64_t> ids;
@@ -246,7 +317,7 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     s.particles.add(id, type, r, s.materials().material(type).density, x, v, w, g);
   }
   for (auto& g : top.tables("generate")) generate(g, s, next_id);
-  if (s.particles.size() == 0) throw Error(name + ": no particles ([[particle]] or [[generate]])");
+  if (s.particles.size() == 0 && !base) throw Error(name + ": no particles ([[particle]] or [[generate]])");
   // [[glued_layer]]: free particles whose centre lies within `thickness` of a wall.
   for (auto& gl : top.tables("glued_layer")) {
     const std::string wname = gl.string("wall");
@@ -254,14 +325,11 @@ Scene parse_scene(const std::string& text, const std::string& name) {
     if (it == s.walls.end()) gl.fail("wall", "names an unknown wall '" + wname + "'");
     const double th = gl.positive("thickness");
     gl.finish();
-    std::size_t count = 0;
-    for (std::size_t i = 0; i < s.particles.size(); ++i) {
-      if (s.particles.glue[i] != kFree) continue;
-      if (it->distance(s.particles.x[static_cast<std::size_t>(it->axis)][i]) < th) {
-        s.particles.glue[i] = static_cast<std::int8_t>(it - s.walls.begin());
-        ++count;
-      }
+    if (base) {
+      sc.glued_layers.push_back({wname, th, gl.context()});
+      continue;
     }
+    const std::size_t count = glue_layer(s, static_cast<std::size_t>(it - s.walls.begin()), th);
     if (count == s.particles.size()) gl.fail("thickness", "glues every particle; nothing would move");
   }
   // [output]

@@ -7,6 +7,7 @@
 #pragma once
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "engine/system.hpp"
 
@@ -25,16 +26,42 @@ struct OutputSettings {
   bool dump_contacts = false;         // frames also hold the touching contacts
 };
 
+// A [[glued_layer]] of a scene that starts from a checkpoint: applied to the state's
+// free particles once it is loaded (app/from_checkpoint.hpp).
+struct GluedLayer {
+  std::string wall;
+  double thickness = 0;
+  std::string where;  // "file:line [glued_layer[k]]", for messages
+};
+
 struct Scene {
   System system;
   std::int64_t steps = 0;
   OutputSettings output;
   std::string source;  // file name, for messages
+
+  // A scene that starts from a checkpoint (`[run] from`, or `quicksand run --from`)
+  // gives no particles, and the tables it omits come from the checkpoint.
+  std::string from;  // `[run] from`, a relative path resolved against the scene's folder ("" = none)
+  struct Given {
+    bool domain = false, materials = false, contact = false, walls = false;
+  } given;
+  std::vector<GluedLayer> glued_layers;  // read on a base state: applied once it is loaded
 };
 
 // Reads and validates a scene file; throws qs::Error with file:line and key path.
 Scene load_scene(const std::string& path);
-// The same from TOML text (name used in messages).
-Scene parse_scene(const std::string& text, const std::string& name);
+// The same from TOML text (name used in messages). With a base state (the System of
+// the checkpoint a run starts from), the scene must not give particles, and the
+// tables it omits ([domain], [[material]], [contact], [[wall]]) are the base's; its
+// [[glued_layer]] tables are kept in glued_layers rather than applied.
+Scene parse_scene(const std::string& text, const std::string& name, const System* base = nullptr);
+// The value of `[run] from` in a scene text, resolved against the folder of `name`
+// ("" when the key is absent or the text does not parse: parse_scene reports that).
+std::string scene_from_key(const std::string& text, const std::string& name);
+
+// Glues the free particles whose centre lies within `thickness` of wall w; returns
+// how many it glued.
+std::size_t glue_layer(System& s, std::size_t w, double thickness);
 
 }  // namespace qs

@@ -12,6 +12,26 @@ tiny_case "$tmp/tiny.toml" tiny 5 216 0.05 1e-2 500 "" "csr = 0.3"
 expect prepare 0 "prepared: $tmp/prep/prepared.h5" -- "$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1
 for k in 1 2 3 4; do [ -s "$tmp/prep/PA_stage$k.h5" ] || bad "PA_stage$k.h5 missing"; done
 expect gradation 0 "D50" -- cat "$tmp/prep/gradation.txt"
+# A scene of one's own on the prepared sample: the upper wall moves down for 500 steps.
+cat > "$tmp/onprep.toml" <<TOML
+[run]
+dt = 1e-8
+steps = 500
+[[wall]]
+name = "upper_z"
+axis = "z"
+side = "upper"
+velocity = [0, 0, -0.001]
+[[wall]]
+name = "lower_z"
+axis = "z"
+[output]
+directory = "$tmp/onprep"
+TOML
+expect run-from-prepared 0 "changed: wall\[upper_z\].velocity: \[0, 0, 0\] in the checkpoint, \[0, 0, -0.001\]" -- \
+  "$qs" run "$tmp/onprep.toml" --from "$tmp/prep/prepared.h5" -t 1
+[ "$(wc -l < "$tmp/onprep/final_particles.csv")" = 217 ] && ok "run --from prepared.h5 ran the sample's 216 spheres" ||
+  bad "run --from prepared.h5: $(ls "$tmp/onprep")"
 # Scene files and case files: each command names the kind it was given.
 expect check-case 0 "valid; dt = .* 4 stages" -- "$qs" check "$tmp/tiny.toml"
 expect prepare-scene nonzero "is a scene file (it has a \[run\] table): .quicksand run. runs it" -- \
