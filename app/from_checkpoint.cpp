@@ -143,6 +143,7 @@ Scene scene_on_checkpoint(const std::string& text, const std::string& name, cons
     d.add("wall[" + a.name + "].material", ck.materials().material(a.type).name,
           s.materials().material(b.type).name);
   }
+  for (const WallProgram& p : sc.programs) d.lines.push_back("wall[" + p.wall + "].motion: " + p.describe());
   // A skin of 0 is set-up's 0.5 r_min: resolved here so that the comparison is of values.
   if (!(s.settings.skin > 0.0) && ck.particles.size() > 0)
     s.settings.skin = 0.5 * *std::min_element(ck.particles.radius.begin(), ck.particles.radius.end());

@@ -123,6 +123,7 @@ int main(int argc, char** argv) {
           e.rayleigh, e.hertz, e.speed, sc.system.settings.dt,
           100 * sc.system.settings.dt / std::min(e.rayleigh, e.hertz), e.limit(sc.system.settings.dt_fraction),
           sc.system.settings.dt_fraction);
+      for (const qs::WallProgram& p : sc.programs) fmt::print("wall '{}' moves by its program: {}\n", p.wall, p.describe());
       if (!sc.system.dt_warning().empty()) fmt::print(stderr, "{}\n", sc.system.dt_warning());
       return 0;
     }

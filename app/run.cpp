@@ -120,7 +120,30 @@ struct RunContext {
   std::string parent_hash;
   std::string from;  // the checkpoint the run started from ("" = the scene's own particles)
   bool resumed = false;
+  std::int64_t start = 0;  // the run's first step: wall programs count from it
+  std::vector<std::pair<std::size_t, const WallProgram*>> programs;  // wall index, its program
 };
+
+// Resolves the scene's wall programs against the walls and checks them at the run's
+// dt and skin (after set-up, which resolves a skin of 0): whole segments, speeds
+// within half the skin per step.
+void attach_programs(const Scene& sc, RunContext& ctx) {
+  const System& s = sc.system;
+  for (const WallProgram& p : sc.programs) {
+    std::size_t w = 0;
+    while (w < s.walls.size() && s.walls[w].name != p.wall) ++w;
+    if (w == s.walls.size()) throw Error(sc.source + ": a motion program names no wall of the run: '" + p.wall + "'");
+    p.lengths(s.settings.dt);  // throws on a segment of no step
+    const int a = s.walls[w].axis;
+    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a, s.settings.dt);
+    if (v > limit)
+      throw Error(fmt::format("{}: wall '{}': its motion program reaches {} m/s along its normal, above the limit "
+                              "skin/(2 dt) = {} m/s (a wall may move at most half the skin per step); slow it, or "
+                              "reduce dt, or enlarge skin",
+                              sc.source, p.wall, v, limit));
+    ctx.programs.emplace_back(w, &p);
+  }
+}
 
 DumpSeries dump_series(const Scene& sc, const RunContext& ctx) {
   return DumpSeries(ctx.dir, {sc.output.dump_every, sc.output.dump_contacts}, !ctx.resumed, sc.system.step);
@@ -142,6 +165,7 @@ void checkpoint_run(const System& s, const Scene& sc, const RunContext& ctx, std
                    {"thermo_bytes", std::to_string(bytes)},
                    {"scene_source", sc.source}};
   if (!ctx.from.empty()) info.protocol["from"] = ctx.from;
+  info.protocol["start_step"] = std::to_string(ctx.start);
   WriteOptions wo;
   wo.compress = sc.output.checkpoint_compress;
   write_checkpoint(s, run_checkpoint_path(ctx.dir), info, wo);
@@ -166,6 +190,7 @@ int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
   DumpSeries dumps = dump_series(scene, ctx);
   dumps.maybe_write(s);  // the first frame of a fresh run (a resume has it)
   while (s.step < ctx.target) {
+    for (const auto& [w, p] : ctx.programs) s.walls[w].velocity = p->velocity(s.step - ctx.start, s.settings.dt);
     s.advance();
     if (dumps.enabled() && s.step % out.dump_every == 0) {
       const auto t_io = std::chrono::steady_clock::now();
@@ -287,8 +312,13 @@ int run_scene(Scene& scene, const RunOptions& opt) {
       console::warn("WARNING: output.liggghts exports the particles of the state, not its contact histories: the "
                     "LIGGGHTS twin of a run from a checkpoint starts with fresh contacts");
   }
-  if (!opt.start || !opt.start->continues()) s.setup();  // else restored as set up
+  if (out.liggghts && !scene.programs.empty())
+    throw Error(scene.source + ": output.liggghts cannot export wall motion programs yet ([[wall.motion]])");
+  if (!opt.start || !opt.start->continues()) s.setup();  // else restored as set up; programmed walls rest at set-up
+  ctx.start = s.step;
   ctx.target = s.step + scene.steps;
+  attach_programs(scene, ctx);
+  for (const WallProgram& p : scene.programs) console::print("wall '{}' moves by its program: {}\n", p.wall, p.describe());
   if (!s.dt_warning().empty()) console::warn(s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
   console::print(
@@ -374,6 +404,8 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
   ctx.scene_text = info.scene_text;
   ctx.parent_hash = info.parent_hash;  // the same run: its origin stays the lineage
   if (from != info.protocol.end()) ctx.from = from->second;
+  ctx.start = info.protocol.count("start_step") ? protocol_int(info, "start_step", path) : 0;
+  attach_programs(scene, ctx);
   ctx.resumed = true;
   console::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
                path, scene.system.step, target, scene.system.particles.size(), info.stage, info.engine_version);

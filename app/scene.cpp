@@ -117,6 +117,41 @@ void generate(Reader& g, System& s, std::int64_t& next_id) {
   g.finish();
 }
 
+// [[wall.motion]]: the segments of a wall's program (engine/wall_program.hpp).
+WallProgram read_program(Reader& w, const std::string& wall) {
+  WallProgram p;
+  p.wall = wall;
+  auto segs = w.tables("motion");
+  if (segs.empty()) w.fail("motion", "must be an array of tables [[wall.motion]] with at least one segment");
+  for (std::size_t k = 0; k < segs.size(); ++k) {
+    Reader& m = segs[k];
+    WallSegment s;
+    const bool constant = m.has("velocity"), sinusoid = m.has("amplitude");
+    if (constant == sinusoid)
+      m.fail(constant ? "amplitude" : "velocity",
+             "a segment gives either 'velocity' (constant) or 'amplitude' and 'period' (a sinusoid)");
+    if (constant) {
+      s.velocity = m.vec3("velocity");
+    } else {
+      s.sinusoid = true;
+      s.amplitude = m.vec3("amplitude");
+      s.period = m.positive("period");
+      s.phase = m.number("phase", 0.0);
+    }
+    if (m.has("steps") && m.has("duration")) m.fail("duration", "cannot be combined with 'steps'");
+    if (m.has("steps")) {
+      s.steps = m.integer("steps");
+      if (s.steps < 1) m.fail("steps", "must be >= 1");
+    }
+    if (m.has("duration")) s.duration = m.positive("duration");
+    if (s.steps < 0 && s.duration < 0 && k + 1 < segs.size())
+      m.fail("steps", "is missing: only the last segment may be open-ended (give 'steps' or 'duration')");
+    m.finish();
+    p.segments.push_back(s);
+  }
+  return p;
+}
+
 }  // namespace
 
 std::size_t glue_layer(System& s, std::size_t w, double thickness) {
@@ -275,6 +310,11 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
     for (std::size_t k = 0; base && k < base->walls.size(); ++k)
       if (base->walls[k].name == wl.name) same = &base->walls[k];
     wl.position = same ? w.number("position", same->position) : w.number("position");
+    if (w.has("motion")) {
+      if (w.has("velocity"))
+        w.fail("motion", "cannot be combined with 'velocity' (the program's first segment gives the velocity)");
+      sc.programs.push_back(read_program(w, wl.name));
+    }
     wl.velocity = w.vec3("velocity", Vec3{});
     wl.type = same && !w.has("material") ? same->type : material_of(w, "material", s.materials());
     if (s.domain.periodic[static_cast<std::size_t>(wl.axis)])

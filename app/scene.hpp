@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/system.hpp"
+#include "engine/wall_program.hpp"
 
 namespace qs {
 
@@ -47,6 +48,9 @@ struct Scene {
     bool domain = false, materials = false, contact = false, walls = false;
   } given;
   std::vector<GluedLayer> glued_layers;  // read on a base state: applied once it is loaded
+  // [[wall.motion]] programs, by wall name: the run sets those walls' velocities
+  // before every step; they are at rest at set-up.
+  std::vector<WallProgram> programs;
 };
 
 // Reads and validates a scene file; throws qs::Error with file:line and key path.

@@ -9,6 +9,7 @@ add_executable(qs_tests
   test_simd_kernels.cpp
   test_checkpoint.cpp
   test_from_checkpoint.cpp
+  test_wall_program.cpp
 )
 target_link_libraries(qs_tests PRIVATE quicksand_app GTest::gtest GTest::gtest_main ${HDF5_LIBRARIES})
 target_include_directories(qs_tests SYSTEM PRIVATE ${HDF5_INCLUDE_DIRS})  # the checkpoint tests forge files
@@ -42,6 +43,10 @@ set_tests_properties(live_log PROPERTIES LABELS "protocols" TIMEOUT 900)
 add_test(NAME from_checkpoint COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_from_checkpoint.sh $<TARGET_FILE:quicksand>
   ${PROJECT_SOURCE_DIR})
 set_tests_properties(from_checkpoint PROPERTIES LABELS "protocols" TIMEOUT 600)
+# Wall motion programs: positions, set-up at rest, resume, from a checkpoint, refusals.
+add_test(NAME wall_program COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_wall_program.sh $<TARGET_FILE:quicksand>
+  ${PROJECT_SOURCE_DIR})
+set_tests_properties(wall_program PROPERTIES LABELS "protocols" TIMEOUT 600)
 
 # Bitwise determinism across thread counts and kernel flavours.
 add_executable(qs_determinism test_determinism.cpp)
