@@ -7,6 +7,7 @@
 #include <fmt/os.h>
 #include <charconv>
 #include <cmath>
+#include <numbers>
 #include <fstream>
 #include <sstream>
 
@@ -19,6 +20,69 @@ namespace qs {
 
 namespace fs = std::filesystem;
 
+namespace {
+
+const WallProgram* program_of(const LiggghtsExport& opt, const Wall& w) {
+  for (const WallProgram& p : opt.programs)
+    if (p.wall == w.name) return &p;
+  return nullptr;
+}
+
+// The equal-style expression of component a of a program's velocity as a function of
+// LIGGGHTS' `step`: the step from n to n + 1 of the program is LIGGGHTS step n + 1 (its
+// counter is advanced before fix move/mesh moves the mesh). The same arithmetic as
+// WallProgram::velocity, in the same order.
+std::string velocity_expression(const WallProgram& p, int a, double dt) {
+  const auto len = p.lengths(dt);
+  std::string e;
+  std::int64_t start = 0;
+  for (std::size_t k = 0; k < p.segments.size(); ++k) {
+    const WallSegment& g = p.segments[k];
+    std::string window = fmt::format("(step>{})", start);
+    if (len[k] >= 0) window += fmt::format("*(step<={})", start + len[k]);
+    std::string v;
+    if (!g.sinusoid) {
+      if (g.velocity[a] != 0.0) v = fmt::format("{:.17g}", g.velocity[a]);
+    } else if (g.amplitude[a] != 0.0) {
+      const double w = 2.0 * std::numbers::pi / g.period;
+      v = fmt::format("{0:.17g}*(sin({1:.17g}*(step-{2})*{3:.17g}+{4:.17g})-sin({1:.17g}*(step-{5})*{3:.17g}+{4:.17g}))/"
+                      "{3:.17g}",
+                      g.amplitude[a], w, start, dt, g.phase, start + 1);
+    }
+    if (!v.empty()) e += (e.empty() ? "" : "+") + window + "*(" + v + ")";
+    if (len[k] < 0) break;
+    start += len[k];
+  }
+  return e.empty() ? "0" : e;
+}
+
+// One quad (two triangles) over the box across the wall's axis, at its position.
+void write_wall_stl(const System& s, const Wall& w, const std::string& path) {
+  const int a = w.axis, b = (a + 1) % 3, c = (a + 2) % 3;
+  auto vertex = [&](double u, double v) {
+    double x[3];
+    x[a] = w.position;
+    x[b] = u;
+    x[c] = v;
+    return fmt::format("      vertex {:.17g} {:.17g} {:.17g}\n", x[0], x[1], x[2]);
+  };
+  const double b0 = s.domain.lo[b], b1 = s.domain.hi[b], c0 = s.domain.lo[c], c1 = s.domain.hi[c];
+  auto out = fmt::output_file(path);
+  out.print("solid {}\n", w.name);
+  const double n = w.normal_sign();
+  const double corners[2][3][2] = {{{b0, c0}, {b1, c0}, {b1, c1}}, {{b0, c0}, {b1, c1}, {b0, c1}}};
+  for (const auto& tri : corners) {
+    double nx[3] = {0, 0, 0};
+    nx[a] = n;
+    out.print("  facet normal {} {} {}\n    outer loop\n", nx[0], nx[1], nx[2]);
+    for (const auto& q : tri) out.print("{}", vertex(q[0], q[1]));
+    out.print("    endloop\n  endfacet\n");
+  }
+  out.print("endsolid {}\n", w.name);
+}
+
+}  // namespace
+
 void write_liggghts(const System& s, const std::string& dir, const LiggghtsExport& opt) {
   fs::create_directories(dir);
   const Particles& p = s.particles;
@@ -27,9 +91,13 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
       throw Error("LIGGGHTS export: particle id " + std::to_string(p.id[i]) +
                   " is glued or frozen; the bridge does not export glued particles yet");
   for (const auto& w : s.walls)
-    if (w.velocity[w.axis] != 0.0)
+    if (w.velocity[w.axis] != 0.0 && !program_of(opt, w))
       throw Error("LIGGGHTS export: wall '" + w.name +
-                  "' moves along its normal; LIGGGHTS primitive walls cannot move (only 'shear')");
+                  "' moves along its normal; LIGGGHTS primitive walls cannot move (only 'shear'): give it a motion "
+                  "program ([[wall.motion]]) to export it as a moving mesh");
+  for (const WallProgram& prog : opt.programs)
+    if (std::none_of(s.walls.begin(), s.walls.end(), [&](const Wall& w) { return w.name == prog.wall; }))
+      throw Error("LIGGGHTS export: a motion program names no wall: '" + prog.wall + "'");
   const int nt = s.materials().ntypes();
   const char* ax = "xyz";
 
@@ -99,6 +167,17 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
   out.print("timestep {:.17g}\n", st.dt);
   for (std::size_t w = 0; w < s.walls.size(); ++w) {
     const Wall& wl = s.walls[w];
+    if (const WallProgram* prog = program_of(opt, wl)) {
+      // A moving mesh: at rest at set-up, then the program's velocity from step 1 on.
+      const std::string stl = "wall_" + wl.name + ".stl";
+      write_wall_stl(s, wl, (fs::path(dir) / stl).string());
+      for (int a = 0; a < 3; ++a)
+        out.print("variable wall{}_v{} equal \"{}\"\n", w, ax[a], velocity_expression(*prog, a, st.dt));
+      out.print("fix mesh{0} all mesh/surface file {1} type {2}\n", w, stl, wl.type + 1);
+      out.print("fix wall{0} all wall/gran {1} mesh n_meshes 1 meshes mesh{0}\n", w, model);
+      out.print("fix move{0} all move/mesh mesh mesh{0} linear/variable v_wall{0}_vx v_wall{0}_vy v_wall{0}_vz\n", w);
+      continue;
+    }
     std::string shear;
     for (int a = 0; a < 3; ++a) {
       if (a == wl.axis || wl.velocity[a] == 0.0) continue;

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "engine/system.hpp"
+#include "engine/wall_program.hpp"
 
 namespace qs {
 
@@ -21,10 +22,15 @@ struct LiggghtsExport {
   std::string input_file = "in.lmp";
   std::string dump_file = "dump.liggghts";
   std::string processors = "1 1 1";  // "* * *" lets mpirun -np K decompose the box
+  // Walls with a motion program become mesh walls (dir/<wall>.stl, one quad over the
+  // box) moved by `fix move/mesh linear/variable` with equal-style velocity variables
+  // of the step: LIGGGHTS' step 0 is the program's start.
+  std::vector<WallProgram> programs;
 };
 
-// Writes dir/data_file and dir/input_file. Throws qs::Error for what LIGGGHTS'
-// primitive walls cannot express (a wall moving along its normal, glued particles).
+// Writes dir/data_file and dir/input_file (and the mesh files of programmed walls).
+// Throws qs::Error for what LIGGGHTS' primitive walls cannot express (a wall without
+// a program moving along its normal) and for glued particles.
 void write_liggghts(const System& s, const std::string& dir, const LiggghtsExport& opt);
 
 // Reads particles (id, type, diameter, density, position; velocities and angular

@@ -312,8 +312,6 @@ int run_scene(Scene& scene, const RunOptions& opt) {
       console::warn("WARNING: output.liggghts exports the particles of the state, not its contact histories: the "
                     "LIGGGHTS twin of a run from a checkpoint starts with fresh contacts");
   }
-  if (out.liggghts && !scene.programs.empty())
-    throw Error(scene.source + ": output.liggghts cannot export wall motion programs yet ([[wall.motion]])");
   if (!opt.start || !opt.start->continues()) s.setup();  // else restored as set up; programmed walls rest at set-up
   ctx.start = s.step;
   ctx.target = s.step + scene.steps;
@@ -332,6 +330,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
     le.steps = scene.steps;
     le.thermo_every = out.thermo_every > 0 ? out.thermo_every : std::max<std::int64_t>(1, scene.steps);
     le.dump_every = out.liggghts_dump_every > 0 ? out.liggghts_dump_every : le.thermo_every;
+    le.programs = scene.programs;
     write_liggghts(s, (fs::path(out.directory) / "liggghts").string(), le);
   }
 

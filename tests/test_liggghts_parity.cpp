@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include "app/liggghts_bridge.hpp"
+#include "engine/wall_program.hpp"
 #include "engine/system.hpp"
 #include "scenes.hpp"
 
@@ -233,6 +234,111 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   }
   std::printf("over %lld steps: max relative stress deviation %.3e, kinetic energy %.3e\n",
               static_cast<long long>(nsteps), smax, kmax);
+  EXPECT_LT(smax, 1e-6);
+  EXPECT_LT(kmax, 1e-6);
+  fs::remove_all(dir);
+}
+
+// A wall motion program against LIGGGHTS' moving mesh: the upper wall of the dense
+// box moves down, follows half a sinusoid and stops; LIGGGHTS gets it as a mesh moved
+// by `fix move/mesh linear/variable` (the bridge's export), at rest at set-up as ours.
+// The same bounds as above: forces after step 1, 1e-10; stress and kinetic energy every
+// 100 steps over 2000 steps, 1e-6.
+TEST(LiggghtsWallProgram, MovingWallMatchesMoveMesh) {
+  if (!qs::liggghts_available()) GTEST_SKIP() << "liggghts not on PATH: run scripts/install-deps.sh";
+  const qs::System dense = make_dense_state(qs::RollingModel::Epsd3);
+  const fs::path dir = fs::temp_directory_path() / ("qs_parity_program_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  qs::WallProgram prog;
+  prog.wall = dense.walls[1].name;
+  qs::WallSegment down, wave, rest;
+  down.velocity = {0, 0, -0.02};
+  down.steps = 800;
+  wave.sinusoid = true;
+  wave.amplitude = {0, 0, 5e-6};
+  wave.period = 4e-4;
+  wave.duration = 4e-4;
+  prog.segments = {down, wave};  // then at rest
+  auto state = [&] {
+    qs::System s = fresh_copy(dense);
+    for (auto& w : s.walls) w.velocity = {};  // a programmed wall rests at set-up
+    return s;
+  };
+  const std::int64_t nsteps = 2000, every = 100;
+  {
+    const qs::System s = state();
+    qs::LiggghtsExport a;
+    a.steps = 1;
+    a.thermo_every = 1;
+    a.dump_every = 1;
+    a.input_file = "in.step1";
+    a.dump_file = "dump.step1";
+    a.programs = {prog};
+    qs::write_liggghts(s, dir.string(), a);
+    qs::LiggghtsExport b = a;
+    b.steps = nsteps;
+    b.thermo_every = every;
+    b.dump_every = 0;
+    b.input_file = "in.run";
+    qs::write_liggghts(s, dir.string(), b);
+  }
+  ASSERT_EQ(qs::run_liggghts(dir.string(), "in.step1", "log.step1"), 0) << "see " << dir / "screen.txt";
+  ASSERT_EQ(qs::run_liggghts(dir.string(), "in.run", "log.run"), 0) << "see " << dir / "screen.txt";
+  const auto frames = qs::read_liggghts_dump((dir / "dump.step1").string());
+  ASSERT_EQ(frames.size(), 2u);
+  const auto& f1 = frames[1];
+  const auto thermo = qs::read_liggghts_thermo((dir / "log.run").string());
+  ASSERT_EQ(thermo.at("Step").size(), static_cast<std::size_t>(nsteps / every + 1));
+
+  qs::System s = state();
+  s.setup();
+  const double dt = s.settings.dt, z0 = s.walls[1].position;
+  auto step = [&] {
+    s.walls[1].velocity = prog.velocity(s.step, dt);
+    s.advance();
+  };
+  step();
+  const std::size_t n = s.particles.size();
+  ASSERT_EQ(f1.size(), n);
+  std::size_t lid_contacts = 0;
+  for (std::size_t k = 0; k < s.wall_contacts.size(); ++k) lid_contacts += s.wall_contacts.touching[k] && s.wall_contacts.wall[k] == 1;
+  EXPECT_GT(lid_contacts, 10u) << "the moving wall must touch the packing";
+  const auto idx = s.particles.index_of_ids();
+  double frms = 0;
+  for (std::size_t r = 0; r < n; ++r)
+    for (const char* c : {"fx", "fy", "fz"}) frms += f1.col.at(c)[r] * f1.col.at(c)[r];
+  frms = std::sqrt(frms / static_cast<double>(n));
+  double fmax = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    const auto i = static_cast<std::size_t>(idx[static_cast<std::size_t>(f1.col.at("id")[r])]);
+    double df = 0, fl = 0;
+    const char* fc[3] = {"fx", "fy", "fz"};
+    for (int a = 0; a < 3; ++a) {
+      const double fa = f1.col.at(fc[a])[r];
+      df += std::pow(s.particles.force[a][i] - fa, 2);
+      fl += fa * fa;
+    }
+    fmax = std::max(fmax, std::sqrt(df) / std::max(std::sqrt(fl), 1e-6 * frms));
+  }
+  const char* pv[6] = {"pv[1]", "pv[2]", "pv[3]", "pv[4]", "pv[5]", "pv[6]"};
+  const int comp[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+  double smax = 0, kmax = 0;
+  std::size_t row = 1;
+  while (s.step < nsteps) {
+    step();
+    if (s.step % every) continue;
+    const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
+    const double p = std::abs(thermo.at(pv[0])[row] + thermo.at(pv[1])[row] + thermo.at(pv[2])[row]) / 3;
+    for (int c = 0; c < 6; ++c) smax = std::max(smax, rel(sig[comp[c][0]][comp[c][1]], thermo.at(pv[c])[row], p));
+    const double ke = thermo.at("KinEng")[row];
+    kmax = std::max(kmax, rel(s.kinetic_energy(), ke, ke));
+    ++row;
+  }
+  std::printf("moving wall: %zu contacts on it at step 1, moved %.3e m; step-1 force deviation %.3e; over %lld steps "
+              "stress %.3e, kinetic energy %.3e\n",
+              lid_contacts, z0 - s.walls[1].position, fmax, static_cast<long long>(nsteps), smax, kmax);
+  EXPECT_NEAR(z0 - s.walls[1].position, 0.02 * 800 * dt, 1e-14);  // the sinusoid returns: net 8 um down (rounding of 1600 moves)
+  EXPECT_LT(fmax, 1e-10);
   EXPECT_LT(smax, 1e-6);
   EXPECT_LT(kmax, 1e-6);
   fs::remove_all(dir);

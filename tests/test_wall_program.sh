@@ -3,7 +3,8 @@
 # the program puts it at every thermo row; the set-up pass sees a programmed wall at
 # rest (its step-0 forces equal a static wall's, unlike a constant `velocity`'s); a
 # run stopped by SIGTERM resumes to the same bits; a run from a checkpoint counts the
-# program from its first step; too fast a program and a LIGGGHTS export are refused.
+# program from its first step; too fast a program is refused; --liggghts exports a
+# programmed wall as a moving mesh.
 # Usage: test_wall_program.sh QUICKSAND_BINARY SOURCE_DIR
 set -u
 source "$(dirname "$0")/lib.sh"
@@ -115,6 +116,17 @@ got=$(col onbase/thermo.csv lid_pos 4000)
 # Refusals.
 scene fast.toml $'[[wall.motion]]\nvelocity = [0, 0, -60]\nsteps = 10'
 expect too-fast nonzero "wall 'lid': its motion program reaches 60 m/s along its normal, above the limit" -- "$qs" run fast.toml
-expect no-liggghts nonzero "cannot export wall motion programs" -- "$qs" run prog.toml --liggghts --out never
-[ ! -e never/thermo.csv ] && ok "a refused run writes no results" || bad "a refused run wrote thermo.csv"
+[ ! -e fast/thermo.csv ] && ok "a refused run writes no results" || bad "a refused run wrote thermo.csv"
+
+# The LIGGGHTS twin: the programmed lid is a mesh moved by fix move/mesh (its parity with
+# LIGGGHTS is tests/test_liggghts_parity.cpp, LiggghtsWallProgram).
+"$qs" run prog.toml --liggghts --out twin -t 1 -q
+grep -q "^fix move1 all move/mesh mesh mesh1 linear/variable v_wall1_vx v_wall1_vy v_wall1_vz" twin/liggghts/in.lmp &&
+  grep -q '^variable wall1_vz equal "(step>0)\*(step<=1500)\*(-0.01)"' twin/liggghts/in.lmp &&
+  grep -q "^fix wall0 all wall/gran .* primitive type 1 zplane 0" twin/liggghts/in.lmp &&
+  ok "--liggghts: the programmed lid is a moving mesh, the floor a primitive wall" ||
+  bad "--liggghts export: $(grep -E 'wall|mesh' twin/liggghts/in.lmp)"
+[ "$(grep -c vertex twin/liggghts/wall_lid.stl)" = 6 ] && ok "--liggghts: wall_lid.stl is one quad" || bad "wall_lid.stl: $(cat twin/liggghts/wall_lid.stl)"
+scene moving.toml "velocity = [0, 0, -0.01]"
+expect no-primitive-motion nonzero "give it a motion program" -- "$qs" run moving.toml --liggghts --out never
 finish
