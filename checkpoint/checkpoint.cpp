@@ -204,6 +204,16 @@ void write_attr(const Loc& loc, const std::string& name, const std::string& s) {
   write_attr_raw(loc, name, t.get(), t.get(), s.c_str(), 0);
 }
 
+// The SI unit of each numeric dataset of a group, as its string attribute "units" ("1":
+// a count, an index, a flag or a dimensionless number). Text datasets have none.
+void set_units(const Loc& loc, std::initializer_list<std::pair<const char*, const char*>> units) {
+  for (const auto& [name, u] : units) {
+    Handle ds(H5Dopen2(loc.id, name, H5P_DEFAULT), H5Dclose);
+    if (!ds.valid()) loc.fail("missing dataset " + loc.child(name));
+    write_attr(Loc{ds.get(), loc.child(name), loc.file, loc.opt}, "units", std::string(u));
+  }
+}
+
 const char* kernel_name(KernelFlavour k) { return k == KernelFlavour::Scalar ? "scalar" : "simd"; }
 
 void hook(const std::string& stage) {
@@ -239,6 +249,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     std::array<std::uint8_t, 3> per{};
     for (int a = 0; a < 3; ++a) per[a] = sys.domain.periodic[a] ? 1 : 0;
     write_fixed(g.loc, "periodic", per);
+    set_units(g.loc, {{"lo", "m"}, {"hi", "m"}, {"periodic", "1"}});
   }
   hook("/domain");
   {
@@ -297,6 +308,13 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     mat("friction", mu);
     mat("rolling_friction", mur);
     mat("rolling_damping", etar);
+    set_units(g.loc, {{"density", "kg/m^3"},
+                      {"youngs_modulus", "Pa"},
+                      {"poisson_ratio", "1"},
+                      {"restitution", "1"},
+                      {"friction", "1"},
+                      {"rolling_friction", "1"},
+                      {"rolling_damping", "1"}});
   }
   hook("/materials");
   {
@@ -324,6 +342,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write1(g.loc, "type", type);
     write_strings(g.loc, "name", names);
     write3(g.loc, "force", force);
+    set_units(g.loc, {{"axis", "1"}, {"upper", "1"}, {"position", "m"}, {"velocity", "m/s"}, {"type", "1"}, {"force", "N"}});
   }
   hook("/walls");
   {
@@ -339,6 +358,16 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write3(g.loc, "omega", p.omega);
     write3(g.loc, "force", p.force);
     write3(g.loc, "torque", p.torque);
+    set_units(g.loc, {{"id", "1"},
+                      {"type", "1"},
+                      {"radius", "m"},
+                      {"mass", "kg"},
+                      {"glue", "1"},
+                      {"x", "m"},
+                      {"v", "m/s"},
+                      {"omega", "rad/s"},
+                      {"force", "N"},
+                      {"torque", "N m"}});
   }
   hook("/particles");
   {
@@ -348,6 +377,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     std::vector<std::uint32_t> vertices(sys.particles.size());
     for (std::size_t k = 0; k < vertices.size(); ++k) vertices[k] = static_cast<std::uint32_t>(k);
     write1(g.loc, "vertices", vertices);
+    set_units(g.loc, {{"vertices", "1"}});
   }
   {
     Group c(root, "contacts");
@@ -375,6 +405,18 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
       write3(g.loc, "force_j", fj);
       write3(g.loc, "torque_j", tj);
       write1(g.loc, "touching", pl.touching);
+      // shear: the tangential spring's displacement; roll: the rolling torque history M_h.
+      set_units(g.loc, {{"i", "1"},
+                        {"j", "1"},
+                        {"image", "1"},
+                        {"shear", "m"},
+                        {"roll", "N m"},
+                        {"force", "N"},
+                        {"torque_i", "N m"},
+                        {"jslot", "1"},
+                        {"force_j", "N"},
+                        {"torque_j", "N m"},
+                        {"touching", "1"}});
     }
     {
       Group g(c.loc, "walls");
@@ -386,6 +428,13 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
       write3(g.loc, "force", wl.force);
       write3(g.loc, "torque", wl.torque);
       write1(g.loc, "touching", wl.touching);
+      set_units(g.loc, {{"wall", "1"},
+                        {"i", "1"},
+                        {"shear", "m"},
+                        {"roll", "N m"},
+                        {"force", "N"},
+                        {"torque", "N m"},
+                        {"touching", "1"}});
     }
   }
   hook("/contacts");
@@ -394,6 +443,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     const System::RestartState st = sys.restart_state();
     write3(g.loc, "x_at_build", st.x_at_build);
     write1(g.loc, "wall_at_build", st.wall_at_build);
+    set_units(g.loc, {{"x_at_build", "m"}, {"wall_at_build", "m"}});
     write_attr(g.loc, "periodic_change", st.periodic_change);
     write_attr(g.loc, "time_origin", st.time_origin);
     write_attr(g.loc, "step_origin", st.step_origin);

@@ -78,6 +78,7 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
     g.write("id", p.id);
     g.write("type", std::vector<std::int64_t>(p.type.begin(), p.type.end()));
     g.write("glue", p.glue);
+    for (const char* k : {"id", "type", "glue"}) g.units(k, "1");
     g.write("radius", p.radius, {n});
     g.units("radius", "m");
     const std::pair<const char*, const std::array<std::vector<double>, 3>*> vec[] = {
@@ -88,6 +89,7 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
       g.units(vec[k].first, units[k]);
     }
     g.write("vertices", iota64(n));
+    g.units("vertices", "1");
 
     // Walls: a quadrilateral across the box in each wall's plane.
     const h5::Node w = root.create_group("walls");
@@ -112,6 +114,7 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
     w.write("corners", corners, {4 * nw, 3});
     w.units("corners", "m");
     w.write("connectivity", iota64(4 * nw));
+    w.units("connectivity", "1");
     w.write("force", force, {nw, 3});
     w.units("force", "N");
     w.write("position", position, {nw});
@@ -125,9 +128,11 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
     cell.write("corners", cc, {8, 3});
     cell.units("corners", "m");
     cell.write("edges", edges);
+    cell.units("edges", "1");
     std::vector<std::int64_t> periodic;
     for (bool b : s.domain.periodic) periodic.push_back(b ? 1 : 0);
     cell.write("periodic", periodic);
+    cell.units("periodic", "1");
 
     n_contacts = 0;
     if (!with_contacts) return;
@@ -157,9 +162,12 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
                                       "forces on i, normal along the branch"));
     c.write("id_i", id_i);
     c.write("id_j", id_j);
+    c.units("id_i", "1");
+    c.units("id_j", "1");
     c.write("points", points, {2 * m, 3});
     c.units("points", "m");
     c.write("edges", iota64(2 * m));
+    c.units("edges", "1");
     c.write("branch", branch, {m, 3});
     c.units("branch", "m");
     c.write("normal_force", fn, {m, 3});

@@ -43,10 +43,11 @@ void write_series(const std::string& path, const ShearSeries& s) {
     sig.reserve(9 * s.size());
     for (const auto& row : s.sigma) sig.insert(sig.end(), row.begin(), row.end());
     g.write("sigma", sig, {n, 3, 3});
-    const std::pair<const char*, const char*> units[] = {{"time", "s"}, {"gamma", "1"},  {"tau", "Pa"},
-                                                         {"p", "Pa"},   {"q", "Pa"},     {"r_u", "1"},
-                                                         {"cycle", "cycles"}, {"z_m", "1"}, {"sigma", "Pa"}};
+    const std::pair<const char*, const char*> units[] = {
+        {"step", "1"}, {"time", "s"},  {"gamma", "1"},  {"tau", "Pa"}, {"p", "Pa"},          {"q", "Pa"},
+        {"r_u", "1"},  {"cycle", "cycles"}, {"z_m", "1"}, {"sigma", "Pa"}, {"direction", "1"}};
     for (const auto& [name, u] : units) g.units(name, u);
+    if (!s.quarters.empty()) g.units("quarters", "1");
     g.attr("sigma_columns", std::string("s_xx s_xy s_xz s_yx s_yy s_yz s_zx s_zy s_zz (series.csv)"));
   });
 }
@@ -156,6 +157,10 @@ void write_sample_summary(const std::string& path, const SampleSummary& s) {
     r.attr("d_r_core", s.d_r_core);
     r.attr("z_m_core", s.z_m_core);
     r.attr("a_c_core", s.a_c_core);
+    // The measures are attributes (no datasets): their units in one attribute.
+    r.attr("units", std::string("time: s; volume, solid_volume: m^3; p, q, tau, sigma: Pa; core_margin: m; "
+                                "step and counts: 1; e, d_r, e_max, e_min, z, z_m, a_c, fabric and the core "
+                                "measures: 1"));
   });
 }
 

@@ -53,6 +53,22 @@ for step in (4000, 10000):
     assert np.abs((ft * n).sum(axis=1)).max() <= 1e-9 * np.abs(fn).max()
     print("ok   frame a/%d: %d contacts, overlaps > 0, normal force along the branch" % (step, m))
 PY
+# Self-describing files: every numeric dataset of a checkpoint and of a frame has its units.
+/usr/bin/python3 - a/checkpoint.h5 a/dump/frame_000000004000.h5 <<'PY' && ok "every numeric dataset of checkpoint.h5 and the frames carries units" || bad "datasets without units"
+import sys, h5py
+missing, seen = [], 0
+def visit(name, obj):
+    global seen
+    if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "iufb":
+        seen += 1
+        if "units" not in obj.attrs: missing.append(name)
+for path in sys.argv[1:]:
+    h5py.File(path, "r").visititems(visit)
+assert seen > 40 and not missing, (seen, missing)
+f = h5py.File(sys.argv[1], "r")
+u = lambda n: f[n].attrs["units"].decode() if isinstance(f[n].attrs["units"], bytes) else f[n].attrs["units"]
+assert (u("particles/omega"), u("contacts/pairs/shear"), u("materials/youngs_modulus")) == ("rad/s", "m", "Pa")
+PY
 # SIGTERM mid-run, resume: the same frames (files compared byte for byte).
 "$qs" run dump.toml --out b --steps 10000 -t 2 --progress-every 0.1 > b.out 2>&1 &
 pid=$!
