@@ -109,9 +109,18 @@ void apply_preset(Reader& r, CaseConfig& c) {
 
 }  // namespace
 
+// A case file has one of the protocol tables (both kinds have [run] and [output]).
 static bool is_case_text(const toml::value& root) {
-  if (!root.is_table() || root.contains("run")) return false;
+  if (!root.is_table()) return false;
   for (const char* t : {"case", "sample", "preparation", "shear", "engine"})
+    if (root.contains(t)) return true;
+  return false;
+}
+
+// A scene file has one of the tables only scenes have.
+static bool is_scene_text(const toml::value& root) {
+  if (!root.is_table() || is_case_text(root)) return false;
+  for (const char* t : {"domain", "particle", "generate", "wall", "contact", "glued_layer"})  // not [material]: cases have one
     if (root.contains(t)) return true;
   return false;
 }
@@ -122,9 +131,9 @@ bool is_case_file(const std::string& path) {
 
 CaseConfig parse_case(const std::string& text, const std::string& name) {
   const toml::value root = cfg::parse_toml(text, name);
-  if (root.is_table() && root.contains("run"))
+  if (is_scene_text(root))
     throw Error(name +
-                ": this is a scene file (it has a [run] table): `quicksand run` runs it and `quicksand check` "
+                ": this is a scene file (it has scene tables such as [domain] and no [case]): `quicksand run` runs it and `quicksand check` "
                 "validates it; prepare, shear, sweep and campaign take a case file ([case], [sample], "
                 "[preparation], [shear]; docs/user-guide.md)");
   CaseConfig c;
@@ -192,7 +201,14 @@ CaseConfig parse_case(const std::string& text, const std::string& name) {
     s.seed = static_cast<std::uint64_t>(seed);
     r->finish();
   }
-  if (auto r = top.table("engine")) {
+  // [run]: the engine's settings, named as in scene files; [engine] is its old name.
+  const char* engine_table = "run";
+  if (top.has("engine")) {
+    if (top.has("run")) throw Error(name + ": [engine] is the old name of [run]: give one of them");
+    engine_table = "engine";
+    c.deprecations.push_back(name + ": [engine] is deprecated; call the table [run] (the name scene files use)");
+  }
+  if (auto r = top.table(engine_table)) {
     auto& e = c.engine;
     e.dt = r->positive("dt", e.dt);
     e.skin = r->nonnegative("skin", e.skin);

@@ -16,7 +16,7 @@ void add_progress_options(CLI::App* cmd);
 
 // Case keys a shear test may change from those its prepared sample was made with (the
 // preparation does not read them).
-inline const std::vector<std::string> kShearOverrides = {"shear", "output", "engine.threads"};
+inline const std::vector<std::string> kShearOverrides = {"shear", "output", "run.threads"};
 
 // `quicksand check` of a case file: `prepare --dry-run` (validate, build the initial
 // sample, check the time step, list the stages).

@@ -197,15 +197,14 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
 
   // [run]
   {
-    auto r = top.table("run");
-    if (!r) {
+    if (root.is_table())
       for (const char* t : {"case", "sample", "preparation", "shear", "engine"})
         if (root.contains(t))
           throw Error(name + ": this is a case file (it has [" + t +
-                      "] and no [run]): `quicksand prepare` runs it and `quicksand check` validates it; `run` "
-                      "takes a scene file (docs/scene-format.md)");
-      throw Error(name + ": missing table [run] (dt and steps are required)");
-    }
+                      "]): `quicksand prepare` runs it and `quicksand check` validates it; `run` takes a scene file "
+                      "(docs/scene-format.md)");
+    auto r = top.table("run");
+    if (!r) throw Error(name + ": missing table [run] (dt and steps are required)");
     Settings& st = s.settings;
     st.dt = r->positive("dt");
     sc.steps = r->integer("steps");

@@ -192,10 +192,33 @@ std::string scene_hash(const std::string& toml_text) {
   return buf;
 }
 
+namespace {
+
+// Old names of keys, compared as their new ones: a case file renamed to the current
+// vocabulary is the same case as the one a checkpoint stores.
+constexpr std::pair<const char*, const char*> kAliases[] = {{"engine", "run"},
+                                                            {"output.checkpoint_interval", "output.checkpoint_every"}};
+
+Flat canonical(const Flat& f) {
+  Flat out;
+  for (const auto& [k, v] : f) {
+    std::string key = k;
+    for (const auto& [old_name, new_name] : kAliases) {
+      const std::size_t n = std::char_traits<char>::length(old_name);
+      if (key.compare(0, n, old_name) == 0 && (key.size() == n || key[n] == '.' || key[n] == '['))
+        key = new_name + key.substr(n);
+    }
+    out[key] = v;
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<std::string> config_differences(const std::string& stored_toml, const std::string& requested_toml,
                                             const std::vector<std::string>& allowed_overrides) {
-  const Flat a = flat_of(stored_toml, "stored configuration");
-  const Flat b = flat_of(requested_toml, "requested configuration");
+  const Flat a = canonical(flat_of(stored_toml, "stored configuration"));
+  const Flat b = canonical(flat_of(requested_toml, "requested configuration"));
   std::vector<std::string> out;
   auto ia = a.begin();
   auto ib = b.begin();

@@ -30,8 +30,10 @@ std::string scene_hash(const std::string& toml_text);
 // its key path: "run.dt changed (checkpoint 1e-06, requested 2e-06)",
 // "output.x added (requested 3)", "wall[1].name removed (checkpoint \"lid\")".
 // Paths equal to or below an entry of allowed_overrides ("shear" covers "shear.rate"
-// and "shear[0].x") are not listed. Sorted by path. Throws qs::Error naming which
-// text is not TOML.
+// and "shear[0].x") are not listed. Sorted by path. Old key names compare as their
+// new ones ([engine] as [run], output.checkpoint_interval as output.checkpoint_every),
+// in both texts and in allowed_overrides' terms. Throws qs::Error naming which text
+// is not TOML.
 std::vector<std::string> config_differences(const std::string& stored_toml, const std::string& requested_toml,
                                             const std::vector<std::string>& allowed_overrides = {});
 

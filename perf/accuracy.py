@@ -45,7 +45,7 @@ name = "acc-s{seed}"
 count = {count}
 seed = {seed}
 
-[engine]
+[run]
 dt = {prep_dt}
 dt_fraction = 1.0
 

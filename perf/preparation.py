@@ -38,7 +38,7 @@ from accuracy import analyze, run_preparation, wait_points  # noqa: E402  (one c
 
 
 def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=(), material=()):
-    return {"material": list(material), "engine": [f"dt = {dt:g}", "dt_fraction = 0.5"],
+    return {"material": list(material), "run": [f"dt = {dt:g}", "dt_fraction = 0.5"],
             "preparation": [f"stage1_wall_velocity = {stage1_velocity:g}"] + list(preparation),
             "servo": [f"gain = {gain:g}", f"loaded_gain = {loaded_gain:g}", f"free_rate = {free_rate:g}"] + list(servo)}
 
@@ -75,7 +75,7 @@ name = "{name}"
 count = {count}
 seed = {seed}
 
-[engine]
+[run]
 {engine_lines}
 [preparation]
 protocol = "{protocol}"
@@ -103,7 +103,7 @@ def case_text(variant, case, count, seed, name):
     protocol, mu_1, pkeys = CASES[case]
     lines = lambda k: "".join(x + "\n" for x in v.get(k, []))
     text = TEMPLATE.format(name=name, case=case, count=count, seed=seed, protocol=protocol, mu_1=mu_1,
-                           case_lines=lines("case"), material_lines=lines("material"), engine_lines=lines("engine"),
+                           case_lines=lines("case"), material_lines=lines("material"), engine_lines=lines("run"),
                            preparation_lines=lines("preparation"), servo_lines=lines("servo"))
     if pkeys:  # a protocol subtable goes after [preparation.servo], before [output]
         text = text.replace("[output]", "\n".join(pkeys + v.get("pc", [])) + "\n\n[output]")

@@ -34,7 +34,7 @@ name = "$name"
 [sample]
 count = $count
 seed = $seed
-[engine]
+[run]
 dt = 1e-8
 [preparation]
 mu_1 = 0.2

@@ -34,9 +34,9 @@ expect run-from-prepared 0 "changed: wall\[upper_z\].velocity: \[0, 0, 0\] in th
   bad "run --from prepared.h5: $(ls "$tmp/onprep")"
 # Scene files and case files: each command names the kind it was given.
 expect check-case 0 "valid; dt = .* 4 stages" -- "$qs" check "$tmp/tiny.toml"
-expect prepare-scene nonzero "is a scene file (it has a \[run\] table): .quicksand run. runs it" -- \
+expect prepare-scene nonzero "is a scene file (it has scene tables such as \[domain\] and no \[case\]): .quicksand run. runs it" -- \
   "$qs" prepare "$src/examples/default.toml" --out "$tmp/never"
-expect run-case nonzero "is a case file (it has \[case\] and no \[run\]): .quicksand prepare. runs it" -- \
+expect run-case nonzero "is a case file (it has \[case\]): .quicksand prepare. runs it" -- \
   "$qs" run "$tmp/tiny.toml" --out "$tmp/never"
 [ ! -e "$tmp/never" ] && ok "a refused kind of file creates no folder" || bad "a refused file created $tmp/never"
 # The old name of [output] checkpoint_every still works, with a warning; both at once are refused.
@@ -44,6 +44,11 @@ sed 's/^\[shear\]/[output]\ncheckpoint_interval = 500\n[shear]/' "$tmp/tiny.toml
 expect old-key-warns 0 "WARNING: .*checkpoint_interval is deprecated; call it checkpoint_every" -- "$qs" check "$tmp/old.toml"
 sed 's/^\[shear\]/[output]\ncheckpoint_interval = 500\ncheckpoint_every = 500\n[shear]/' "$tmp/tiny.toml" > "$tmp/both.toml"
 expect both-keys-refused nonzero "checkpoint_interval.*is the old name of checkpoint_every" -- "$qs" check "$tmp/both.toml"
+# [engine], the old name of [run] in case files: a warning, and the same case as with [run].
+grep -q "^\[run\]" "$tmp/tiny.toml" || bad "tiny.toml has no [run] table"
+sed 's/^\[run\]/[engine]/' "$tmp/tiny.toml" > "$tmp/eng.toml"
+expect old-table-warns 0 "WARNING: .*\[engine\] is deprecated; call the table \[run\]" -- "$qs" check "$tmp/eng.toml"
+expect old-table-same-case nonzero "prepared.h5 there comes from this same case" -- "$qs" prepare "$tmp/eng.toml" --out "$tmp/prep"
 expect info-decimal 0 "prep.stage=5, .*status=done" -- "$qs" info "$tmp/prep/prepared.h5"
 expect info-exact 0 "prep.rng=[0-9 ]\{80,\}" -- "$qs" info --exact "$tmp/prep/prepared.h5"
 # Redirected to a file, a run shows its progress while it runs (--progress-every).

@@ -810,6 +810,13 @@ TEST(Checkpoint, SceneHashIgnoresSpellingButNotValues) {
 
 TEST(Checkpoint, ConfigDifferencesListAddedRemovedChanged) {
   EXPECT_TRUE(qs::config_differences(kSceneA, kSceneA2).empty());
+  // Old key names compare as their new ones.
+  EXPECT_TRUE(qs::config_differences("[engine]\ndt = 1e-8\n[output]\ncheckpoint_interval = 5\n",
+                                     "[run]\ndt = 1e-8\n[output]\ncheckpoint_every = 5\n")
+                  .empty());
+  EXPECT_EQ(qs::config_differences("[engine]\ndt = 1e-8\n", "[run]\ndt = 2e-8\n"),
+            std::vector<std::string>{"run.dt changed (checkpoint 1e-08, requested 2e-08)"});
+  EXPECT_TRUE(qs::config_differences("[engine]\nthreads = 1\n", "[run]\nthreads = 2\n", {"run.threads"}).empty());
   // kSceneA with dt and steps changed, a second wall and a [shear] table.
   const std::string req = replaced(replaced(kSceneA, "dt = 1e-6", "dt = 2e-6"), "steps = 1000", "steps = 5000") +
                           "[[wall]]\nname = \"lid\"\nposition = 0.05\n[shear]\nrate = 0.1\n";

@@ -295,7 +295,9 @@ TEST(Protocols, CaseFilesAreValidated) {
   refused("[preparation.servo]\nloaded_gain = -1.0\n", {"'preparation.servo.loaded_gain'"});
   refused("[preparation.servo]\nfree_below = 1.5\n", {"'preparation.servo.free_below'"});
   refused("[preparation]\nmu_r_1 = -0.1\n", {"'preparation.mu_r_1'"});
-  refused("[engine]\ndt = nan\n", {"'engine.dt' must be a finite number"});
+  refused("[run]\ndt = nan\n", {"'run.dt' must be a finite number"});
+  refused("[engine]\ndt = nan\n", {"'engine.dt' must be a finite number"});  // the old name reads the same keys
+  refused("[engine]\ndt = 1e-8\n[run]\ndt = 1e-8\n", {"[engine] is the old name of [run]: give one of them"});
   refused("[sample]\ngradation = \"classes\"\ndiameters = [1e-4, 2e-4]\ncounts = [1e12, 1]\n",
           {"'sample.counts'", "more than 1e8"});
   refused("[sample]\ngradation = \"classes\"\ndiameters = [1e-4, 2e-4]\ncounts = [2.5, 3.9]\n",
@@ -321,9 +323,9 @@ TEST(Protocols, PcInjectsAsOftenInTimeAsThePaperAtAnyTimeStep) {
     return qs::parse_case("[preparation]\nprotocol = \"PC\"\n" + extra, "pc.toml").preparation.pc_n_stage;
   };
   EXPECT_EQ(n_stage(""), 100000);
-  EXPECT_EQ(qs::parse_case("[engine]\ndt = 1e-8\n[preparation]\nprotocol = \"PC\"\n", "pc.toml").preparation.pc_n_stage,
+  EXPECT_EQ(qs::parse_case("[run]\ndt = 1e-8\n[preparation]\nprotocol = \"PC\"\n", "pc.toml").preparation.pc_n_stage,
             20000);
-  EXPECT_EQ(qs::parse_case("[engine]\ndt = 3.2e-8\ndt_fraction = 0.5\n[preparation]\nprotocol = \"PC\"\n", "pc.toml")
+  EXPECT_EQ(qs::parse_case("[run]\ndt = 3.2e-8\ndt_fraction = 0.5\n[preparation]\nprotocol = \"PC\"\n", "pc.toml")
                 .preparation.pc_n_stage,
             6250);
   EXPECT_EQ(n_stage("[preparation.pc]\nn_stage = 3000\n"), 3000);

@@ -98,7 +98,7 @@ count = 64
 seed = 5
 d_min = 0.11e-3
 d_max = 0.3e-3
-[engine]
+[run]
 dt = 1e-8
 [preparation]
 protocol = "PA"
