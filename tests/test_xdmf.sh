@@ -76,7 +76,7 @@ for name, reader in (("default", OpenDataFile(path)), ("XDMFReader", XDMFReader(
 print("ok   ParaView reads " + path)
 PY
 for dir in o oc; do
-  r0=$(h5dump -m %.17g -d /particles/radius -s 0 -c 1 $dir/checkpoint.h5 | sed -n 's/^ *(0): *//p')
+  r0=$(h5dump -m %.17g -d /particles/radius -s 0 -c 1 $dir/checkpoint.h5 | sed -n 's/^ *(0): *//p' | head -1)
   timeout 120 pvpython read.py $dir/checkpoint.xdmf 950 "$r0" 2>&1 | grep -v "^\s*$"
   [ "${PIPESTATUS[0]}" = 0 ] || { echo "FAIL ParaView on $dir/checkpoint.xdmf"; exit 1; }
 done
