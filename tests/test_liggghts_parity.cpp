@@ -13,6 +13,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
+#include <map>
 #include <random>
 #include <string>
 #include <unistd.h>
@@ -98,6 +100,56 @@ qs::System fresh_copy(const qs::System& src) {
 
 double rel(double a, double b, double scale) { return std::abs(a - b) / scale; }
 
+// The largest per-particle deviation of a vector (force or torque: the engine's `ours`,
+// the frame's columns `cols`) relative to the particle's own magnitude, floored at
+// 1e-6 of the frame's RMS so that a particle whose contacts nearly cancel does not
+// divide by ~0.
+double max_relative_deviation(const qs::System& s, const std::array<std::vector<double>, 3>& ours,
+                              const qs::DumpFrame& f, const char* const (&cols)[3]) {
+  const std::size_t n = f.size();
+  const auto idx = s.particles.index_of_ids();
+  double rms = 0;
+  for (std::size_t r = 0; r < n; ++r)
+    for (const char* c : cols) rms += f.col.at(c)[r] * f.col.at(c)[r];
+  rms = std::sqrt(rms / static_cast<double>(n));
+  double worst = 0;
+  for (std::size_t r = 0; r < n; ++r) {
+    const auto i = static_cast<std::size_t>(idx[static_cast<std::size_t>(f.col.at("id")[r])]);
+    double d = 0, l = 0;
+    for (int a = 0; a < 3; ++a) {
+      const double fa = f.col.at(cols[a])[r];
+      d += std::pow(ours[a][i] - fa, 2);
+      l += fa * fa;
+    }
+    worst = std::max(worst, std::sqrt(d) / std::max(std::sqrt(l), 1e-6 * rms));
+  }
+  return worst;
+}
+
+// Advances s with `step` to nsteps and returns the largest relative deviations of the
+// pair stress (box volume, upper triangle as LIGGGHTS' compute pressure; off-diagonal
+// components relative to the mean normal stress p, as they can be near zero) and of
+// the kinetic energy from LIGGGHTS' thermo rows, one every `every` steps from row 1.
+std::pair<double, double> run_against_thermo(qs::System& s, const std::function<void()>& step, std::int64_t nsteps,
+                                             std::int64_t every,
+                                             const std::map<std::string, std::vector<double>>& thermo) {
+  const char* pv[6] = {"pv[1]", "pv[2]", "pv[3]", "pv[4]", "pv[5]", "pv[6]"};
+  const int comp[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
+  double smax = 0, kmax = 0;
+  std::size_t row = 1;
+  while (s.step < nsteps) {
+    step();
+    if (s.step % every) continue;
+    const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
+    const double p = std::abs(thermo.at(pv[0])[row] + thermo.at(pv[1])[row] + thermo.at(pv[2])[row]) / 3;
+    for (int c = 0; c < 6; ++c) smax = std::max(smax, rel(sig[comp[c][0]][comp[c][1]], thermo.at(pv[c])[row], p));
+    const double ke = thermo.at("KinEng")[row];
+    kmax = std::max(kmax, rel(s.kinetic_energy(), ke, ke));
+    ++row;
+  }
+  return {smax, kmax};
+}
+
 class LiggghtsParity : public ::testing::TestWithParam<qs::RollingModel> {};
 
 TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
@@ -179,59 +231,25 @@ TEST_P(LiggghtsParity, DensePolydisperseBoxWithWalls) {
   }
   EXPECT_GT(s.wall_contact_count(), 20u);
 
-  // Per-particle forces and torques after step 1. Relative error per particle,
-  // against the particle's own force, floored at 1e-6 of the RMS force so that a
-  // particle whose contact forces nearly cancel does not divide by ~0.
-  const auto idx = s.particles.index_of_ids();
-  double frms = 0, trms = 0;
-  for (std::size_t r = 0; r < n; ++r) {
-    frms += f1.col.at("fx")[r] * f1.col.at("fx")[r] + f1.col.at("fy")[r] * f1.col.at("fy")[r] +
-            f1.col.at("fz")[r] * f1.col.at("fz")[r];
-    trms += f1.col.at("tqx")[r] * f1.col.at("tqx")[r] + f1.col.at("tqy")[r] * f1.col.at("tqy")[r] +
-            f1.col.at("tqz")[r] * f1.col.at("tqz")[r];
-  }
-  frms = std::sqrt(frms / static_cast<double>(n));
-  trms = std::sqrt(trms / static_cast<double>(n));
-  double fmax = 0, tmax = 0, xmax = 0;
+  // Per-particle forces and torques after step 1, and the largest position difference.
   const char* fc[3] = {"fx", "fy", "fz"};
   const char* tc[3] = {"tqx", "tqy", "tqz"};
   const char* xc[3] = {"x", "y", "z"};
+  const double fmax = max_relative_deviation(s, s.particles.force, f1, fc);
+  const double tmax = max_relative_deviation(s, s.particles.torque, f1, tc);
+  const auto idx = s.particles.index_of_ids();
+  double xmax = 0;
   for (std::size_t r = 0; r < n; ++r) {
     const auto i = static_cast<std::size_t>(idx[static_cast<std::size_t>(f1.col.at("id")[r])]);
-    double df = 0, dt = 0, fl = 0, tl = 0;
-    for (int a = 0; a < 3; ++a) {
-      const double fa = f1.col.at(fc[a])[r], ta = f1.col.at(tc[a])[r];
-      df += std::pow(s.particles.force[a][i] - fa, 2);
-      dt += std::pow(s.particles.torque[a][i] - ta, 2);
-      fl += fa * fa;
-      tl += ta * ta;
-      xmax = std::max(xmax, std::abs(s.particles.x[a][i] - f1.col.at(xc[a])[r]));
-    }
-    fmax = std::max(fmax, std::sqrt(df) / std::max(std::sqrt(fl), 1e-6 * frms));
-    tmax = std::max(tmax, std::sqrt(dt) / std::max(std::sqrt(tl), 1e-6 * trms));
+    for (int a = 0; a < 3; ++a) xmax = std::max(xmax, std::abs(s.particles.x[a][i] - f1.col.at(xc[a])[r]));
   }
   std::printf("step 1: max relative force deviation %.3e, torque %.3e, max position difference %.3e m\n", fmax, tmax,
               xmax);
   EXPECT_LT(fmax, 1e-10);
   EXPECT_LT(tmax, 1e-10);
 
-  // Stress (pair part, box volume, upper triangle as LIGGGHTS' compute pressure) and
-  // kinetic energy every 100 steps. Off-diagonal components are measured relative to
-  // the mean normal stress p (they can be near zero).
-  const char* pv[6] = {"pv[1]", "pv[2]", "pv[3]", "pv[4]", "pv[5]", "pv[6]"};
-  const int comp[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-  double smax = 0, kmax = 0;
-  std::size_t row = 1;
-  while (s.step < nsteps) {
-    s.advance();
-    if (s.step % every) continue;
-    const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
-    const double p = std::abs(thermo.at(pv[0])[row] + thermo.at(pv[1])[row] + thermo.at(pv[2])[row]) / 3;
-    for (int c = 0; c < 6; ++c) smax = std::max(smax, rel(sig[comp[c][0]][comp[c][1]], thermo.at(pv[c])[row], p));
-    const double ke = thermo.at("KinEng")[row];
-    kmax = std::max(kmax, rel(s.kinetic_energy(), ke, ke));
-    ++row;
-  }
+  // Stress and kinetic energy every 100 steps.
+  const auto [smax, kmax] = run_against_thermo(s, [&] { s.advance(); }, nsteps, every, thermo);
   std::printf("over %lld steps: max relative stress deviation %.3e, kinetic energy %.3e\n",
               static_cast<long long>(nsteps), smax, kmax);
   EXPECT_LT(smax, 1e-6);
@@ -303,37 +321,9 @@ TEST(LiggghtsWallProgram, MovingWallMatchesMoveMesh) {
   std::size_t lid_contacts = 0;
   for (std::size_t k = 0; k < s.wall_contacts.size(); ++k) lid_contacts += s.wall_contacts.touching[k] && s.wall_contacts.wall[k] == 1;
   EXPECT_GT(lid_contacts, 10u) << "the moving wall must touch the packing";
-  const auto idx = s.particles.index_of_ids();
-  double frms = 0;
-  for (std::size_t r = 0; r < n; ++r)
-    for (const char* c : {"fx", "fy", "fz"}) frms += f1.col.at(c)[r] * f1.col.at(c)[r];
-  frms = std::sqrt(frms / static_cast<double>(n));
-  double fmax = 0;
-  for (std::size_t r = 0; r < n; ++r) {
-    const auto i = static_cast<std::size_t>(idx[static_cast<std::size_t>(f1.col.at("id")[r])]);
-    double df = 0, fl = 0;
-    const char* fc[3] = {"fx", "fy", "fz"};
-    for (int a = 0; a < 3; ++a) {
-      const double fa = f1.col.at(fc[a])[r];
-      df += std::pow(s.particles.force[a][i] - fa, 2);
-      fl += fa * fa;
-    }
-    fmax = std::max(fmax, std::sqrt(df) / std::max(std::sqrt(fl), 1e-6 * frms));
-  }
-  const char* pv[6] = {"pv[1]", "pv[2]", "pv[3]", "pv[4]", "pv[5]", "pv[6]"};
-  const int comp[6][2] = {{0, 0}, {1, 1}, {2, 2}, {0, 1}, {0, 2}, {1, 2}};
-  double smax = 0, kmax = 0;
-  std::size_t row = 1;
-  while (s.step < nsteps) {
-    step();
-    if (s.step % every) continue;
-    const qs::Mat3 sig = s.contact_stress(s.domain.volume(), false);
-    const double p = std::abs(thermo.at(pv[0])[row] + thermo.at(pv[1])[row] + thermo.at(pv[2])[row]) / 3;
-    for (int c = 0; c < 6; ++c) smax = std::max(smax, rel(sig[comp[c][0]][comp[c][1]], thermo.at(pv[c])[row], p));
-    const double ke = thermo.at("KinEng")[row];
-    kmax = std::max(kmax, rel(s.kinetic_energy(), ke, ke));
-    ++row;
-  }
+  const char* fc[3] = {"fx", "fy", "fz"};
+  const double fmax = max_relative_deviation(s, s.particles.force, f1, fc);
+  const auto [smax, kmax] = run_against_thermo(s, step, nsteps, every, thermo);
   std::printf("moving wall: %zu contacts on it at step 1, moved %.3e m; step-1 force deviation %.3e; over %lld steps "
               "stress %.3e, kinetic energy %.3e\n",
               lid_contacts, z0 - s.walls[1].position, fmax, static_cast<long long>(nsteps), smax, kmax);
