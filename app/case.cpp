@@ -112,7 +112,7 @@ void apply_preset(Reader& r, CaseConfig& c) {
 // A case file has one of the protocol tables (both kinds have [run] and [output]).
 static bool is_case_text(const toml::value& root) {
   if (!root.is_table()) return false;
-  for (const char* t : {"case", "sample", "preparation", "shear", "engine"})
+  for (const char* t : cfg::kCaseTables)
     if (root.contains(t)) return true;
   return false;
 }

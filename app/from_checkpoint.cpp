@@ -1,7 +1,6 @@
 #include "from_checkpoint.hpp"
 
 #include <algorithm>
-#include <numbers>
 #include <fmt/format.h>
 
 #include "state/error.hpp"
@@ -34,6 +33,14 @@ struct Differences {
   }
 };
 
+// "a, b, c" of the names in a list of materials or walls ("none" when empty).
+template <class List>
+std::string listed_names(const List& list) {
+  std::string s;
+  for (const auto& x : list) s += (s.empty() ? "" : ", ") + x.name;
+  return s.empty() ? std::string("none") : s;
+}
+
 std::string axes(const std::array<bool, 3>& p) {
   std::string s;
   for (int a = 0; a < 3; ++a)
@@ -59,15 +66,11 @@ void compare_settings(const Settings& ck, const Settings& sc, Differences& d) {
 
 // The material table: the same names in the same order, or an error; other values listed.
 void compare_materials(const MaterialTable& ck, const MaterialTable& sc, const std::string& who, Differences& d) {
-  auto names = [](const MaterialTable& t) {
-    std::string s;
-    for (const auto& m : t.materials()) s += (s.empty() ? "" : ", ") + m.name;
-    return s;
-  };
   bool ok = ck.ntypes() == sc.ntypes();
   for (int t = 0; ok && t < ck.ntypes(); ++t) ok = ck.material(t).name == sc.material(t).name;
   if (!ok)
-    throw Error(who + ": the scene's materials (" + names(sc) + ") are not the checkpoint's (" + names(ck) +
+    throw Error(who + ": the scene's materials (" + listed_names(sc.materials()) + ") are not the checkpoint's (" +
+                listed_names(ck.materials()) +
                 "): the particles' types refer to them, so the names and their order must stay");
   for (int t = 0; t < ck.ntypes(); ++t) {
     const Material &a = ck.material(t), &b = sc.material(t);
@@ -89,19 +92,14 @@ void compare_materials(const MaterialTable& ck, const MaterialTable& sc, const s
 
 // The scene's walls in the checkpoint's order: the same names, axes and sides, or an error.
 std::vector<Wall> match_walls(const std::vector<Wall>& ck, const std::vector<Wall>& sc, const std::string& who) {
-  auto names = [](const std::vector<Wall>& w) {
-    std::string s;
-    for (const auto& x : w) s += (s.empty() ? "" : ", ") + x.name;
-    return s.empty() ? std::string("none") : s;
-  };
   if (ck.size() != sc.size())
-    throw Error(who + ": the scene's walls (" + names(sc) + ") are not the checkpoint's (" + names(ck) +
+    throw Error(who + ": the scene's walls (" + listed_names(sc) + ") are not the checkpoint's (" + listed_names(ck) +
                 "): glued particles refer to them; omit [[wall]] to keep the checkpoint's");
   std::vector<Wall> out;
   for (const Wall& c : ck) {
     auto it = std::find_if(sc.begin(), sc.end(), [&](const Wall& w) { return w.name == c.name; });
     if (it == sc.end())
-      throw Error(who + ": the checkpoint's wall '" + c.name + "' is not among the scene's walls (" + names(sc) + ")");
+      throw Error(who + ": the checkpoint's wall '" + c.name + "' is not among the scene's walls (" + listed_names(sc) + ")");
     if (it->axis != c.axis || it->upper != c.upper)
       throw Error(fmt::format("{}: wall '{}' is the {} {} wall in the checkpoint, the {} {} wall in the scene", who,
                               c.name, c.upper ? "upper" : "lower", "xyz"[c.axis], it->upper ? "upper" : "lower",
@@ -161,8 +159,7 @@ Scene scene_on_checkpoint(const std::string& text, const std::string& name, cons
     std::size_t count = 0;
     for (std::size_t i = 0; i < out.particles.size(); ++i) {
       if (out.particles.type[i] != t) continue;
-      const double r = out.particles.radius[i];
-      out.particles.mass[i] = 4.0 * std::numbers::pi / 3.0 * r * r * r * rho;  // as Particles::add
+      out.particles.mass[i] = sphere_mass(out.particles.radius[i], rho);
       ++count;
     }
     rep.changed.push_back(fmt::format("the masses of the {} particles of material '{}' follow its new density",

@@ -135,7 +135,7 @@ void attach_programs(const Scene& sc, RunContext& ctx) {
     if (w == s.walls.size()) throw Error(sc.source + ": a motion program names no wall of the run: '" + p.wall + "'");
     p.lengths(s.settings.dt);  // throws on a segment of no step
     const int a = s.walls[w].axis;
-    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a, s.settings.dt);
+    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a);
     if (v > limit)
       throw Error(fmt::format("{}: wall '{}': its motion program reaches {} m/s along its normal, above the limit "
                               "skin/(2 dt) = {} m/s (a wall may move at most half the skin per step); slow it, or "

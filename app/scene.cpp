@@ -198,7 +198,7 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
   // [run]
   {
     if (root.is_table())
-      for (const char* t : {"case", "sample", "preparation", "shear", "engine"})
+      for (const char* t : cfg::kCaseTables)
         if (root.contains(t))
           throw Error(name + ": this is a case file (it has [" + t +
                       "]): `quicksand prepare` runs it and `quicksand check` validates it; `run` takes a scene file "
@@ -223,11 +223,8 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
     st.max_overlap_fraction = r->nonnegative("max_overlap_fraction", Settings{}.max_overlap_fraction);
     if (!(st.max_overlap_fraction < 1.0)) r->fail("max_overlap_fraction", "must be < 1 (0 = off)");
     st.energy_growth_limit = r->nonnegative("energy_growth_limit", Settings{}.energy_growth_limit);
-    if (r->has("from")) {
-      const std::string from = r->string("from");
-      if (from.empty()) r->fail("from", "must name a checkpoint file");
-      sc.from = resolve_from(from, name);
-    }
+    // `from` is read by scene_from_key before the checkpoint is loaded; here it is checked.
+    if (r->has("from") && r->string("from").empty()) r->fail("from", "must name a checkpoint file");
     r->finish();
   }
   // [domain]
@@ -260,7 +257,6 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
     m.finish();
     mats.push_back(mt);
   }
-  sc.given.materials = !mats.empty();
   if (mats.empty() && base) mats = base->materials().materials();
   if (mats.empty()) throw Error(name + ": at least one [[material]] is required");
   // [contact]
@@ -278,7 +274,6 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
           s.set_pair_coefficients(a, b, base->materials().pair(a, b));
     }
     if (auto c = top.table("contact")) {
-      sc.given.contact = true;
       s.settings.rolling = *value_named(kRollingModels, c->choice("rolling", names_of(kRollingModels), "epsd3"));
       s.settings.rolling_stiffness = c->in("rolling_stiffness", kRollingStiffnessRange, kDefaultRollingStiffness);
       def = read_coefficients(*c, def);

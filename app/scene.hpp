@@ -41,11 +41,11 @@ struct Scene {
   OutputSettings output;
   std::string source;  // file name, for messages
 
-  // A scene that starts from a checkpoint (`[run] from`, or `quicksand run --from`)
-  // gives no particles, and the tables it omits come from the checkpoint.
-  std::string from;  // `[run] from`, a relative path resolved against the scene's folder ("" = none)
+  // A scene that starts from a checkpoint (`[run] from`, read by scene_from_key, or
+  // `quicksand run --from`) gives no particles, and the tables it omits come from the
+  // checkpoint: which of [domain] and [[wall]] it gave.
   struct Given {
-    bool domain = false, materials = false, contact = false, walls = false;
+    bool domain = false, walls = false;
   } given;
   std::vector<GluedLayer> glued_layers;  // read on a base state: applied once it is loaded
   // [[wall.motion]] programs, by wall name: the run sets those walls' velocities

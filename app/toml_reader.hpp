@@ -21,6 +21,10 @@
 
 namespace qs::cfg {
 
+// The tables that make a TOML file a case file rather than a scene file (both kinds
+// may have [run] and [output]; [engine] is the old name of a case's [run]).
+inline constexpr const char* kCaseTables[] = {"case", "sample", "preparation", "shear", "engine"};
+
 // TOML text parsed as the file `name` (for locations in messages).
 inline toml::value parse_toml(const std::string& text, const std::string& name) {
   check_toml_nesting(text, name);

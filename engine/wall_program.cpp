@@ -50,12 +50,11 @@ Vec3 WallProgram::velocity(std::int64_t n, double dt) const {
   return Vec3{};  // after the last segment: at rest
 }
 
-double WallProgram::max_speed(int axis, double dt) const {
+double WallProgram::max_speed(int axis) const {
   double v = 0;
   for (const WallSegment& s : segments)
     v = std::max(v, s.sinusoid ? std::abs(s.amplitude[axis]) * 2.0 * std::numbers::pi / s.period
                                : std::abs(s.velocity[axis]));
-  (void)dt;
   return v;
 }
 

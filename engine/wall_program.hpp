@@ -39,8 +39,9 @@ struct WallProgram {
   std::vector<std::int64_t> lengths(double dt) const;
   // The velocity of step n -> n + 1 (n >= 0 from the program's start).
   Vec3 velocity(std::int64_t n, double dt) const;
-  // The largest |velocity component along axis a| over the program at dt.
-  double max_speed(int axis, double dt) const;
+  // The largest |velocity component along axis a| over the program (a sinusoid's
+  // bound A 2 pi / T; its steps move at most that).
+  double max_speed(int axis) const;
   // "2 segments: [0, 0, -0.01] m/s for 1500 steps; at rest" style summary.
   std::string describe() const;
 };

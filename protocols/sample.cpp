@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <fmt/format.h>
-#include <numbers>
 
 #include "state/error.hpp"
 
@@ -55,8 +54,7 @@ void set_density_scale(System& s, const MaterialConfig& m, double factor) {
   const double rho = mats[kGrain].density;
   for (std::size_t i = 0; i < s.particles.size(); ++i) {
     if (s.particles.type[i] != kGrain) continue;
-    const double r = s.particles.radius[i];
-    s.particles.mass[i] = 4.0 * std::numbers::pi / 3.0 * r * r * r * rho;
+    s.particles.mass[i] = sphere_mass(s.particles.radius[i], rho);
   }
 }
 

@@ -1,7 +1,6 @@
 #include "particles.hpp"
 
 #include <algorithm>
-#include <numbers>
 
 namespace qs {
 
@@ -10,8 +9,7 @@ void Particles::add(std::int64_t pid, std::int32_t ptype, double r, double densi
   id.push_back(pid);
   type.push_back(ptype);
   radius.push_back(r);
-  // Same expression order as LIGGGHTS' atom_vec_sphere (4 pi / 3 r r r rho).
-  mass.push_back(4.0 * std::numbers::pi / 3.0 * r * r * r * density);
+  mass.push_back(sphere_mass(r, density));
   for (int a = 0; a < 3; ++a) {
     x[a].push_back(pos[a]);
     v[a].push_back(vel[a]);

@@ -4,6 +4,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <numbers>
 #include <vector>
 
 #include "vec3.hpp"
@@ -16,6 +17,10 @@ namespace qs {
 //   0..5:      glued to that wall: moves with the wall's velocity, never integrates.
 inline constexpr std::int8_t kFree = -1;
 inline constexpr std::int8_t kFrozen = -2;
+
+// The mass of a sphere, in the expression order of LIGGGHTS' atom_vec_sphere
+// (4 pi / 3 r r r rho), so that both engines derive the same bits.
+inline double sphere_mass(double r, double density) { return 4.0 * std::numbers::pi / 3.0 * r * r * r * density; }
 
 struct Particles {
   std::vector<std::int64_t> id;

@@ -30,7 +30,7 @@ TEST(WallProgram, PiecewiseVelocitiesThenRest) {
   EXPECT_EQ(p.lengths(dt), (std::vector<std::int64_t>{3, 2, 1}));
   const double want[] = {-0.01, -0.01, -0.01, 0.02, 0.02, 0.0, 0.0, 0.0};
   for (int n = 0; n < 8; ++n) EXPECT_EQ(p.velocity(n, dt).z, want[n]) << "step " << n;
-  EXPECT_EQ(p.max_speed(2, dt), 0.02);
+  EXPECT_EQ(p.max_speed(2), 0.02);
   EXPECT_EQ(p.describe(), "3 segments: [0, 0, -0.01] m/s for 3 steps; [0, 0, 0.02] m/s for 2e-06 s; at rest for 1 "
                           "steps; then at rest");
   p.segments.back().steps = -1;  // open-ended: holds to the end
@@ -70,7 +70,7 @@ TEST(WallProgram, SinusoidPositionsFollowTheDisplacement) {
   }
   EXPECT_NEAR(z, 0.05, 1e-15);  // two whole periods
   EXPECT_EQ(p.velocity(2000, dt).z, 0.0);
-  EXPECT_DOUBLE_EQ(p.max_speed(1, dt), 1e-4 * w);
+  EXPECT_DOUBLE_EQ(p.max_speed(1), 1e-4 * w);
 }
 
 const char* kScene = R"(
