@@ -105,7 +105,7 @@ void open_log(const std::string& dir) {
   if (s.log && s.log_path == path) return;
   close_log();
   if (stdout_is(path)) return;  // what we print reaches it already
-  s.log = std::fopen(path.c_str(), "a");
+  s.log = std::fopen(path.c_str(), "ae");  // e: O_CLOEXEC, so cases a campaign spawns do not inherit it
   if (!s.log) throw Error("cannot open the log '" + path + "' for appending");
   std::setvbuf(s.log, nullptr, _IOLBF, 0);
   s.log_path = path;

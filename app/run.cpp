@@ -80,8 +80,6 @@ void write_profile(const System& s, double wall_seconds, double io_seconds, std:
              s.settings.kernel == KernelFlavour::Simd ? simd_arch_name() : "scalar");
 }
 
-std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
-
 std::string thermo_header(const System& s) {
   char* buf = nullptr;
   std::size_t len = 0;
@@ -121,29 +119,10 @@ struct RunContext {
   std::string from;  // the checkpoint the run started from ("" = the scene's own particles)
   bool resumed = false;
   std::int64_t start = 0;  // the run's first step: wall programs count from it
-  std::vector<std::pair<std::size_t, const WallProgram*>> programs;  // wall index, its program
+  ResolvedPrograms programs;
 };
 
-// Resolves the scene's wall programs against the walls and checks them at the run's
-// dt and skin (after set-up, which resolves a skin of 0): whole segments, speeds
-// within half the skin per step.
-void attach_programs(const Scene& sc, RunContext& ctx) {
-  const System& s = sc.system;
-  for (const WallProgram& p : sc.programs) {
-    std::size_t w = 0;
-    while (w < s.walls.size() && s.walls[w].name != p.wall) ++w;
-    if (w == s.walls.size()) throw Error(sc.source + ": a motion program names no wall of the run: '" + p.wall + "'");
-    p.lengths(s.settings.dt);  // throws on a segment of no step
-    const int a = s.walls[w].axis;
-    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a);
-    if (v > limit)
-      throw Error(fmt::format("{}: wall '{}': its motion program reaches {} m/s along its normal, above the limit "
-                              "skin/(2 dt) = {} m/s (a wall may move at most half the skin per step); slow it, or "
-                              "reduce dt, or enlarge skin",
-                              sc.source, p.wall, v, limit));
-    ctx.programs.emplace_back(w, &p);
-  }
-}
+void attach_programs(const Scene& sc, RunContext& ctx) { ctx.programs = resolve_programs(sc); }
 
 DumpSeries dump_series(const Scene& sc, const RunContext& ctx) {
   return DumpSeries(ctx.dir, {sc.output.dump_every, sc.output.dump_contacts}, !ctx.resumed, sc.system.step);
@@ -190,7 +169,7 @@ int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
   DumpSeries dumps = dump_series(scene, ctx);
   dumps.maybe_write(s);  // the first frame of a fresh run (a resume has it)
   while (s.step < ctx.target) {
-    for (const auto& [w, p] : ctx.programs) s.walls[w].velocity = p->velocity(s.step - ctx.start, s.settings.dt);
+    apply_programs(s, ctx.programs, ctx.start);
     s.advance();
     if (dumps.enabled() && s.step % out.dump_every == 0) {
       const auto t_io = std::chrono::steady_clock::now();
@@ -281,6 +260,32 @@ std::int64_t protocol_int(const CheckpointInfo& info, const std::string& key, co
 }
 
 }  // namespace
+
+std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
+
+ResolvedPrograms resolve_programs(const Scene& sc) {
+  const System& s = sc.system;
+  ResolvedPrograms out;
+  for (const WallProgram& p : sc.programs) {
+    std::size_t w = 0;
+    while (w < s.walls.size() && s.walls[w].name != p.wall) ++w;
+    if (w == s.walls.size()) throw Error(sc.source + ": a motion program names no wall of the run: '" + p.wall + "'");
+    p.lengths(s.settings.dt);  // throws on a segment of no step
+    const int a = s.walls[w].axis;
+    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a);
+    if (v > limit)
+      throw Error(fmt::format("{}: wall '{}': its motion program reaches {} m/s along its normal, above the limit "
+                              "skin/(2 dt) = {} m/s (a wall may move at most half the skin per step); slow it, or "
+                              "reduce dt, or enlarge skin",
+                              sc.source, p.wall, v, limit));
+    out.emplace_back(w, &p);
+  }
+  return out;
+}
+
+void apply_programs(System& s, const ResolvedPrograms& programs, std::int64_t start) {
+  for (const auto& [w, p] : programs) s.walls[w].velocity = p->velocity(s.step - start, s.settings.dt);
+}
 
 std::string run_checkpoint_path(const std::string& dir) { return (fs::path(dir) / "checkpoint.h5").string(); }
 

@@ -3,6 +3,8 @@
 #pragma once
 #include <cstdio>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "app/from_checkpoint.hpp"
 #include "app/scene.hpp"
@@ -40,6 +42,20 @@ int run_scene(Scene& scene, const RunOptions& opt);
 // that thermo.csv, final_particles.csv and the checkpoint end as if the run had
 // never stopped. Throws qs::Error naming the file on a bad checkpoint or outputs.
 int resume_run(const std::string& dir, const RunOptions& opt);
+
+// A scene's [[wall.motion]] programs resolved against its walls: (wall index, program),
+// checked at the run's dt and skin, so after set-up (which resolves a skin of 0): whole
+// segments, speeds within half the skin per step. Throws qs::Error naming the wall.
+// The programs point into sc.programs.
+using ResolvedPrograms = std::vector<std::pair<std::size_t, const WallProgram*>>;
+ResolvedPrograms resolve_programs(const Scene& sc);
+// Sets every programmed wall's velocity for the step that starts at s.step; the
+// programs count their steps from `start`, the run's first step. The time loop calls it
+// before every step.
+void apply_programs(System& s, const ResolvedPrograms& programs, std::int64_t start);
+
+// "quicksand VERSION (rev REVISION)": the writer named in run checkpoints.
+std::string engine_version();
 
 // The checkpoint of a run in DIR.
 std::string run_checkpoint_path(const std::string& dir);

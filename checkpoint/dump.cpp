@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "checkpoint/h5io.hpp"
+#include "measures/measures.hpp"
 #include "state/error.hpp"
 
 namespace qs {
@@ -136,32 +137,23 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
 
     n_contacts = 0;
     if (!with_contacts) return;
-    const PairList& pl = s.pairs;
-    std::vector<std::int64_t> id_i, id_j;
-    std::vector<double> points, branch, fn, ft, overlap;
-    for (std::size_t k = 0; k < pl.size(); ++k) {
-      if (!pl.touching[k]) continue;
-      const std::uint32_t i = pl.i[k], j = pl.j[k];
-      const Vec3 l = s.pair_branch(k);
-      const double d = std::sqrt(l.x * l.x + l.y * l.y + l.z * l.z);
-      const Vec3 nrm{l.x / d, l.y / d, l.z / d};
-      const Vec3 f{pl.force[0][k], pl.force[1][k], pl.force[2][k]};
-      const double fnn = f.x * nrm.x + f.y * nrm.y + f.z * nrm.z;
-      id_i.push_back(p.id[i]);
-      id_j.push_back(p.id[j]);
+    const analysis::ContactTable t = analysis::touching_contacts(s);
+    const std::size_t m = t.size();
+    std::vector<double> points, branch, fn, ft;
+    for (std::size_t k = 0; k < m; ++k) {
+      const std::uint32_t i = t.i[k];
+      const Vec3 l = t.branch[k], a = t.normal_force[k], b = t.tangential_force[k];
       // The segment from i's centre to j's (the image of j next to i across a periodic side).
       points.insert(points.end(), {p.x[0][i], p.x[1][i], p.x[2][i], p.x[0][i] - l.x, p.x[1][i] - l.y, p.x[2][i] - l.z});
       branch.insert(branch.end(), {l.x, l.y, l.z});
-      fn.insert(fn.end(), {fnn * nrm.x, fnn * nrm.y, fnn * nrm.z});
-      ft.insert(ft.end(), {f.x - fnn * nrm.x, f.y - fnn * nrm.y, f.z - fnn * nrm.z});
-      overlap.push_back(p.radius[i] + p.radius[j] - d);
+      fn.insert(fn.end(), {a.x, a.y, a.z});
+      ft.insert(ft.end(), {b.x, b.y, b.z});
     }
-    const std::size_t m = id_i.size();
     const h5::Node c = root.create_group("contacts");
     c.attr("description", std::string("touching particle-particle contacts: branch = x_i - x_j (minimum image), "
                                       "forces on i, normal along the branch"));
-    c.write("id_i", id_i);
-    c.write("id_j", id_j);
+    c.write("id_i", t.id_i);
+    c.write("id_j", t.id_j);
     c.units("id_i", "1");
     c.units("id_j", "1");
     c.write("points", points, {2 * m, 3});
@@ -174,7 +166,7 @@ void write_frame_file(const System& s, const std::string& path, bool with_contac
     c.units("normal_force", "N");
     c.write("tangential_force", ft, {m, 3});
     c.units("tangential_force", "N");
-    c.write("overlap", overlap, {m});
+    c.write("overlap", t.overlap, {m});
     c.units("overlap", "m");
     n_contacts = m;
   }, false);

@@ -214,6 +214,30 @@ std::vector<Vec3> contact_normals(const System& sys) {
 
 Fabric fabric(const System& sys) { return fabric(contact_normals(sys)); }
 
+ContactTable touching_contacts(const System& sys) {
+  ContactTable t;
+  const PairList& pl = sys.pairs;
+  const Particles& p = sys.particles;
+  for (std::size_t k = 0; k < pl.size(); ++k) {
+    if (!pl.touching[k]) continue;
+    const std::uint32_t i = pl.i[k], j = pl.j[k];
+    const Vec3 l = sys.pair_branch(k);
+    const double d = std::sqrt(l.x * l.x + l.y * l.y + l.z * l.z);
+    const Vec3 nrm{l.x / d, l.y / d, l.z / d};
+    const Vec3 f{pl.force[0][k], pl.force[1][k], pl.force[2][k]};
+    const double fnn = f.x * nrm.x + f.y * nrm.y + f.z * nrm.z;
+    t.i.push_back(i);
+    t.j.push_back(j);
+    t.id_i.push_back(p.id[i]);
+    t.id_j.push_back(p.id[j]);
+    t.branch.push_back(l);
+    t.normal_force.push_back({fnn * nrm.x, fnn * nrm.y, fnn * nrm.z});
+    t.tangential_force.push_back({f.x - fnn * nrm.x, f.y - fnn * nrm.y, f.z - fnn * nrm.z});
+    t.overlap.push_back(p.radius[i] + p.radius[j] - d);
+  }
+  return t;
+}
+
 // ---- core -----------------------------------------------------------------------------
 
 double sphere_slab_volume(double z, double r, double a, double b) {

@@ -123,6 +123,22 @@ Fabric fabric(const std::vector<Vec3>& normals);
 std::vector<Vec3> contact_normals(const System& sys);
 Fabric fabric(const System& sys);
 
+// ---- the contact network ------------------------------------------------------------
+// The touching particle-particle contacts of the last force evaluation, every one
+// (glued and free alike), in list order: the memory indices and ids of i and j (the
+// indices hold until the next neighbour rebuild may reorder), the branch vector
+// x_i - image(x_j) (System::pair_branch), the force on i split along the unit branch
+// direction into its normal and tangential parts, and the overlap r_i + r_j - |l|.
+// Trajectory dumps and the Python interface read the network through it.
+struct ContactTable {
+  std::vector<std::uint32_t> i, j;
+  std::vector<std::int64_t> id_i, id_j;
+  std::vector<Vec3> branch, normal_force, tangential_force;
+  std::vector<double> overlap;
+  std::size_t size() const { return id_i.size(); }
+};
+ContactTable touching_contacts(const System& sys);
+
 // ---- cycles (the paper's cycle count N) ---------------------------------------------
 //
 // A cycle starts at gamma = 0 with the wall moving in +x; it is a quarter at the
