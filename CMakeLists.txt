@@ -49,6 +49,28 @@ add_custom_target(qs_revision ALL
 enable_language(C)  # FindHDF5 probes the compiler wrapper with a C file
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# The Python module (python/, docs/python.md): on when pybind11 and Python 3 are found.
+# It links the static libraries into a shared object, so they are built
+# position-independent then (no change of results: -ffp-contract=off holds).
+# Debian's /usr/bin/python3 (its numpy, h5py, matplotlib) unless Python_EXECUTABLE says.
+if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python_EXECUTABLE /usr/bin/python3)
+endif()
+find_package(Python COMPONENTS Interpreter Development.Module QUIET)
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 CONFIG QUIET)
+if(pybind11_FOUND AND Python_FOUND)
+  option(QS_PYTHON "Build the quicksand Python module (pybind11)" ON)
+else()
+  option(QS_PYTHON "Build the quicksand Python module (pybind11)" OFF)
+endif()
+if(QS_PYTHON)
+  if(NOT pybind11_FOUND)
+    message(FATAL_ERROR "QS_PYTHON=ON needs pybind11 (Debian: pybind11-dev)")
+  endif()
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
 add_subdirectory(state)
 add_subdirectory(kernels)
 add_subdirectory(engine)
@@ -57,6 +79,9 @@ add_subdirectory(checkpoint)
 add_subdirectory(protocols)
 add_subdirectory(analysis)
 add_subdirectory(app)
+if(QS_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(QS_BUILD_TESTS)
   enable_testing()

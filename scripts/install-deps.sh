@@ -11,6 +11,7 @@ packages=(
   liggghts
   libopenmpi-dev openmpi-bin
   python3 python3-matplotlib python3-h5py python3-numpy
+  pybind11-dev python3-dev python3-pytest
 )
 
 missing=()

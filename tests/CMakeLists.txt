@@ -120,6 +120,13 @@ add_test(NAME slurm_campaign CONFIGURATIONS slurm
 set_tests_properties(slurm_campaign PROPERTIES LABELS "slurm" TIMEOUT 3600 SKIP_RETURN_CODE 77 RUN_SERIAL ON)
 
 # The layers: includes go only downwards (state <- kernels <- engine <- ...).
+# The Python module: pytest (tests/python) and the examples of docs/python.md.
+if(QS_PYTHON)
+  add_test(NAME python COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_python.sh $<TARGET_FILE:quicksand>
+           ${PROJECT_BINARY_DIR}/python ${CMAKE_SOURCE_DIR})
+  set_tests_properties(python PROPERTIES LABELS "python" TIMEOUT 900 SKIP_RETURN_CODE 77)
+endif()
+
 add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/test_layers.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(layers PROPERTIES LABELS "unit" TIMEOUT 60)
 

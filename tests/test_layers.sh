@@ -15,6 +15,7 @@ declare -A allowed=(
   [protocols]="checkpoint measures engine kernels state"
   [analysis]="checkpoint measures engine kernels state"
   [app]="protocols analysis checkpoint measures engine kernels state"
+  [python]="app protocols analysis checkpoint measures engine kernels state"
 )
 bad=0
 for dir in "${!allowed[@]}"; do

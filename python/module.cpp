@@ -1,0 +1,429 @@
+// The `quicksand` Python module (pybind11): a System to load, step, read and change
+// from Python, through the same C++ functions the command line uses (scene files,
+// checkpoints, the time loop's wall programs, the study's measures). docs/python.md
+// documents it: which results are views into the engine's arrays and which are copies.
+#include <omp.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <filesystem>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "app/from_checkpoint.hpp"
+#include "app/run.hpp"
+#include "app/scene.hpp"
+#include "app/text_file.hpp"
+#include "checkpoint/checkpoint.hpp"
+#include "measures/measures.hpp"
+#include "state/error.hpp"
+
+namespace py = pybind11;
+namespace an = qs::analysis;
+
+namespace {
+
+// One System as Python holds it: the scene it came from (settings, walls' motion
+// programs, its text for checkpoints), and whether a set-up pass is due before the
+// next step. Held by pointer: the resolved programs point into scene.programs.
+class PySystem {
+ public:
+  static std::unique_ptr<PySystem> from_scene_text(const std::string& text, const std::string& name,
+                                                   const std::string& from) {
+    auto h = std::make_unique<PySystem>();
+    std::string ck = from.empty() ? qs::scene_from_key(text, name) : from;
+    if (ck.empty()) {
+      h->scene_ = qs::parse_scene(text, name);
+    } else {
+      qs::StartState start;
+      h->scene_ = qs::scene_on_checkpoint(text, name, ck, &start);
+      h->parent_hash_ = start.hash;
+      h->from_ = std::filesystem::absolute(ck).lexically_normal().string();
+      h->need_setup_ = !start.continues();
+      h->set_up_ = start.continues();  // a state that continues exactly is restored as set up
+    }
+    h->scene_text_ = text;
+    return h;
+  }
+  static std::unique_ptr<PySystem> from_scene(const std::string& path, const std::string& from) {
+    return from_scene_text(qs::cfg::read_text_file(path, "scene file"), path, from);
+  }
+  static std::unique_ptr<PySystem> from_checkpoint(const std::string& path) {
+    auto h = std::make_unique<PySystem>();
+    qs::CheckpointInfo info;
+    qs::System sys;
+    qs::read_checkpoint(path, sys, &info);
+    // A run's checkpoint (the command line's or this module's) holds its scene: read it
+    // again for the wall programs, which count from the run's first step, as `resume` does.
+    const auto cmd = info.protocol.find("command");
+    if (cmd != info.protocol.end() && (cmd->second == "run" || cmd->second == "python")) {
+      const auto from = info.protocol.find("from");
+      try {
+        h->scene_ = qs::parse_scene(info.scene_text, path + ":/scene", from != info.protocol.end() ? &sys : nullptr);
+      } catch (const qs::Error& e) {
+        throw qs::Error("checkpoint '" + path + "': the stored scene does not load: " + e.what());
+      }
+      h->scene_.glued_layers.clear();  // applied when the run started; the state has them
+      if (from != info.protocol.end()) h->from_ = from->second;
+      const auto st = info.protocol.find("start_step");
+      if (st != info.protocol.end()) {
+        try {
+          h->start_ = std::stoll(st->second);
+        } catch (const std::exception&) {
+          throw qs::Error("checkpoint '" + path + "': protocol key start_step is not an integer: '" + st->second + "'");
+        }
+        h->programs_armed_ = true;
+      }
+    }
+    h->scene_.system = std::move(sys);
+    h->scene_.source = path;
+    h->scene_text_ = info.scene_text;
+    h->stage_ = info.stage;
+    h->parent_hash_ = qs::checkpoint_hash(path);
+    h->set_up_ = true;  // restored as set up: advance() continues exactly
+    if (h->programs_armed_) h->programs_ = qs::resolve_programs(h->scene_);
+    return h;
+  }
+
+  qs::System& sys() { return scene_.system; }
+  const qs::System& sys() const { return scene_.system; }
+  const qs::Scene& scene() const { return scene_; }
+  const std::string& stage() const { return stage_; }
+
+  // Validates the state and evaluates the forces at it (System::setup), then resolves
+  // the wall programs; the first step after it is step 0 of every program.
+  void setup() {
+    scene_.system.setup();
+    set_up_ = true;
+    need_setup_ = false;
+    arm_programs();
+  }
+  void advance(std::int64_t n) {
+    if (n < 0) throw py::value_error(fmt::format("advance: n must be >= 0, got {}", n));
+    if (!set_up_ || need_setup_) setup();
+    if (!programs_armed_) arm_programs();
+    qs::System& s = scene_.system;
+    for (std::int64_t k = 0; k < n; ++k) {
+      qs::apply_programs(s, programs_, start_);
+      s.advance();
+      if ((k & 255) == 255 && PyErr_CheckSignals() != 0) throw py::error_already_set();  // Ctrl-C
+    }
+  }
+  void require_setup() { need_setup_ = true; }
+  void write_checkpoint(const std::string& path, const std::string& stage) const {
+    qs::CheckpointInfo info;
+    info.stage = stage;
+    info.engine_version = qs::engine_version();
+    info.scene_text = scene_text_;
+    info.parent_hash = parent_hash_;
+    info.protocol = {{"command", "python"}, {"start_step", std::to_string(programs_armed_ ? start_ : scene_.system.step)}};
+    if (!from_.empty()) info.protocol["from"] = from_;
+    scene_.system.check_stability();
+    qs::write_checkpoint(scene_.system, path, info);
+  }
+
+ private:
+  void arm_programs() {
+    programs_ = qs::resolve_programs(scene_);
+    start_ = scene_.system.step;
+    programs_armed_ = true;
+  }
+
+  qs::Scene scene_;
+  std::string scene_text_, parent_hash_, stage_, from_;
+  qs::ResolvedPrograms programs_;
+  std::int64_t start_ = 0;
+  bool set_up_ = false, need_setup_ = false, programs_armed_ = false;
+};
+
+// A numpy view of a vector the System owns: no copy; `base` keeps the System alive
+// while the view lives. Read-only: writes go through the setters, which keep the
+// invariants (a set-up pass after moved particles, the masses with the radii).
+template <typename T, typename Vec>
+py::array view(const Vec& v, py::handle base) {
+  py::array a(py::dtype::of<T>(), {static_cast<py::ssize_t>(v.size())}, {static_cast<py::ssize_t>(sizeof(T))},
+              v.data(), base);
+  py::detail::array_proxy(a.ptr())->flags &= ~py::detail::npy_api::NPY_ARRAY_WRITEABLE_;
+  return a;
+}
+py::tuple view3(const std::array<std::vector<double>, 3>& v, py::handle base) {
+  return py::make_tuple(view<double>(v[0], base), view<double>(v[1], base), view<double>(v[2], base));
+}
+
+py::array_t<double> mat3(const qs::Mat3& m) {
+  py::array_t<double> a({3, 3});
+  auto r = a.mutable_unchecked<2>();
+  for (py::ssize_t i = 0; i < 3; ++i)
+    for (py::ssize_t j = 0; j < 3; ++j) r(i, j) = m[static_cast<std::size_t>(i)][static_cast<std::size_t>(j)];
+  return a;
+}
+py::array_t<double> vec3s(const std::vector<qs::Vec3>& v) {
+  py::array_t<double> a({static_cast<py::ssize_t>(v.size()), py::ssize_t{3}});
+  auto r = a.mutable_unchecked<2>();
+  for (py::ssize_t k = 0; k < static_cast<py::ssize_t>(v.size()); ++k) {
+    const qs::Vec3& x = v[static_cast<std::size_t>(k)];
+    r(k, 0) = x.x;
+    r(k, 1) = x.y;
+    r(k, 2) = x.z;
+  }
+  return a;
+}
+template <typename T>
+py::array_t<T> copy(const std::vector<T>& v) {
+  py::array_t<T> a(static_cast<py::ssize_t>(v.size()));
+  std::copy(v.begin(), v.end(), a.mutable_data());
+  return a;
+}
+
+// An (N, 3) float array, one row per particle in memory order, into the three axes of `dst`.
+void set_rows(std::array<std::vector<double>, 3>& dst, const py::array_t<double, py::array::c_style | py::array::forcecast>& a,
+              const char* what) {
+  const std::size_t n = dst[0].size();
+  if (a.ndim() != 2 || a.shape(1) != 3 || static_cast<std::size_t>(a.shape(0)) != n)
+    throw py::value_error(fmt::format("{}: expected an array of shape ({}, 3), one row per particle in memory order",
+                                      what, n));
+  auto r = a.unchecked<2>();
+  for (std::size_t i = 0; i < n; ++i)
+    for (int d = 0; d < 3; ++d) {
+      const double x = r(static_cast<py::ssize_t>(i), d);
+      if (!std::isfinite(x)) throw py::value_error(fmt::format("{}: row {} is not finite", what, i));
+    }
+  for (std::size_t i = 0; i < n; ++i)
+    for (int d = 0; d < 3; ++d) dst[static_cast<std::size_t>(d)][i] = r(static_cast<py::ssize_t>(i), d);
+}
+
+std::size_t wall_index(const qs::System& s, const std::string& name) {
+  for (std::size_t w = 0; w < s.walls.size(); ++w)
+    if (s.walls[w].name == name) return w;
+  std::string names;
+  for (const auto& w : s.walls) names += (names.empty() ? "" : ", ") + w.name;
+  throw py::value_error(fmt::format("no wall named '{}' (the walls: {})", name, names.empty() ? "none" : names));
+}
+
+int axis_of(const std::string& a) {
+  if (a == "x") return 0;
+  if (a == "y") return 1;
+  if (a == "z") return 2;
+  throw py::value_error(fmt::format("axis must be 'x', 'y' or 'z', got '{}'", a));
+}
+
+py::dict sample_dict(const an::SampleSummary& m) {
+  py::dict d;
+  d["step"] = m.step;
+  d["time"] = m.time;
+  d["volume"] = m.volume;
+  d["solid_volume"] = m.solid_volume;
+  d["e"] = m.e;
+  d["D_r"] = m.d_r;
+  d["n_particles"] = m.n_particles;
+  d["n_contacts"] = m.n_contacts;
+  d["n_rattlers"] = m.n_rattlers;
+  d["z_m"] = m.z_m;
+  d["z"] = m.z;
+  d["a_c"] = m.a_c;
+  d["fabric_principal"] = py::make_tuple(m.fabric_principal[0], m.fabric_principal[1], m.fabric_principal[2]);
+  d["fabric_directions"] = mat3(m.fabric_directions);
+  d["p"] = m.p;
+  d["q"] = m.q;
+  d["tau"] = m.tau;
+  d["sigma"] = mat3(m.sigma);
+  d["core_margin"] = m.core_margin;
+  d["e_core"] = m.e_core;
+  d["D_r_core"] = m.d_r_core;
+  d["z_m_core"] = m.z_m_core;
+  d["a_c_core"] = m.a_c_core;
+  return d;
+}
+
+}  // namespace
+
+PYBIND11_MODULE(quicksand, m) {
+  m.doc() = "quicksand: a DEM engine for granular geomechanics (docs/python.md)";
+  m.attr("__version__") = qs::engine_version();
+
+  // qs::Error and its subclasses as Python exceptions, with the engine's messages.
+  static py::exception<qs::Error> error(m, "Error");
+  static py::exception<qs::InstabilityError> instability(m, "InstabilityError", error.ptr());
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const qs::InstabilityError& e) {
+      PyErr_SetString(instability.ptr(), e.what());
+    } catch (const qs::Error& e) {
+      PyErr_SetString(error.ptr(), e.what());
+    }
+  });
+
+  m.def("set_threads", [](int n) {
+        if (n < 1) throw py::value_error(fmt::format("set_threads: n must be >= 1, got {}", n));
+        omp_set_num_threads(n);
+      }, py::arg("n"), "OpenMP threads for the next steps (the results are the same bits for any count).");
+  m.def("threads", [] { return omp_get_max_threads(); }, "OpenMP threads the next steps use.");
+
+  py::class_<PySystem>(m, "System", "A simulation: particles, walls, box, materials, contact lists and the clock.")
+      .def_static("from_scene", &PySystem::from_scene, py::arg("path"), py::arg("from_checkpoint") = "",
+                  "Reads a scene file (as `quicksand run` does; `[run] from` or from_checkpoint starts it on a "
+                  "checkpoint's state).")
+      .def_static("from_scene_text", &PySystem::from_scene_text, py::arg("text"), py::arg("name") = "<python>",
+                  py::arg("from_checkpoint") = "", "The same from TOML text (name: for messages).")
+      .def_static("from_checkpoint", &PySystem::from_checkpoint, py::arg("path"),
+                  "Reads a checkpoint of any command: advance() continues it exactly.")
+      .def("setup", &PySystem::setup,
+           "Validates the state and evaluates the forces at it; advance() calls it when it is due.")
+      .def("advance", &PySystem::advance, py::arg("n") = 1,
+           "n time steps (wall motion programs applied before each, as `quicksand run` does).")
+      .def("run", &PySystem::advance, py::arg("n"), "The same as advance(n).")
+      .def("write_checkpoint", &PySystem::write_checkpoint, py::arg("path"), py::arg("stage") = "python",
+           "Writes the state atomically; System.from_checkpoint(path).advance(n) continues it bit for bit.")
+      .def_property_readonly("step", [](const PySystem& h) { return h.sys().step; })
+      .def_property_readonly("time", [](const PySystem& h) { return h.sys().time; }, "s")
+      .def_property_readonly("stage", &PySystem::stage, "The stage of the checkpoint it was read from ('' else).")
+      .def_property(
+          "dt", [](const PySystem& h) { return h.sys().settings.dt; },
+          [](PySystem& h, double dt) {
+            if (!(dt > 0) || !std::isfinite(dt)) throw py::value_error(fmt::format("dt must be > 0, got {}", dt));
+            h.sys().settings.dt = dt;
+            h.require_setup();  // the time-step check runs in the set-up
+          },
+          "Time step, s. Setting it re-runs the set-up checks (the stable limit) before the next step.")
+      .def_property_readonly("skin", [](const PySystem& h) { return h.sys().settings.skin; }, "m")
+      .def_property_readonly("count", [](const PySystem& h) { return h.sys().particles.size(); })
+      .def("__len__", [](const PySystem& h) { return h.sys().particles.size(); })
+      // Views (no copy, read-only, memory order: a neighbour rebuild may reorder the
+      // particles, so read ids together with the other arrays).
+      .def_property_readonly("ids", [](py::object self) {
+        return view<std::int64_t>(self.cast<PySystem&>().sys().particles.id, self); })
+      .def_property_readonly("types", [](py::object self) {
+        return view<std::int32_t>(self.cast<PySystem&>().sys().particles.type, self); })
+      .def_property_readonly("radii", [](py::object self) {
+        return view<double>(self.cast<PySystem&>().sys().particles.radius, self); })
+      .def_property_readonly("masses", [](py::object self) {
+        return view<double>(self.cast<PySystem&>().sys().particles.mass, self); })
+      .def_property_readonly("glue", [](py::object self) {
+        return view<std::int8_t>(self.cast<PySystem&>().sys().particles.glue, self); },
+        "-1 free, -2 frozen, else the index of the wall the particle is glued to.")
+      .def_property_readonly("positions", [](py::object self) {
+        return view3(self.cast<PySystem&>().sys().particles.x, self); }, "(x, y, z) views, m")
+      .def_property_readonly("velocities", [](py::object self) {
+        return view3(self.cast<PySystem&>().sys().particles.v, self); }, "(vx, vy, vz) views, m/s")
+      .def_property_readonly("spins", [](py::object self) {
+        return view3(self.cast<PySystem&>().sys().particles.omega, self); }, "(wx, wy, wz) views, rad/s")
+      .def_property_readonly("forces", [](py::object self) {
+        return view3(self.cast<PySystem&>().sys().particles.force, self); }, "(fx, fy, fz) views, N")
+      .def_property_readonly("torques", [](py::object self) {
+        return view3(self.cast<PySystem&>().sys().particles.torque, self); }, "(tx, ty, tz) views, N m")
+      .def("set_positions", [](PySystem& h, const py::array_t<double, py::array::c_style | py::array::forcecast>& a) {
+        set_rows(h.sys().particles.x, a, "set_positions");
+        h.require_setup();
+      }, py::arg("xyz"), "(N, 3), memory order. The next step re-runs the set-up (checks, lists, forces).")
+      .def("set_velocities", [](PySystem& h, const py::array_t<double, py::array::c_style | py::array::forcecast>& a) {
+        set_rows(h.sys().particles.v, a, "set_velocities");
+      }, py::arg("v"), "(N, 3), memory order, m/s.")
+      .def("set_spins", [](PySystem& h, const py::array_t<double, py::array::c_style | py::array::forcecast>& a) {
+        set_rows(h.sys().particles.omega, a, "set_spins");
+      }, py::arg("w"), "(N, 3), memory order, rad/s.")
+      // Walls: copies of their state, by name.
+      .def_property_readonly("walls", [](const PySystem& h) {
+        py::list out;
+        for (const qs::Wall& w : h.sys().walls) {
+          py::dict d;
+          d["name"] = w.name;
+          d["axis"] = std::string(1, "xyz"[w.axis]);
+          d["upper"] = w.upper;
+          d["position"] = w.position;
+          d["velocity"] = py::make_tuple(w.velocity.x, w.velocity.y, w.velocity.z);
+          d["force"] = py::make_tuple(w.force.x, w.force.y, w.force.z);
+          out.append(d);
+        }
+        return out;
+      }, "Each wall's name, axis, side, position (m), velocity (m/s) and the force on it (N): copies.")
+      .def("set_wall", [](PySystem& h, const std::string& name, py::object position, py::object velocity) {
+        qs::System& s = h.sys();
+        qs::Wall& w = s.walls[wall_index(s, name)];
+        if (!position.is_none()) {
+          const double x = position.cast<double>();
+          if (!std::isfinite(x)) throw py::value_error("set_wall: position must be finite");
+          w.position = x;
+          h.require_setup();
+        }
+        if (!velocity.is_none()) {
+          const auto v = velocity.cast<std::array<double, 3>>();
+          for (double c : v)
+            if (!std::isfinite(c)) throw py::value_error("set_wall: velocity must be finite");
+          const double limit = s.settings.skin > 0 ? s.settings.skin / (2.0 * s.settings.dt) : INFINITY;
+          if (std::fabs(v[static_cast<std::size_t>(w.axis)]) > limit)
+            throw py::value_error(fmt::format("set_wall: '{}' would move {} m/s along its normal, above skin/(2 dt) "
+                                              "= {} m/s (half the skin per step)", name, v[static_cast<std::size_t>(w.axis)], limit));
+          w.velocity = {v[0], v[1], v[2]};
+        }
+      }, py::arg("name"), py::arg("position") = py::none(), py::arg("velocity") = py::none(),
+         "Moves a wall (the next step re-runs the set-up) and/or sets its velocity (m/s, a 3-vector). A wall "
+         "with a motion program gets the program's velocity at every step.")
+      .def_property_readonly("box", [](const PySystem& h) {
+        const qs::Domain& d = h.sys().domain;
+        py::dict out;
+        out["lo"] = py::make_tuple(d.lo[0], d.lo[1], d.lo[2]);
+        out["hi"] = py::make_tuple(d.hi[0], d.hi[1], d.hi[2]);
+        out["periodic"] = py::make_tuple(d.periodic[0], d.periodic[1], d.periodic[2]);
+        return out;
+      }, "The box bounds (m) and periodic flags: copies.")
+      .def("set_periodic_length", [](PySystem& h, const std::string& axis, double length) {
+        const int a = axis_of(axis);
+        qs::System& s = h.sys();
+        if (!s.domain.periodic[static_cast<std::size_t>(a)])
+          throw py::value_error(fmt::format("set_periodic_length: axis {} is not periodic", axis));
+        if (!(length > 0) || !std::isfinite(length))
+          throw py::value_error(fmt::format("set_periodic_length: length must be > 0, got {}", length));
+        s.set_periodic_length(a, length);
+      }, py::arg("axis"), py::arg("length"),
+         "Changes a periodic length, m, remapping the positions affinely (as the stress-controlled axes do).")
+      .def("set_friction", [](PySystem& h, double mu, py::object rolling) {
+        qs::System& s = h.sys();
+        if (!(mu >= 0) || !std::isfinite(mu)) throw py::value_error(fmt::format("set_friction: mu must be >= 0, got {}", mu));
+        const int n = s.materials().ntypes();
+        for (int a = 0; a < n; ++a)
+          for (int b = a; b < n; ++b) {
+            qs::PairCoefficients c = s.materials().pair(a, b);
+            c.friction = mu;
+            if (!rolling.is_none()) {
+              const double r = rolling.cast<double>();
+              if (!(r >= 0) || !std::isfinite(r)) throw py::value_error(fmt::format("set_friction: rolling must be >= 0, got {}", r));
+              c.rolling_friction = r;
+            }
+            s.set_pair_coefficients(a, b, c);
+          }
+      }, py::arg("mu"), py::arg("rolling") = py::none(),
+         "Sets the sliding (and, if given, rolling) friction of every material pair, as the protocols' stages do.")
+      // Observers: copies.
+      .def("stress", [](const PySystem& h, double volume, bool walls) {
+        const qs::System& s = h.sys();
+        return mat3(s.contact_stress(volume > 0 ? volume : an::specimen_volume(s), walls));
+      }, py::arg("volume") = 0.0, py::arg("include_walls") = true,
+         "sigma = (1/V) sum l (x) f, Pa, compression positive; V the specimen volume unless given.")
+      .def("measures", [](const PySystem& h, double e_max, double e_min) {
+        return sample_dict(an::summarize_sample(h.sys(), e_max, e_min));
+      }, py::arg("e_max") = an::kEMax, py::arg("e_min") = an::kEMin,
+         "The measures of `quicksand analyze` (p, q, tau, sigma, e, D_r, z_m, z, a_c, fabric, the core's).")
+      .def("contacts", [](const PySystem& h) {
+        const an::ContactTable t = an::touching_contacts(h.sys());
+        py::dict d;
+        d["i"] = copy(t.i);
+        d["j"] = copy(t.j);
+        d["id_i"] = copy(t.id_i);
+        d["id_j"] = copy(t.id_j);
+        d["branch"] = vec3s(t.branch);
+        d["normal_force"] = vec3s(t.normal_force);
+        d["tangential_force"] = vec3s(t.tangential_force);
+        d["overlap"] = copy(t.overlap);
+        return d;
+      }, "The touching particle-particle contacts (copies): memory indices i, j, ids, branch x_i - x_j (m), "
+         "the force on i split into normal and tangential parts (N), the overlap (m).")
+      .def_property_readonly("kinetic_energy", [](const PySystem& h) { return h.sys().kinetic_energy(); }, "J")
+      .def_property_readonly("contact_count", [](const PySystem& h) { return h.sys().contact_count(); });
+}

@@ -1,0 +1,193 @@
+"""The quicksand Python module against the command line: the same bits, exact
+restarts, errors as exceptions, views that are views. Run by ctest (label python):
+  PYTHONPATH=build/python QS_BIN=build/quicksand /usr/bin/python3 -m pytest tests/python
+"""
+import csv
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+import quicksand as qs
+
+QS_BIN = os.environ.get("QS_BIN", os.path.join(os.path.dirname(__file__), "..", "..", "build", "quicksand"))
+
+# 400 softened spheres, packed close and shaken, settling on a floor under a lid that moves down and stops (a
+# wall motion program), with friction and rolling resistance: every model part works.
+SCENE = """
+[run]
+dt = 2e-6
+steps = 10000
+skin = 2e-4
+gravity = [0.0, 0.0, -300.0]  # a fast settling: contacts within the few steps of a test
+[domain]
+lo = [0.0, 0.0, 0.0]
+hi = [0.012, 0.012, 0.03]
+periodic = [true, true, false]
+[[material]]
+name = "sand"
+density = 2650
+youngs_modulus = 5e7
+poisson_ratio = 0.25
+[contact]
+friction = 0.5
+rolling_friction = 0.1
+[[wall]]
+name = "floor"
+axis = "z"
+side = "lower"
+position = 0.0
+[[wall]]
+name = "lid"
+axis = "z"
+side = "upper"
+position = 0.03
+[[wall.motion]]
+velocity = [0, 0, -0.05]
+steps = 300
+[[wall.motion]]
+velocity = [0, 0, 0]
+[[generate]]
+count = 400
+material = "sand"
+radius_min = 0.0004
+radius_max = 0.0007
+region_lo = [0.0, 0.0, 0.0008]
+region_hi = [0.012, 0.012, 0.012]
+seed = 7
+velocity_max = 0.3
+[output]
+directory = "OUT"
+thermo_every = 100
+"""
+
+
+@pytest.fixture
+def scene(tmp_path):
+    path = tmp_path / "scene.toml"
+    path.write_text(SCENE.replace("OUT", str(tmp_path / "cli")))
+    return path
+
+
+def by_id(system):
+    """Particle state as (ids, x, v, w) sorted by id: copies of the views."""
+    order = np.argsort(system.ids)
+    pick = lambda t: np.column_stack([a[order] for a in t])
+    return system.ids[order].copy(), pick(system.positions), pick(system.velocities), pick(system.spins)
+
+
+def read_final(path):
+    rows = list(csv.DictReader(open(path)))
+    col = lambda *k: np.array([[float(r[c]) for c in k] for r in rows])
+    ids = np.array([int(r["id"]) for r in rows])
+    o = np.argsort(ids)
+    return ids[o], col("x", "y", "z")[o], col("vx", "vy", "vz")[o], col("wx", "wy", "wz")[o]
+
+
+def test_same_bits_as_the_command_line(scene, tmp_path):
+    subprocess.run([QS_BIN, "run", str(scene), "-q", "-t", "1"], check=True)
+    cli = read_final(tmp_path / "cli" / "final_particles.csv")
+    qs.set_threads(1)
+    s = qs.System.from_scene(str(scene))
+    s.advance(10000)
+    assert s.step == 10000
+    assert s.contact_count > 100  # the spheres collide and settle: the contact model works
+    py = by_id(s)
+    for a, b in zip(cli, py):
+        assert np.array_equal(a, b)  # %.17g in the CSV reads back to the same doubles
+    lid = [w for w in s.walls if w["name"] == "lid"][0]
+    assert lid["velocity"] == (0.0, 0.0, 0.0)  # the program's second segment
+    assert lid["position"] == pytest.approx(0.03 - 300 * 2e-6 * 0.05, rel=1e-12)
+
+
+def test_threads_and_restart_give_the_same_bits(scene, tmp_path):
+    qs.set_threads(1)
+    straight = qs.System.from_scene(str(scene))
+    straight.advance(8000)
+    qs.set_threads(2)
+    a = qs.System.from_scene(str(scene))
+    a.advance(200)  # inside the lid's first segment: the program continues across the restart
+    ck = str(tmp_path / "ck.h5")
+    a.write_checkpoint(ck)
+    b = qs.System.from_checkpoint(ck)
+    assert b.step == 200 and b.stage == "python"
+    b.advance(7800)
+    for x, y in zip(by_id(straight), by_id(b)):
+        assert np.array_equal(x, y)
+    assert [w["position"] for w in straight.walls] == [w["position"] for w in b.walls]
+    qs.set_threads(1)
+
+
+def test_views_are_views_and_read_only(scene):
+    s = qs.System.from_scene(str(scene))
+    s.setup()
+    x = s.positions[2]
+    before = x.copy()
+    s.advance(50)
+    assert not np.array_equal(x, before)  # the same memory, now at step 50 (particles fall)
+    with pytest.raises(ValueError):
+        x[0] = 1.0
+    assert len(s) == 400 and s.ids.dtype == np.int64
+
+
+def test_setters_keep_the_invariants(scene):
+    s = qs.System.from_scene(str(scene))
+    s.setup()
+    with pytest.raises(ValueError, match=r"shape \(400, 3\)"):
+        s.set_velocities(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="not finite"):
+        v = np.zeros((400, 3))
+        v[5, 1] = np.nan
+        s.set_velocities(v)
+    with pytest.raises(ValueError, match="no wall named 'roof'"):
+        s.set_wall("roof", velocity=(0, 0, 0))
+    with pytest.raises(ValueError, match="above skin"):
+        s.set_wall("lid", velocity=(0, 0, -1e3))
+    with pytest.raises(ValueError, match="not periodic"):
+        s.set_periodic_length("z", 0.05)
+    # Moving every particle onto one point: the set-up before the next step refuses it.
+    xyz = np.zeros((400, 3)) + 0.006
+    s.set_positions(xyz)
+    with pytest.raises(qs.Error, match="overlap"):
+        s.advance(1)
+
+
+def test_engine_errors_are_python_exceptions(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SCENE.replace("dt = 2e-6", "dt = -1.0"))
+    with pytest.raises(qs.Error, match=r"dt"):
+        qs.System.from_scene(str(bad))
+    trunc = tmp_path / "trunc.h5"
+    trunc.write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 100)
+    with pytest.raises(qs.Error, match="trunc.h5"):
+        qs.System.from_checkpoint(str(trunc))
+    assert issubclass(qs.InstabilityError, qs.Error)
+    big = tmp_path / "big.toml"
+    big.write_text(SCENE.replace("dt = 2e-6", "dt = 2e-3"))
+    with pytest.raises(qs.Error, match="time step|dt"):
+        qs.System.from_scene(str(big)).advance(1)
+
+
+def test_contacts_and_measures(scene, tmp_path):
+    s = qs.System.from_scene(str(scene))
+    s.advance(10000)
+    c = s.contacts()
+    n = len(c["overlap"])
+    assert n == s.contact_count > 0
+    assert (c["overlap"] > 0).all()
+    unit = c["branch"] / np.linalg.norm(c["branch"], axis=1)[:, None]
+    assert np.abs(np.sum(c["tangential_force"] * unit, axis=1)).max() <= 1e-9 * np.abs(c["normal_force"]).max()
+    assert np.array_equal(s.ids[c["i"]], c["id_i"])
+    # The measures are `quicksand analyze`'s, on the same state.
+    ck = str(tmp_path / "m.h5")
+    s.write_checkpoint(ck)
+    out = subprocess.run([QS_BIN, "analyze", ck, "--json"], check=True, capture_output=True, text=True).stdout
+    import json
+    cli = json.loads(out.strip().splitlines()[-1])
+    m = s.measures()
+    for k in ("p", "q", "e", "z_m", "a_c"):
+        assert cli[k] is not None and np.isfinite(m[k]), k
+        assert m[k] == pytest.approx(cli[k], rel=1e-12, abs=1e-300), k
+    sigma = s.stress()
+    assert np.trace(sigma) / 3 == pytest.approx(m["p"], rel=1e-12)
