@@ -37,8 +37,8 @@ from accuracy import analyze, run_preparation, wait_points  # noqa: E402  (one c
 # a variant measures; the case text of every point is in its point.json.
 
 
-def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=(), material=()):
-    return {"material": list(material), "run": [f"dt = {dt:g}", "dt_fraction = 0.5"],
+def variant(dt, stage1_velocity, gain, loaded_gain=0.0, free_rate=0.0, preparation=(), servo=(), material=(), pc=()):
+    return {"material": list(material), "run": [f"dt = {dt:g}", "dt_fraction = 0.5"], "pc": list(pc),
             "preparation": [f"stage1_wall_velocity = {stage1_velocity:g}"] + list(preparation),
             "servo": [f"gain = {gain:g}", f"loaded_gain = {loaded_gain:g}", f"free_rate = {free_rate:g}"] + list(servo)}
 
@@ -63,6 +63,10 @@ VARIANTS = {
     # ... and on dt32-v1-g3-f50:
     "cand-mur0": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, preparation=["mu_r_1 = 0.0"]),
     "cand-r3": variant(3.2e-8, 1.0, 3.0, free_rate=50.0, servo=["max_strain_rate = 3.0"]),
+    # PC's velocity injections: stage 2 may end only after `kicks` of them (10 by default;
+    # the paper gives v1 and the interval, not how many). PC cases only.
+    "lg3-pc-k30": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, pc=["kicks = 30"]),
+    "lg3-pc-k100": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, pc=["kicks = 100"]),
 }
 
 TEMPLATE = """# perf/preparation.py point {name}: case {case} at {count} spheres, seed {seed}
