@@ -121,6 +121,15 @@ std::shared_ptr<DumpSeries> attach_dumps(RunControl& rc, const CaseConfig& c, co
   return d;
 }
 
+// Calls `hook` after whatever the run already does at a control point (the dumps).
+void chain_control_hook(RunControl& rc, const ControlHook& hook) {
+  if (!hook) return;
+  rc.after_control = [first = rc.after_control, hook](const System& sys) {
+    if (first) first(sys);
+    hook(sys);
+  };
+}
+
 void final_dump(DumpSeries& d, const System& s) {
   if (d.enabled()) d.write(s);
 }
@@ -196,7 +205,10 @@ std::string earlier_sample(const std::string& dir, const CaseConfig& c) {
   return "";
 }
 
-int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run, bool overwrite) {
+}  // namespace
+
+int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run, bool overwrite,
+                const ControlHook& on_control) {
   set_threads(threads, c);
   if (!out.empty()) c.output = out;
   Preparation prep(c);
@@ -230,6 +242,7 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run,
   }
   auto rc = run_control(c, c.output, false);
   const auto dumps = attach_dumps(rc, c, c.output, true, s);
+  chain_control_hook(rc, on_control);
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
   final_dump(*dumps, s);
@@ -240,6 +253,8 @@ int run_prepare(CaseConfig c, const std::string& out, int threads, bool dry_run,
                c.output, (fs::path(c.output) / c.preparation.protocol).string());
   return 0;
 }
+
+namespace {
 
 // Reads a prepared sample and refuses anything else.
 System read_prepared(const std::string& path, CheckpointInfo& info) {
@@ -255,7 +270,10 @@ System read_prepared(const std::string& path, CheckpointInfo& info) {
   return s;
 }
 
-int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool overwrite) {
+}  // namespace
+
+int run_shear(CaseConfig c, const std::string& from, const std::string& out, int threads, bool overwrite,
+              const ControlHook& on_control) {
   set_threads(threads, c);
   CheckpointInfo info;
   System s = read_prepared(from, info);
@@ -285,6 +303,7 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   auto rc = run_control(c, dir, true);
   rc.parent_hash = checkpoint_hash(from);
   const auto dumps = attach_dumps(rc, c, dir, true, s);
+  chain_control_hook(rc, on_control);
   console::print(
         "shear: CSR {} from {} into {}; h = {:.6g} m, p0 = {:.2f} kPa ({}), p at the start {:.2f} kPa (stress "
         "volume: {})\n",
@@ -296,6 +315,8 @@ int run_shear(CaseConfig c, const std::string& from, const std::string& out, int
   console::end_progress();
   return finish_shear(sh, s, dir);
 }
+
+namespace {
 
 std::vector<double> parse_csr_list(const std::string& s) {
   std::vector<double> out;

@@ -2,6 +2,7 @@
 // checkpoints). Registered on the command line by main.
 #pragma once
 #include <CLI/CLI.hpp>
+#include <functional>
 #include <string>
 
 #include "checkpoint/checkpoint.hpp"
@@ -17,6 +18,16 @@ void add_progress_options(CLI::App* cmd);
 // Case keys a shear test may change from those its prepared sample was made with (the
 // preparation does not read them).
 inline const std::vector<std::string> kShearOverrides = {"shear", "output", "run.threads"};
+
+// The prepare and shear commands as functions (the Python interface calls them too).
+// `on_control`, when set, is called with the System at every control point of the
+// protocol (every servo.interval or record_interval steps), after the trajectory dump;
+// it must not change the System. Return 0; throw qs::Error on bad input.
+using ControlHook = std::function<void(const System&)>;
+int run_prepare(protocols::CaseConfig c, const std::string& out, int threads, bool dry_run, bool overwrite,
+                const ControlHook& on_control = {});
+int run_shear(protocols::CaseConfig c, const std::string& from, const std::string& out, int threads, bool overwrite,
+              const ControlHook& on_control = {});
 
 // `quicksand check` of a case file: `prepare --dry-run` (validate, build the initial
 // sample, check the time step, list the stages).

@@ -67,6 +67,7 @@ VARIANTS = {
     # the paper gives v1 and the interval, not how many). PC cases only.
     "lg3-pc-k30": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, pc=["kicks = 30"]),
     "lg3-pc-k100": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, pc=["kicks = 100"]),
+    "lg3-pc-k300": variant(3.2e-8, 1.0, 1.0, loaded_gain=3.0, pc=["kicks = 300"]),
 }
 
 TEMPLATE = """# perf/preparation.py point {name}: case {case} at {count} spheres, seed {seed}

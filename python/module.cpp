@@ -9,14 +9,20 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <cstdint>
 #include <memory>
+#include <optional>
+#include <algorithm>
 #include <string>
 #include <vector>
 
 #include <fmt/format.h>
 
+#include "app/case.hpp"
+#include "app/console.hpp"
 #include "app/from_checkpoint.hpp"
+#include "app/protocol_cmd.hpp"
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "app/text_file.hpp"
@@ -28,6 +34,20 @@ namespace py = pybind11;
 namespace an = qs::analysis;
 
 namespace {
+
+// A strict integer of a checkpoint's protocol keys (as `resume` reads them).
+std::int64_t protocol_step(const std::string& path, const std::string& key, const std::string& v) {
+  std::size_t used = 0;
+  long long n = -1;
+  try {
+    n = std::stoll(v, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != v.size() || v.empty() || n < 0)
+    throw qs::Error("checkpoint '" + path + "': protocol key " + key + " is not a step: '" + v + "'");
+  return n;
+}
 
 // One System as Python holds it: the scene it came from (settings, walls' motion
 // programs, its text for checkpoints), and whether a set-up pass is due before the
@@ -49,6 +69,7 @@ class PySystem {
       h->set_up_ = start.continues();  // a state that continues exactly is restored as set up
     }
     h->scene_text_ = text;
+    h->has_scene_ = true;
     return h;
   }
   static std::unique_ptr<PySystem> from_scene(const std::string& path, const std::string& from) {
@@ -59,10 +80,15 @@ class PySystem {
     qs::CheckpointInfo info;
     qs::System sys;
     qs::read_checkpoint(path, sys, &info);
-    // A run's checkpoint (the command line's or this module's) holds its scene: read it
-    // again for the wall programs, which count from the run's first step, as `resume` does.
+    // A run's checkpoint (the command line's, or this module's from a scene) holds its
+    // scene: read it again for the wall programs, which count from the run's first step,
+    // as `resume` does. Other checkpoints (a preparation's, a shear test's) hold a case.
     const auto cmd = info.protocol.find("command");
-    if (cmd != info.protocol.end() && (cmd->second == "run" || cmd->second == "python")) {
+    const auto flag = info.protocol.find("scene");
+    const bool scene = cmd != info.protocol.end() &&
+                       (cmd->second == "run" || (cmd->second == "python" && flag != info.protocol.end() &&
+                                                 flag->second == "1"));
+    if (scene) {
       const auto from = info.protocol.find("from");
       try {
         h->scene_ = qs::parse_scene(info.scene_text, path + ":/scene", from != info.protocol.end() ? &sys : nullptr);
@@ -73,13 +99,10 @@ class PySystem {
       if (from != info.protocol.end()) h->from_ = from->second;
       const auto st = info.protocol.find("start_step");
       if (st != info.protocol.end()) {
-        try {
-          h->start_ = std::stoll(st->second);
-        } catch (const std::exception&) {
-          throw qs::Error("checkpoint '" + path + "': protocol key start_step is not an integer: '" + st->second + "'");
-        }
+        h->start_ = protocol_step(path, "start_step", st->second);
         h->programs_armed_ = true;
       }
+      h->has_scene_ = true;
     }
     h->scene_.system = std::move(sys);
     h->scene_.source = path;
@@ -93,20 +116,32 @@ class PySystem {
 
   qs::System& sys() { return scene_.system; }
   const qs::System& sys() const { return scene_.system; }
-  const qs::Scene& scene() const { return scene_; }
+  // The state for an observer: set up first if a set-up is due, so that the lists,
+  // forces and branch vectors belong to the positions.
+  const qs::System& observed() {
+    setup();
+    return scene_.system;
+  }
   const std::string& stage() const { return stage_; }
+  bool set_up() const { return set_up_ && !need_setup_; }
 
-  // Validates the state and evaluates the forces at it (System::setup), then resolves
-  // the wall programs; the first step after it is step 0 of every program.
+  // Validates the state and evaluates the forces at it (System::setup) when that is due
+  // (never set up, or a setter changed what the set-up checks); else nothing, so that
+  // a restored state continues exactly. The wall programs count from the first set-up
+  // (or the run's first step, for a run's checkpoint) and keep counting after later ones.
   void setup() {
+    if (set_up()) return;
     scene_.system.setup();
     set_up_ = true;
     need_setup_ = false;
-    arm_programs();
+    if (programs_armed_)
+      programs_ = qs::resolve_programs(scene_);  // checked again at the new dt and skin
+    else
+      arm_programs();
   }
   void advance(std::int64_t n) {
     if (n < 0) throw py::value_error(fmt::format("advance: n must be >= 0, got {}", n));
-    if (!set_up_ || need_setup_) setup();
+    setup();
     if (!programs_armed_) arm_programs();
     qs::System& s = scene_.system;
     for (std::int64_t k = 0; k < n; ++k) {
@@ -116,13 +151,16 @@ class PySystem {
     }
   }
   void require_setup() { need_setup_ = true; }
-  void write_checkpoint(const std::string& path, const std::string& stage) const {
+  void write_checkpoint(const std::string& path, const std::string& stage) {
+    setup();  // a pending change is checked and its forces evaluated before it is saved
     qs::CheckpointInfo info;
     info.stage = stage;
     info.engine_version = qs::engine_version();
     info.scene_text = scene_text_;
     info.parent_hash = parent_hash_;
-    info.protocol = {{"command", "python"}, {"start_step", std::to_string(programs_armed_ ? start_ : scene_.system.step)}};
+    info.protocol = {{"command", "python"},
+                     {"scene", has_scene_ ? "1" : "0"},
+                     {"start_step", std::to_string(programs_armed_ ? start_ : scene_.system.step)}};
     if (!from_.empty()) info.protocol["from"] = from_;
     scene_.system.check_stability();
     qs::write_checkpoint(scene_.system, path, info);
@@ -140,6 +178,7 @@ class PySystem {
   qs::ResolvedPrograms programs_;
   std::int64_t start_ = 0;
   bool set_up_ = false, need_setup_ = false, programs_armed_ = false;
+  bool has_scene_ = false;  // scene_text_ is a scene (else a case, or nothing)
 };
 
 // A numpy view of a vector the System owns: no copy; `base` keeps the System alive
@@ -241,6 +280,106 @@ py::dict sample_dict(const an::SampleSummary& m) {
   return d;
 }
 
+// The System of a running protocol as its callback sees it: read-only, and valid only
+// during the call (the protocol goes on changing it afterwards).
+class PyState {
+ public:
+  explicit PyState(const qs::System* s) : s_(s) {}
+  const qs::System& sys() const {
+    if (!s_) throw qs::Error("quicksand.State: used after its callback returned (copy what you need during the call)");
+    return *s_;
+  }
+  const qs::System& observed() const { return sys(); }
+  void invalidate() { s_ = nullptr; }
+
+ private:
+  const qs::System* s_;
+};
+
+// A callback every `every` steps (at the protocol's control points: every servo.interval
+// steps of a preparation, record_interval of a shear test) as a ControlHook.
+qs::ControlHook python_hook(py::object callback, std::int64_t every) {
+  if (callback.is_none()) return {};
+  if (!PyCallable_Check(callback.ptr())) throw py::value_error("callback must be callable");
+  if (every < 0) throw py::value_error(fmt::format("every must be >= 0, got {}", every));
+  auto last = std::make_shared<std::int64_t>(std::numeric_limits<std::int64_t>::min());
+  return [callback, every, last](const qs::System& s) {
+    if (every > 0 && *last != std::numeric_limits<std::int64_t>::min() && s.step - *last < every) return;
+    *last = s.step;
+    py::object state = py::cast(PyState(&s));
+    struct Invalidate {
+      py::object& o;
+      ~Invalidate() { o.cast<PyState&>().invalidate(); }
+    } guard{state};
+    callback(state);
+  };
+}
+
+// Quiet console output for the length of a protocol call.
+struct QuietScope {
+  explicit QuietScope(bool q) { qs::console::set_quiet(q); }
+  ~QuietScope() { qs::console::set_quiet(false); }
+};
+
+// The observers a System and a protocol's State share (copies: walls, box, stresses,
+// measures, the contact table, counters). T has sys() -> const qs::System&.
+template <class T>
+void add_observers(py::class_<T>& cls) {
+  cls.def_property_readonly("step", [](T& h) { return h.observed().step; })
+      .def_property_readonly("time", [](T& h) { return h.observed().time; }, "s")
+      .def_property_readonly("count", [](T& h) { return h.observed().particles.size(); })
+      .def("__len__", [](T& h) { return h.observed().particles.size(); })
+      // Walls: copies of their state, by name.
+      .def_property_readonly("walls", [](T& h) {
+        py::list out;
+        for (const qs::Wall& w : h.observed().walls) {
+          py::dict d;
+          d["name"] = w.name;
+          d["axis"] = std::string(1, "xyz"[w.axis]);
+          d["upper"] = w.upper;
+          d["position"] = w.position;
+          d["velocity"] = py::make_tuple(w.velocity.x, w.velocity.y, w.velocity.z);
+          d["force"] = py::make_tuple(w.force.x, w.force.y, w.force.z);
+          out.append(d);
+        }
+        return out;
+      }, "Each wall's name, axis, side, position (m), velocity (m/s) and the force on it (N): copies.")
+      .def_property_readonly("box", [](T& h) {
+        const qs::Domain& d = h.observed().domain;
+        py::dict out;
+        out["lo"] = py::make_tuple(d.lo[0], d.lo[1], d.lo[2]);
+        out["hi"] = py::make_tuple(d.hi[0], d.hi[1], d.hi[2]);
+        out["periodic"] = py::make_tuple(d.periodic[0], d.periodic[1], d.periodic[2]);
+        return out;
+      }, "The box bounds (m) and periodic flags: copies.")
+      // Observers: copies.
+      .def("stress", [](T& h, double volume, bool walls) {
+        const qs::System& s = h.observed();
+        return mat3(s.contact_stress(volume > 0 ? volume : an::specimen_volume(s), walls));
+      }, py::arg("volume") = 0.0, py::arg("include_walls") = true,
+         "sigma = (1/V) sum l (x) f, Pa, compression positive; V the specimen volume unless given.")
+      .def("measures", [](T& h, double e_max, double e_min) {
+        return sample_dict(an::summarize_sample(h.observed(), e_max, e_min));
+      }, py::arg("e_max") = an::kEMax, py::arg("e_min") = an::kEMin,
+         "The measures of `quicksand analyze` (p, q, tau, sigma, e, D_r, z_m, z, a_c, fabric, the core's).")
+      .def("contacts", [](T& h) {
+        const an::ContactTable t = an::touching_contacts(h.observed());
+        py::dict d;
+        d["i"] = copy(t.i);
+        d["j"] = copy(t.j);
+        d["id_i"] = copy(t.id_i);
+        d["id_j"] = copy(t.id_j);
+        d["branch"] = vec3s(t.branch);
+        d["normal_force"] = vec3s(t.normal_force);
+        d["tangential_force"] = vec3s(t.tangential_force);
+        d["overlap"] = copy(t.overlap);
+        return d;
+      }, "The touching particle-particle contacts (copies): memory indices i, j, ids, branch x_i - x_j (m), "
+         "the force on i split into normal and tangential parts (N), the overlap (m).")
+      .def_property_readonly("kinetic_energy", [](T& h) { return h.observed().kinetic_energy(); }, "J")
+      .def_property_readonly("contact_count", [](T& h) { return h.observed().contact_count(); });
+}
+
 }  // namespace
 
 PYBIND11_MODULE(quicksand, m) {
@@ -257,6 +396,16 @@ PYBIND11_MODULE(quicksand, m) {
       PyErr_SetString(instability.ptr(), e.what());
     } catch (const qs::Error& e) {
       PyErr_SetString(error.ptr(), e.what());
+    } catch (const py::builtin_exception&) {
+      throw;  // pybind11's own (ValueError, ...): its translator
+    } catch (const py::error_already_set&) {
+      throw;
+    } catch (const std::bad_alloc&) {
+      throw;  // MemoryError
+    } catch (const std::exception& e) {
+      // Anything else the engine's libraries throw (toml, filesystem, out_of_range): the
+      // command line reports it as an error too (exit 3).
+      PyErr_SetString(error.ptr(), e.what());
     }
   });
 
@@ -266,7 +415,8 @@ PYBIND11_MODULE(quicksand, m) {
       }, py::arg("n"), "OpenMP threads for the next steps (the results are the same bits for any count).");
   m.def("threads", [] { return omp_get_max_threads(); }, "OpenMP threads the next steps use.");
 
-  py::class_<PySystem>(m, "System", "A simulation: particles, walls, box, materials, contact lists and the clock.")
+  py::class_<PySystem> system_cls(m, "System", "A simulation: particles, walls, box, materials, contact lists and the clock.");
+  system_cls
       .def_static("from_scene", &PySystem::from_scene, py::arg("path"), py::arg("from_checkpoint") = "",
                   "Reads a scene file (as `quicksand run` does; `[run] from` or from_checkpoint starts it on a "
                   "checkpoint's state).")
@@ -281,8 +431,6 @@ PYBIND11_MODULE(quicksand, m) {
       .def("run", &PySystem::advance, py::arg("n"), "The same as advance(n).")
       .def("write_checkpoint", &PySystem::write_checkpoint, py::arg("path"), py::arg("stage") = "python",
            "Writes the state atomically; System.from_checkpoint(path).advance(n) continues it bit for bit.")
-      .def_property_readonly("step", [](const PySystem& h) { return h.sys().step; })
-      .def_property_readonly("time", [](const PySystem& h) { return h.sys().time; }, "s")
       .def_property_readonly("stage", &PySystem::stage, "The stage of the checkpoint it was read from ('' else).")
       .def_property(
           "dt", [](const PySystem& h) { return h.sys().settings.dt; },
@@ -293,8 +441,14 @@ PYBIND11_MODULE(quicksand, m) {
           },
           "Time step, s. Setting it re-runs the set-up checks (the stable limit) before the next step.")
       .def_property_readonly("skin", [](const PySystem& h) { return h.sys().settings.skin; }, "m")
-      .def_property_readonly("count", [](const PySystem& h) { return h.sys().particles.size(); })
-      .def("__len__", [](const PySystem& h) { return h.sys().particles.size(); })
+      .def_property(
+          "parallel_min", [](const PySystem& h) { return h.sys().settings.parallel_min; },
+          [](PySystem& h, std::int64_t n) {
+            if (n < 0) throw py::value_error(fmt::format("parallel_min must be >= 0, got {}", n));
+            h.sys().settings.parallel_min = n;
+          },
+          "Loops shorter than this stay on one thread (default 8192; 0: every loop threaded, for tests). "
+          "No effect on the values.")
       // Views (no copy, read-only, memory order: a neighbour rebuild may reorder the
       // particles, so read ids together with the other arrays).
       .def_property_readonly("ids", [](py::object self) {
@@ -328,61 +482,60 @@ PYBIND11_MODULE(quicksand, m) {
       .def("set_spins", [](PySystem& h, const py::array_t<double, py::array::c_style | py::array::forcecast>& a) {
         set_rows(h.sys().particles.omega, a, "set_spins");
       }, py::arg("w"), "(N, 3), memory order, rad/s.")
-      // Walls: copies of their state, by name.
-      .def_property_readonly("walls", [](const PySystem& h) {
-        py::list out;
-        for (const qs::Wall& w : h.sys().walls) {
-          py::dict d;
-          d["name"] = w.name;
-          d["axis"] = std::string(1, "xyz"[w.axis]);
-          d["upper"] = w.upper;
-          d["position"] = w.position;
-          d["velocity"] = py::make_tuple(w.velocity.x, w.velocity.y, w.velocity.z);
-          d["force"] = py::make_tuple(w.force.x, w.force.y, w.force.z);
-          out.append(d);
-        }
-        return out;
-      }, "Each wall's name, axis, side, position (m), velocity (m/s) and the force on it (N): copies.")
-      .def("set_wall", [](PySystem& h, const std::string& name, py::object position, py::object velocity) {
+      .def("set_wall", [](PySystem& h, const std::string& name, std::optional<double> position,
+                          std::optional<std::array<double, 3>> velocity) {
         qs::System& s = h.sys();
-        qs::Wall& w = s.walls[wall_index(s, name)];
-        if (!position.is_none()) {
-          const double x = position.cast<double>();
-          if (!std::isfinite(x)) throw py::value_error("set_wall: position must be finite");
-          w.position = x;
+        const std::size_t wi = wall_index(s, name);
+        qs::Wall& w = s.walls[wi];
+        if (position) {
+          if (!std::isfinite(*position)) throw py::value_error("set_wall: position must be finite");
+          for (std::int8_t g : s.particles.glue)
+            if (g == static_cast<std::int8_t>(wi))
+              throw py::value_error(fmt::format("set_wall: '{}' carries glued particles, which would stay behind; "
+                                                "move it by a velocity instead", name));
+          w.position = *position;
           h.require_setup();
         }
-        if (!velocity.is_none()) {
-          const auto v = velocity.cast<std::array<double, 3>>();
+        if (velocity) {
+          const auto& v = *velocity;
           for (double c : v)
             if (!std::isfinite(c)) throw py::value_error("set_wall: velocity must be finite");
+          // Before the first set-up the skin may still be 0 (0.5 r_min at set-up): the
+          // set-up checks the wall speeds then.
           const double limit = s.settings.skin > 0 ? s.settings.skin / (2.0 * s.settings.dt) : INFINITY;
-          if (std::fabs(v[static_cast<std::size_t>(w.axis)]) > limit)
+          const double vn = v[static_cast<std::size_t>(w.axis)];
+          if (std::fabs(vn) > limit)
             throw py::value_error(fmt::format("set_wall: '{}' would move {} m/s along its normal, above skin/(2 dt) "
-                                              "= {} m/s (half the skin per step)", name, v[static_cast<std::size_t>(w.axis)], limit));
+                                              "= {} m/s (half the skin per step)", name, vn, limit));
           w.velocity = {v[0], v[1], v[2]};
         }
       }, py::arg("name"), py::arg("position") = py::none(), py::arg("velocity") = py::none(),
-         "Moves a wall (the next step re-runs the set-up) and/or sets its velocity (m/s, a 3-vector). A wall "
-         "with a motion program gets the program's velocity at every step.")
-      .def_property_readonly("box", [](const PySystem& h) {
-        const qs::Domain& d = h.sys().domain;
-        py::dict out;
-        out["lo"] = py::make_tuple(d.lo[0], d.lo[1], d.lo[2]);
-        out["hi"] = py::make_tuple(d.hi[0], d.hi[1], d.hi[2]);
-        out["periodic"] = py::make_tuple(d.periodic[0], d.periodic[1], d.periodic[2]);
-        return out;
-      }, "The box bounds (m) and periodic flags: copies.")
+         "Moves a wall (the next step re-runs the set-up; refused for a wall with glued particles) and/or sets "
+         "its velocity (m/s, a 3-vector). A wall with a motion program gets the program's velocity at every step.")
       .def("set_periodic_length", [](PySystem& h, const std::string& axis, double length) {
         const int a = axis_of(axis);
+        h.setup();  // the skin and lists the checks below use
         qs::System& s = h.sys();
-        if (!s.domain.periodic[static_cast<std::size_t>(a)])
+        const auto ua = static_cast<std::size_t>(a);
+        if (!s.domain.periodic[ua])
           throw py::value_error(fmt::format("set_periodic_length: axis {} is not periodic", axis));
         if (!(length > 0) || !std::isfinite(length))
           throw py::value_error(fmt::format("set_periodic_length: length must be > 0, got {}", length));
+        const double rmax = *std::max_element(s.particles.radius.begin(), s.particles.radius.end());
+        const double cut = 2.0 * (2.0 * rmax + s.settings.skin);
+        if (length <= cut)
+          throw py::value_error(fmt::format("set_periodic_length: {} m along {} is not above twice the largest "
+                                            "cut-off 2(2 r_max + skin) = {} m", length, axis, cut));
+        const double change = std::fabs(length - s.domain.length(a));
+        if (change > 0.5 * s.settings.skin)
+          throw py::value_error(fmt::format("set_periodic_length: a change of {} m along {} in one call is above "
+                                            "half the skin ({} m): the affine remap would move particles past "
+                                            "what the lists cover; change it in smaller steps", change, axis,
+                                            0.5 * s.settings.skin));
         s.set_periodic_length(a, length);
       }, py::arg("axis"), py::arg("length"),
-         "Changes a periodic length, m, remapping the positions affinely (as the stress-controlled axes do).")
+         "Changes a periodic length, m, remapping the positions affinely (as the stress-controlled axes do); "
+         "by at most half the skin per call.")
       .def("set_friction", [](PySystem& h, double mu, py::object rolling) {
         qs::System& s = h.sys();
         if (!(mu >= 0) || !std::isfinite(mu)) throw py::value_error(fmt::format("set_friction: mu must be >= 0, got {}", mu));
@@ -399,31 +552,54 @@ PYBIND11_MODULE(quicksand, m) {
             s.set_pair_coefficients(a, b, c);
           }
       }, py::arg("mu"), py::arg("rolling") = py::none(),
-         "Sets the sliding (and, if given, rolling) friction of every material pair, as the protocols' stages do.")
-      // Observers: copies.
-      .def("stress", [](const PySystem& h, double volume, bool walls) {
-        const qs::System& s = h.sys();
-        return mat3(s.contact_stress(volume > 0 ? volume : an::specimen_volume(s), walls));
-      }, py::arg("volume") = 0.0, py::arg("include_walls") = true,
-         "sigma = (1/V) sum l (x) f, Pa, compression positive; V the specimen volume unless given.")
-      .def("measures", [](const PySystem& h, double e_max, double e_min) {
-        return sample_dict(an::summarize_sample(h.sys(), e_max, e_min));
-      }, py::arg("e_max") = an::kEMax, py::arg("e_min") = an::kEMin,
-         "The measures of `quicksand analyze` (p, q, tau, sigma, e, D_r, z_m, z, a_c, fabric, the core's).")
-      .def("contacts", [](const PySystem& h) {
-        const an::ContactTable t = an::touching_contacts(h.sys());
-        py::dict d;
-        d["i"] = copy(t.i);
-        d["j"] = copy(t.j);
-        d["id_i"] = copy(t.id_i);
-        d["id_j"] = copy(t.id_j);
-        d["branch"] = vec3s(t.branch);
-        d["normal_force"] = vec3s(t.normal_force);
-        d["tangential_force"] = vec3s(t.tangential_force);
-        d["overlap"] = copy(t.overlap);
-        return d;
-      }, "The touching particle-particle contacts (copies): memory indices i, j, ids, branch x_i - x_j (m), "
-         "the force on i split into normal and tangential parts (N), the overlap (m).")
-      .def_property_readonly("kinetic_energy", [](const PySystem& h) { return h.sys().kinetic_energy(); }, "J")
-      .def_property_readonly("contact_count", [](const PySystem& h) { return h.sys().contact_count(); });
+         "Sets the sliding (and, if given, rolling) friction of every material pair, as the protocols' stages do.");
+  add_observers(system_cls);
+
+  py::class_<PyState> state_cls(m, "State",
+                                "The System of a running preparation or shear test, as its callback sees it: "
+                                "read-only copies, valid only during the call.");
+  state_cls
+      .def_property_readonly("positions", [](const PyState& h) {
+        const auto& x = h.sys().particles.x;
+        return py::make_tuple(copy(x[0]), copy(x[1]), copy(x[2])); }, "(x, y, z) copies, m")
+      .def_property_readonly("velocities", [](const PyState& h) {
+        const auto& v = h.sys().particles.v;
+        return py::make_tuple(copy(v[0]), copy(v[1]), copy(v[2])); }, "(vx, vy, vz) copies, m/s")
+      .def_property_readonly("ids", [](const PyState& h) { return copy(h.sys().particles.id); })
+      .def_property_readonly("radii", [](const PyState& h) { return copy(h.sys().particles.radius); });
+  add_observers(state_cls);
+
+  m.def("prepare", [](const std::string& case_path, const std::string& out, int threads, bool overwrite, bool quiet,
+                      py::object callback, std::int64_t every) {
+        if (threads < 0) throw py::value_error(fmt::format("threads must be >= 0, got {}", threads));
+        const qs::ControlHook hook = python_hook(callback, every);
+        qs::protocols::CaseConfig c = qs::load_case(case_path);
+        const std::string dir = out.empty() ? c.output : out;
+        const QuietScope q(quiet);
+        qs::run_prepare(std::move(c), out, threads, false, overwrite, hook);
+        return (std::filesystem::path(dir) / "prepared.h5").string();
+      }, py::arg("case"), py::arg("out") = "", py::arg("threads") = 0, py::arg("overwrite") = false,
+      py::arg("quiet") = false, py::arg("callback") = py::none(), py::arg("every") = 0,
+      "`quicksand prepare CASE`: the case's preparation (PA, PB or PC) with its checkpoints, sample.h5 and log; "
+      "callback(state) at the control points, at most every `every` steps. Returns the path of prepared.h5.");
+  m.def("shear", [](const std::string& case_path, const std::string& sample, double csr, const std::string& out,
+                    int threads, bool overwrite, bool quiet, double cycles_after, py::object callback,
+                    std::int64_t every) {
+        if (threads < 0) throw py::value_error(fmt::format("threads must be >= 0, got {}", threads));
+        if (csr != 0 && !(csr >= 1e-9 && csr <= 2.0)) throw py::value_error(fmt::format("csr must be in [1e-9, 2], got {}", csr));
+        const qs::ControlHook hook = python_hook(callback, every);
+        qs::protocols::CaseConfig c = qs::load_case(case_path);
+        if (csr > 0) c.shear.csr = csr;
+        if (cycles_after >= 0) c.shear.cycles_after_liquefaction = cycles_after;
+        const std::string dir = out.empty() ? (std::filesystem::path(c.output) / fmt::format("csr-{:g}", c.shear.csr)).string() : out;
+        const QuietScope q(quiet);
+        qs::run_shear(std::move(c), sample, out, threads, overwrite, hook);
+        return dir;
+      }, py::arg("case"), py::arg("sample"), py::arg("csr") = 0.0, py::arg("out") = "", py::arg("threads") = 0,
+      py::arg("overwrite") = false, py::arg("quiet") = false, py::arg("cycles_after_liquefaction") = -1.0,
+      py::arg("callback") = py::none(), py::arg("every") = 0,
+      "`quicksand shear CASE --from SAMPLE`: one constant-volume cyclic simple shear test (csr 0: the case's); "
+      "callback(state) at the record points, at most every `every` steps. Returns the output folder "
+      "(series.h5, series.csv, shear_end.h5).");
+
 }

@@ -21,11 +21,14 @@ void Particles::add(std::int64_t pid, std::int32_t ptype, double r, double densi
 }
 
 namespace {
+// Copied back rather than swapped: every array keeps its buffer for the life of the
+// particle store, so views over it (the Python interface's numpy arrays) stay valid
+// across neighbour rebuilds; the copy costs one pass per rebuild.
 template <class T>
 void apply(std::vector<T>& a, const std::vector<std::uint32_t>& order, std::vector<T>& tmp) {
   tmp.resize(a.size());
   for (std::size_t k = 0; k < order.size(); ++k) tmp[k] = a[order[k]];
-  a.swap(tmp);
+  std::copy(tmp.begin(), tmp.end(), a.begin());
 }
 }  // namespace
 

@@ -42,7 +42,8 @@ struct Particles {
   Vec3 tq(std::size_t i) const { return {torque[0][i], torque[1][i], torque[2][i]}; }
   bool integrates(std::size_t i) const { return glue[i] == kFree; }
 
-  // Reorders every array so that new position k holds old particle order[k].
+  // Reorders every array so that new position k holds old particle order[k], in place:
+  // each array keeps its buffer (views over it stay valid).
   void permute(const std::vector<std::uint32_t>& order);
 
   // Memory index of each id (ids need not be dense; built on demand).

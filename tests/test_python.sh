@@ -12,15 +12,50 @@ export PYTHONPATH="$module_dir${PYTHONPATH:+:$PYTHONPATH}" QS_BIN="$qs"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 
 expect import 0 "quicksand 0" -- $py -c "import quicksand; print(quicksand.__version__)"
+
+# The examples on a 216-sphere sample prepared by the CLI.
+tiny_case "$tmp/tiny.toml" tiny 5 216 0.05 1e-2 500 "" ""
+"$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1 -q > "$tmp/prep.out" 2>&1 || { bad "prepare: $(tail -3 "$tmp/prep.out")"; finish; exit; }
+export QS_PREPARED="$tmp/prep/prepared.h5"
 if $py -m pytest -q -p no:cacheprovider "$src/tests/python" > "$tmp/pytest.out" 2>&1; then
   ok "pytest tests/python: $(tail -n 1 "$tmp/pytest.out")"
 else
   bad "pytest tests/python:"; cat "$tmp/pytest.out"
 fi
-
-# The examples on a 216-sphere sample prepared by the CLI.
-tiny_case "$tmp/tiny.toml" tiny 5 216 0.05 1e-2 500 "" ""
-"$qs" prepare "$tmp/tiny.toml" --out "$tmp/prep" --threads 1 -q > "$tmp/prep.out" 2>&1 || { bad "prepare: $(tail -3 "$tmp/prep.out")"; finish; exit; }
+# The preparation as a Python call: the CLI's bits, with a callback at its control points.
+$py - "$tmp/tiny.toml" "$tmp/prep_py" "$tmp/prep/prepared.h5" <<'PY' > "$tmp/prep_py.out" 2>&1 && ok "quicksand.prepare: the CLI's prepared.h5 bit for bit, $(tail -1 "$tmp/prep_py.out")" || bad "quicksand.prepare: $(tail -5 "$tmp/prep_py.out")"
+import sys
+import numpy as np
+import quicksand as qs
+case, out, cli = sys.argv[1:4]
+seen = []
+def cb(state):
+    seen.append((state.step, state.measures()["p"]))
+path = qs.prepare(case, out=out, threads=1, quiet=True, callback=cb, every=5000)
+a, b = qs.System.from_checkpoint(path), qs.System.from_checkpoint(cli)
+assert a.step == b.step, (a.step, b.step)
+oa, ob = np.argsort(a.ids), np.argsort(b.ids)
+for u, v in zip(a.positions + a.velocities + a.spins, b.positions + b.velocities + b.spins):
+    assert np.array_equal(u[oa], v[ob])
+steps = [s for s, _ in seen]
+assert len(steps) > 10 and all(t - s >= 5000 for s, t in zip(steps, steps[1:])), steps[:5]
+try:
+    keep = None
+    def grab(state):
+        global keep
+        keep = state
+        raise StopIteration("stop here")
+    qs.prepare(case, out=out + "-cb", threads=1, quiet=True, callback=grab)
+    raise AssertionError("the callback's exception did not reach the caller")
+except StopIteration:
+    pass
+try:
+    keep.step
+    raise AssertionError("a State used after its callback did not raise")
+except qs.Error as e:
+    assert "after its callback" in str(e)
+print(f"{len(steps)} callbacks, steps {steps[0]}..{steps[-1]}")
+PY
 expect triaxial 0 "wrote .*triaxial.png" -- $py "$src/examples/python/triaxial.py" --sample "$tmp/prep/prepared.h5" \
   --out "$tmp/tx" --rate 200 --strain 0.1 --every 10
 if [ -s "$tmp/tx/triaxial.csv" ]; then

@@ -107,12 +107,20 @@ def test_threads_and_restart_give_the_same_bits(scene, tmp_path):
     straight.advance(8000)
     qs.set_threads(2)
     a = qs.System.from_scene(str(scene))
+    a.parallel_min = 0  # 400 spheres: below the default, every loop would stay on one thread
     a.advance(200)  # inside the lid's first segment: the program continues across the restart
+    a.setup()  # a set-up that is not due does nothing (no set-up pass, the program keeps counting)
+    qs.set_threads(1)  # two threads for the first part only: they crawl on a busy 2-core machine
     ck = str(tmp_path / "ck.h5")
     a.write_checkpoint(ck)
     b = qs.System.from_checkpoint(ck)
     assert b.step == 200 and b.stage == "python"
-    b.advance(7800)
+    b.parallel_min = 0
+    b.advance(3800)
+    ck2 = str(tmp_path / "ck2.h5")
+    b.write_checkpoint(ck2)  # a checkpoint of a checkpoint reads back too
+    b = qs.System.from_checkpoint(ck2)
+    b.advance(4000)
     for x, y in zip(by_id(straight), by_id(b)):
         assert np.array_equal(x, y)
     assert [w["position"] for w in straight.walls] == [w["position"] for w in b.walls]
@@ -122,10 +130,13 @@ def test_threads_and_restart_give_the_same_bits(scene, tmp_path):
 def test_views_are_views_and_read_only(scene):
     s = qs.System.from_scene(str(scene))
     s.setup()
-    x = s.positions[2]
+    x, ids, r = s.positions[2], s.ids, s.radii
     before = x.copy()
-    s.advance(50)
-    assert not np.array_equal(x, before)  # the same memory, now at step 50 (particles fall)
+    s.advance(5000)  # the spheres fall far past the skin: many rebuilds, which re-sort them
+    assert not np.array_equal(x, before)
+    # The views held across the rebuilds are the engine's arrays now, not stale buffers.
+    assert np.array_equal(x, s.positions[2]) and np.array_equal(ids, s.ids) and np.array_equal(r, s.radii)
+    assert not np.array_equal(ids, np.sort(ids))  # re-sorted by cell: memory order is not id order
     with pytest.raises(ValueError):
         x[0] = 1.0
     assert len(s) == 400 and s.ids.dtype == np.int64
@@ -151,6 +162,26 @@ def test_setters_keep_the_invariants(scene):
     s.set_positions(xyz)
     with pytest.raises(qs.Error, match="overlap"):
         s.advance(1)
+
+
+def test_a_prepared_sample_round_trip(tmp_path):
+    """A case's checkpoint (not a scene): read, advanced, written, read and advanced again
+    equals the straight continuation; its case text does not load as a scene."""
+    prepared = os.environ.get("QS_PREPARED")
+    if not prepared:
+        pytest.skip("QS_PREPARED (a prepared.h5) not set: tests/test_python.sh sets it")
+    straight = qs.System.from_checkpoint(prepared)
+    straight.advance(400)
+    a = qs.System.from_checkpoint(prepared)
+    a.advance(150)
+    ck = str(tmp_path / "p.h5")
+    a.write_checkpoint(ck)
+    b = qs.System.from_checkpoint(ck)
+    b.advance(250)
+    for x, y in zip(by_id(straight), by_id(b)):
+        assert np.array_equal(x, y)
+    with pytest.raises(ValueError, match="above half the skin"):
+        b.set_periodic_length("x", b.box["hi"][0] - b.box["lo"][0] + b.skin)
 
 
 def test_engine_errors_are_python_exceptions(tmp_path):
