@@ -36,6 +36,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--k", default="100,1000", help="comma-separated K of advance(K) (default %(default)s)")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--dt-fraction", type=float, default=0.5,
+                    help="[run] dt_fraction of the scene: the checkpoint's (default %(default)s, the fast preset's)")
     ap.add_argument("--quicksand", default=os.path.join(ROOT, "build", "quicksand"))
     ap.add_argument("--json", default=os.path.join(HERE, "results", "python-speed.json"))
     a = ap.parse_args()
@@ -47,6 +49,7 @@ def main():
     scene = os.path.join(work, "scene.toml")
     probe = qs.System.from_checkpoint(ck)  # its dt and skin, so that the scene changes nothing
     text = (f'[run]\nfrom = "{ck}"\nsteps = {a.steps}\ndt = {probe.dt!r}\nskin = {probe.skin!r}\n'
+            f'dt_fraction = {a.dt_fraction!r}\n'
             f'[output]\ndirectory = "{work}/cli"\nthermo_every = 0\ncheckpoint_minutes = 0\n')
     open(scene, "w").write(text)
     qs.set_threads(a.threads)
