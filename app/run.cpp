@@ -122,8 +122,6 @@ struct RunContext {
   ResolvedPrograms programs;
 };
 
-void attach_programs(const Scene& sc, RunContext& ctx) { ctx.programs = resolve_programs(sc); }
-
 DumpSeries dump_series(const Scene& sc, const RunContext& ctx) {
   return DumpSeries(ctx.dir, {sc.output.dump_every, sc.output.dump_contacts}, !ctx.resumed, sc.system.step);
 }
@@ -320,7 +318,7 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   if (!opt.start || !opt.start->continues()) s.setup();  // else restored as set up; programmed walls rest at set-up
   ctx.start = s.step;
   ctx.target = s.step + scene.steps;
-  attach_programs(scene, ctx);
+  ctx.programs = resolve_programs(scene);
   for (const WallProgram& p : scene.programs) console::print("wall '{}' moves by its program: {}\n", p.wall, p.describe());
   if (!s.dt_warning().empty()) console::warn(s.dt_warning());
   const TimeStepEstimate e = s.estimate_time_step();
@@ -409,7 +407,7 @@ int resume_run(const std::string& dir, const RunOptions& opt) {
   ctx.parent_hash = info.parent_hash;  // the same run: its origin stays the lineage
   if (from != info.protocol.end()) ctx.from = from->second;
   ctx.start = info.protocol.count("start_step") ? protocol_int(info, "start_step", path) : 0;
-  attach_programs(scene, ctx);
+  ctx.programs = resolve_programs(scene);
   ctx.resumed = true;
   console::print("quicksand {}: resuming {} at step {} of {} ({} particles, stage '{}', written by {})\n", QS_VERSION,
                path, scene.system.step, target, scene.system.particles.size(), info.stage, info.engine_version);

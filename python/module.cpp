@@ -65,8 +65,7 @@ class PySystem {
       h->scene_ = qs::scene_on_checkpoint(text, name, ck, &start);
       h->parent_hash_ = start.hash;
       h->from_ = std::filesystem::absolute(ck).lexically_normal().string();
-      h->need_setup_ = !start.continues();
-      h->set_up_ = start.continues();  // a state that continues exactly is restored as set up
+      h->setup_due_ = !start.continues();  // a state that continues exactly is restored as set up
     }
     h->scene_text_ = text;
     h->has_scene_ = true;
@@ -109,7 +108,7 @@ class PySystem {
     h->scene_text_ = info.scene_text;
     h->stage_ = info.stage;
     h->parent_hash_ = qs::checkpoint_hash(path);
-    h->set_up_ = true;  // restored as set up: advance() continues exactly
+    h->setup_due_ = false;  // restored as set up: advance() continues exactly
     if (h->programs_armed_) h->programs_ = qs::resolve_programs(h->scene_);
     return h;
   }
@@ -123,17 +122,15 @@ class PySystem {
     return scene_.system;
   }
   const std::string& stage() const { return stage_; }
-  bool set_up() const { return set_up_ && !need_setup_; }
 
   // Validates the state and evaluates the forces at it (System::setup) when that is due
   // (never set up, or a setter changed what the set-up checks); else nothing, so that
   // a restored state continues exactly. The wall programs count from the first set-up
   // (or the run's first step, for a run's checkpoint) and keep counting after later ones.
   void setup() {
-    if (set_up()) return;
+    if (!setup_due_) return;
     scene_.system.setup();
-    set_up_ = true;
-    need_setup_ = false;
+    setup_due_ = false;
     if (programs_armed_)
       programs_ = qs::resolve_programs(scene_);  // checked again at the new dt and skin
     else
@@ -150,7 +147,7 @@ class PySystem {
       if ((k & 255) == 255 && PyErr_CheckSignals() != 0) throw py::error_already_set();  // Ctrl-C
     }
   }
-  void require_setup() { need_setup_ = true; }
+  void require_setup() { setup_due_ = true; }
   void write_checkpoint(const std::string& path, const std::string& stage) {
     setup();  // a pending change is checked and its forces evaluated before it is saved
     qs::CheckpointInfo info;
@@ -177,7 +174,8 @@ class PySystem {
   std::string scene_text_, parent_hash_, stage_, from_;
   qs::ResolvedPrograms programs_;
   std::int64_t start_ = 0;
-  bool set_up_ = false, need_setup_ = false, programs_armed_ = false;
+  bool setup_due_ = true;  // never set up, or a setter changed what the set-up checks
+  bool programs_armed_ = false;
   bool has_scene_ = false;  // scene_text_ is a scene (else a case, or nothing)
 };
 
