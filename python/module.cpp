@@ -18,6 +18,7 @@
 #include <vector>
 
 #include <fmt/format.h>
+#include <toml.hpp>
 
 #include "app/case.hpp"
 #include "app/console.hpp"
@@ -122,6 +123,7 @@ class PySystem {
     return scene_.system;
   }
   const std::string& stage() const { return stage_; }
+  const std::string& scene_text() const { return scene_text_; }
 
   // Validates the state and evaluates the forces at it (System::setup) when that is due
   // (never set up, or a setter changed what the set-up checks); else nothing, so that
@@ -278,6 +280,71 @@ py::dict sample_dict(const an::SampleSummary& m) {
   return d;
 }
 
+// A Python value as a TOML value, for System.build: dict -> table, list, tuple or
+// numpy array -> array, numpy scalars as their Python values; `key` names it in errors.
+toml::value to_toml(py::handle o, const std::string& key) {
+  if (py::hasattr(o, "dtype") && py::hasattr(o, "tolist")) return to_toml(o.attr("tolist")(), key);  // numpy
+  if (py::isinstance<py::bool_>(o)) return toml::value(o.cast<bool>());
+  if (py::isinstance<py::str>(o)) return toml::value(o.cast<std::string>());
+  if (py::isinstance<py::int_>(o)) return toml::value(o.cast<std::int64_t>());
+  if (py::isinstance<py::float_>(o)) return toml::value(o.cast<double>());
+  if (py::isinstance<py::dict>(o)) {
+    toml::table t;
+    for (auto kv : o.cast<py::dict>()) {
+      if (!py::isinstance<py::str>(kv.first))
+        throw py::type_error(fmt::format("System.build: {}: table keys must be strings", key));
+      const auto k = kv.first.cast<std::string>();
+      t[k] = to_toml(kv.second, key + "." + k);
+    }
+    return toml::value(std::move(t));
+  }
+  if (py::isinstance<py::list>(o) || py::isinstance<py::tuple>(o)) {
+    toml::array a;
+    std::size_t k = 0;
+    for (auto item : o) a.push_back(to_toml(item, fmt::format("{}[{}]", key, k++)));
+    return toml::value(std::move(a));
+  }
+  throw py::type_error(fmt::format("System.build: {}: a value of type {} cannot be written to a scene "
+                                   "(numbers, strings, bools, lists and dicts can)", key, py::str(py::type::handle_of(o).attr("__name__"))
+                                   .cast<std::string>()));
+}
+
+// A list of dicts as an array of TOML tables (the scene's [[material]], [[wall]], ...).
+toml::array tables_of(const py::list& l, const std::string& key) {
+  toml::array a;
+  std::size_t k = 0;
+  for (auto item : l) {
+    const std::string where = fmt::format("{}[{}]", key, k++);
+    if (!py::isinstance<py::dict>(item)) throw py::type_error(fmt::format("System.build: {} must be a dict", where));
+    a.push_back(to_toml(item, where));
+  }
+  return a;
+}
+
+// The particles of System.build, {key: values} with the keys of a scene's [[particle]],
+// as [[particle]] tables: position, velocity, angular_velocity of shape (N, 3); any
+// other key one value per particle or one value for all.
+toml::array particle_tables(const py::dict& d) {
+  const py::module_ np = py::module_::import("numpy");
+  if (!d.contains("position")) throw py::value_error("System.build: particles needs 'position', an (N, 3) array");
+  const py::ssize_t n = py::array(np.attr("asarray")(d["position"])).shape(0);
+  std::vector<toml::table> rows(static_cast<std::size_t>(n));
+  for (auto kv : d) {
+    const auto k = kv.first.cast<std::string>();
+    const py::array a = np.attr("asarray")(kv.second);
+    const bool vector = k == "position" || k == "velocity" || k == "angular_velocity";
+    if (vector ? (a.ndim() != 2 || a.shape(0) != n || a.shape(1) != 3) : (a.ndim() > 1 || (a.ndim() == 1 && a.shape(0) != n)))
+      throw py::value_error(fmt::format("System.build: particles['{}'] must be {} (N = {}, from 'position')", k,
+                                        vector ? "of shape (N, 3)" : "one value or N values", n));
+    const toml::value v = to_toml(a, "particles." + k);
+    for (py::ssize_t i = 0; i < n; ++i)
+      rows[static_cast<std::size_t>(i)][k] = a.ndim() == 0 ? v : v.as_array()[static_cast<std::size_t>(i)];
+  }
+  toml::array out;
+  for (auto& r : rows) out.push_back(toml::value(std::move(r)));
+  return out;
+}
+
 // The System of a running protocol as its callback sees it: read-only, and valid only
 // during the call (the protocol goes on changing it afterwards).
 class PyState {
@@ -378,6 +445,75 @@ void add_observers(py::class_<T>& cls) {
       .def_property_readonly("contact_count", [](T& h) { return h.observed().contact_count(); });
 }
 
+// The scene text of System.build: its arguments are the scene file's tables.
+std::string build_scene_text(const py::dict& run, const py::object& domain, const py::list& materials,
+                             const py::object& contact, const py::list& walls, const py::object& particles,
+                             const py::list& generate, const py::list& glued_layers, const py::object& output) {
+  toml::table top;
+  toml::value r = to_toml(run, "run");
+  if (r.as_table().count("steps") == 0) r.as_table()["steps"] = toml::value(std::int64_t{0});
+  top["run"] = std::move(r);
+  if (!domain.is_none()) top["domain"] = to_toml(domain, "domain");
+  top["material"] = tables_of(materials, "materials");
+  if (!contact.is_none()) top["contact"] = to_toml(contact, "contact");
+  if (!walls.empty()) top["wall"] = tables_of(walls, "walls");
+  if (!particles.is_none()) {
+    if (!py::isinstance<py::dict>(particles))
+      throw py::type_error("System.build: particles must be a dict of arrays ({'position': ..., 'radius': ...})");
+    top["particle"] = particle_tables(particles.cast<py::dict>());
+  }
+  if (!generate.empty()) top["generate"] = tables_of(generate, "generate");
+  if (!glued_layers.empty()) top["glued_layer"] = tables_of(glued_layers, "glued_layers");
+  if (!output.is_none()) top["output"] = to_toml(output, "output");
+  return "# A scene written by quicksand.System.build (docs/scene-format.md)\n" +
+         toml::format(toml::value(std::move(top)));
+}
+
+std::string material_names(const qs::MaterialTable& t) {
+  std::string out;
+  for (const auto& mat : t.materials()) out += (out.empty() ? "" : ", ") + mat.name;
+  return out;
+}
+
+// Changes the contact coefficients of one material pair (two names) or of every pair
+// (None), keeping the others; all values checked before any is applied.
+void set_contact(qs::System& s, const py::object& materials, std::optional<double> friction,
+                 std::optional<double> rolling_friction, std::optional<double> restitution,
+                 std::optional<double> rolling_damping, const char* who) {
+  qs::MaterialTable table = s.materials();
+  const int n = table.ntypes();
+  int a0 = 0, a1 = n - 1, only_b = -1;
+  if (!materials.is_none()) {
+    const auto names = materials.cast<std::vector<std::string>>();
+    if (names.size() != 2) throw py::value_error(fmt::format("{}: materials must be two names, got {}", who, names.size()));
+    int t[2];
+    for (int k = 0; k < 2; ++k) {
+      t[k] = table.find(names[static_cast<std::size_t>(k)]);
+      if (t[k] < 0) {
+        throw py::value_error(fmt::format("{}: no material named '{}' (the materials: {})", who,
+                                          names[static_cast<std::size_t>(k)], material_names(table)));
+      }
+    }
+    a0 = a1 = t[0];
+    only_b = t[1];
+  }
+  for (int a = a0; a <= a1; ++a)
+    for (int b = (only_b >= 0 ? only_b : a); b <= (only_b >= 0 ? only_b : n - 1); ++b) {
+      qs::PairCoefficients c = table.pair(a, b);
+      if (friction) c.friction = *friction;
+      if (rolling_friction) c.rolling_friction = *rolling_friction;
+      if (restitution) c.restitution = *restitution;
+      if (rolling_damping) c.rolling_damping = *rolling_damping;
+      table.set_pair(a, b, c);
+    }
+  try {
+    table.validate();
+  } catch (const qs::Error& e) {
+    throw py::value_error(fmt::format("{}: {}", who, e.what()));
+  }
+  s.set_materials(std::move(table));
+}
+
 }  // namespace
 
 PYBIND11_MODULE(quicksand, m) {
@@ -420,6 +556,18 @@ PYBIND11_MODULE(quicksand, m) {
                   "checkpoint's state).")
       .def_static("from_scene_text", &PySystem::from_scene_text, py::arg("text"), py::arg("name") = "<python>",
                   py::arg("from_checkpoint") = "", "The same from TOML text (name: for messages).")
+      .def_static("build", [](const py::dict& run, const py::object& domain, const py::list& materials,
+                              const py::object& contact, const py::list& walls, const py::object& particles,
+                              const py::list& generate, const py::list& glued_layers, const py::object& output) {
+        return PySystem::from_scene_text(build_scene_text(run, domain, materials, contact, walls, particles, generate,
+                                                          glued_layers, output), "System.build", "");
+      }, py::kw_only(), py::arg("run"), py::arg("domain") = py::none(), py::arg("materials") = py::list(),
+         py::arg("contact") = py::none(), py::arg("walls") = py::list(), py::arg("particles") = py::none(),
+         py::arg("generate") = py::list(), py::arg("glued_layers") = py::list(), py::arg("output") = py::none(),
+         "A System from Python values: the tables of a scene file (docs/scene-format.md) as dicts (run, domain, "
+         "contact, output) and lists of dicts (materials, walls with their 'motion' segments, generate, "
+         "glued_layers); particles as {key: array} with the keys of [[particle]] (position and radius required). "
+         "Checked as a scene file is; run.steps defaults to 0.")
       .def_static("from_checkpoint", &PySystem::from_checkpoint, py::arg("path"),
                   "Reads a checkpoint of any command: advance() continues it exactly.")
       .def("setup", &PySystem::setup,
@@ -534,23 +682,81 @@ PYBIND11_MODULE(quicksand, m) {
       }, py::arg("axis"), py::arg("length"),
          "Changes a periodic length, m, remapping the positions affinely (as the stress-controlled axes do); "
          "by at most half the skin per call.")
-      .def("set_friction", [](PySystem& h, double mu, py::object rolling) {
-        qs::System& s = h.sys();
-        if (!(mu >= 0) || !std::isfinite(mu)) throw py::value_error(fmt::format("set_friction: mu must be >= 0, got {}", mu));
-        const int n = s.materials().ntypes();
-        for (int a = 0; a < n; ++a)
-          for (int b = a; b < n; ++b) {
-            qs::PairCoefficients c = s.materials().pair(a, b);
-            c.friction = mu;
-            if (!rolling.is_none()) {
-              const double r = rolling.cast<double>();
-              if (!(r >= 0) || !std::isfinite(r)) throw py::value_error(fmt::format("set_friction: rolling must be >= 0, got {}", r));
-              c.rolling_friction = r;
-            }
-            s.set_pair_coefficients(a, b, c);
-          }
+      .def("set_friction", [](PySystem& h, double mu, std::optional<double> rolling) {
+        set_contact(h.sys(), py::none(), mu, rolling, std::nullopt, std::nullopt, "set_friction");
       }, py::arg("mu"), py::arg("rolling") = py::none(),
-         "Sets the sliding (and, if given, rolling) friction of every material pair, as the protocols' stages do.");
+         "Sets the sliding (and, if given, rolling) friction of every material pair, as the protocols' stages do.")
+      .def("set_contact", [](PySystem& h, py::object materials, std::optional<double> friction,
+                             std::optional<double> rolling_friction, std::optional<double> restitution,
+                             std::optional<double> rolling_damping) {
+        set_contact(h.sys(), materials, friction, rolling_friction, restitution, rolling_damping, "set_contact");
+      }, py::arg("materials") = py::none(), py::kw_only(), py::arg("friction") = py::none(),
+         py::arg("rolling_friction") = py::none(), py::arg("restitution") = py::none(),
+         py::arg("rolling_damping") = py::none(),
+         "Sets the contact coefficients given (the keys of the scene's [contact]) of one material pair "
+         "(materials=(a, b)) or of every pair (None); the others keep theirs.")
+      .def("set_material", [](PySystem& h, const std::string& name, std::optional<double> density,
+                              std::optional<double> youngs_modulus, std::optional<double> poisson_ratio) {
+        qs::System& s = h.sys();
+        const qs::MaterialTable& old = s.materials();
+        const int t = old.find(name);
+        if (t < 0) {
+          throw py::value_error(fmt::format("set_material: no material named '{}' (the materials: {})", name,
+                                            material_names(old)));
+        }
+        std::vector<qs::Material> mats = old.materials();
+        qs::Material& mat = mats[static_cast<std::size_t>(t)];
+        if (density) mat.density = *density;
+        if (youngs_modulus) mat.youngs_modulus = *youngs_modulus;
+        if (poisson_ratio) mat.poisson_ratio = *poisson_ratio;
+        qs::MaterialTable table(mats, {});
+        for (int a = 0; a < table.ntypes(); ++a)
+          for (int b = 0; b < table.ntypes(); ++b) table.set_pair(a, b, old.pair(a, b));
+        try {
+          table.validate();
+        } catch (const qs::Error& e) {
+          throw py::value_error(fmt::format("set_material: {}", e.what()));
+        }
+        s.set_materials(std::move(table));
+        if (density) {
+          qs::Particles& p = s.particles;
+          for (std::size_t i = 0; i < p.size(); ++i)
+            if (p.type[i] == t) p.mass[i] = qs::sphere_mass(p.radius[i], *density);
+        }
+        h.require_setup();  // the stable time step depends on the moduli and the masses
+      }, py::arg("name"), py::kw_only(), py::arg("density") = py::none(), py::arg("youngs_modulus") = py::none(),
+         py::arg("poisson_ratio") = py::none(),
+         "Changes a material's density (kg/m^3: its particles' masses follow), Young's modulus (Pa) or Poisson "
+         "ratio; the next step re-runs the set-up (the time-step check).")
+      .def_property_readonly("materials", [](const PySystem& h) {
+        py::list out;
+        for (const qs::Material& mat : h.sys().materials().materials()) {
+          py::dict d;
+          d["name"] = mat.name;
+          d["density"] = mat.density;
+          d["youngs_modulus"] = mat.youngs_modulus;
+          d["poisson_ratio"] = mat.poisson_ratio;
+          out.append(d);
+        }
+        return out;
+      }, "Each material's name, density (kg/m^3), Young's modulus (Pa) and Poisson ratio: copies, in type order.")
+      .def("contact_coefficients", [](const PySystem& h, const std::string& a, const std::string& b) {
+        const qs::MaterialTable& t = h.sys().materials();
+        const int ta = t.find(a), tb = t.find(b);
+        if (ta < 0 || tb < 0)
+          throw py::value_error(fmt::format("contact_coefficients: no material named '{}' (the materials: {})",
+                                            ta < 0 ? a : b, material_names(t)));
+        const qs::PairCoefficients& c = t.pair(ta, tb);
+        py::dict d;
+        d["friction"] = c.friction;
+        d["rolling_friction"] = c.rolling_friction;
+        d["restitution"] = c.restitution;
+        d["rolling_damping"] = c.rolling_damping;
+        return d;
+      }, py::arg("a"), py::arg("b"), "The contact coefficients of a material pair (a copy).")
+      .def_property_readonly("scene_text", &PySystem::scene_text,
+                             "The scene (or case) text it was built or read from: the text its checkpoints keep. "
+                             "For a System.build, a scene file `quicksand run` runs to the same bits.");
   add_observers(system_cls);
 
   py::class_<PyState> state_cls(m, "State",

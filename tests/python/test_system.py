@@ -77,6 +77,19 @@ def by_id(system):
     return system.ids[order].copy(), pick(system.positions), pick(system.velocities), pick(system.spins)
 
 
+def via_checkpoint(s, path, steps):
+    """s written to a checkpoint at path, read back and advanced by steps."""
+    s.write_checkpoint(str(path))
+    b = qs.System.from_checkpoint(str(path))
+    b.advance(steps)
+    return b
+
+
+def assert_same_particles(a, b):
+    for x, y in zip(by_id(a), by_id(b)):
+        assert np.array_equal(x, y)
+
+
 def read_final(path):
     rows = list(csv.DictReader(open(path)))
     col = lambda *k: np.array([[float(r[c]) for c in k] for r in rows])
@@ -174,12 +187,8 @@ def test_a_prepared_sample_round_trip(tmp_path):
     straight.advance(400)
     a = qs.System.from_checkpoint(prepared)
     a.advance(150)
-    ck = str(tmp_path / "p.h5")
-    a.write_checkpoint(ck)
-    b = qs.System.from_checkpoint(ck)
-    b.advance(250)
-    for x, y in zip(by_id(straight), by_id(b)):
-        assert np.array_equal(x, y)
+    b = via_checkpoint(a, tmp_path / "p.h5", 250)
+    assert_same_particles(straight, b)
     with pytest.raises(ValueError, match="above half the skin"):
         b.set_periodic_length("x", b.box["hi"][0] - b.box["lo"][0] + b.skin)
 
@@ -222,3 +231,81 @@ def test_contacts_and_measures(scene, tmp_path):
         assert m[k] == pytest.approx(cli[k], rel=1e-12, abs=1e-300), k
     sigma = s.stress()
     assert np.trace(sigma) / 3 == pytest.approx(m["p"], rel=1e-12)
+
+
+def scene_tables(out):
+    """SCENE's tables as System.build's arguments (without its particles)."""
+    return dict(
+        run={"dt": 2e-6, "steps": 10000, "skin": 2e-4, "gravity": [0.0, 0.0, -300.0]},
+        domain={"lo": [0.0, 0.0, 0.0], "hi": [0.012, 0.012, 0.03], "periodic": [True, True, False]},
+        materials=[{"name": "sand", "density": 2650, "youngs_modulus": 5e7, "poisson_ratio": 0.25}],
+        contact={"friction": 0.5, "rolling_friction": 0.1},
+        walls=[{"name": "floor", "axis": "z", "side": "lower", "position": 0.0},
+               {"name": "lid", "axis": "z", "side": "upper", "position": 0.03,
+                "motion": [{"velocity": [0, 0, -0.05], "steps": 300}, {"velocity": [0, 0, 0]}]}],
+        output={"directory": str(out), "thermo_every": 100})
+
+
+def test_built_from_python_values(scene, tmp_path):
+    """A System built from dicts and arrays (the particles of SCENE's [[generate]], given
+    one by one) runs as the scene file does, and its scene text runs on the command line
+    to the same bits."""
+    qs.set_threads(1)
+    ref = qs.System.from_scene(str(scene))  # not set up yet: memory order = id order
+    p = {"id": ref.ids.copy(), "position": np.column_stack(ref.positions), "radius": ref.radii.copy(),
+         "velocity": np.column_stack(ref.velocities), "material": "sand"}
+    s = qs.System.build(particles=p, **scene_tables(tmp_path / "built"))
+    assert np.array_equal(np.column_stack(s.positions), p["position"]) and np.array_equal(s.masses, ref.masses)
+    assert [m["name"] for m in s.materials] == ["sand"]
+    assert s.contact_coefficients("sand", "sand")["friction"] == 0.5
+    ref.advance(4000)
+    s.advance(4000)
+    assert_same_particles(ref, s)
+    text = tmp_path / "built.toml"
+    text.write_text(s.scene_text.replace("steps = 10000", "steps = 4000"))
+    subprocess.run([QS_BIN, "run", str(text), "-q", "-t", "1"], check=True)
+    for x, y in zip(read_final(tmp_path / "built" / "final_particles.csv"), by_id(s)[:4]):
+        assert np.array_equal(x, y)
+    # Bad values are refused as a scene file's are, naming the key.
+    with pytest.raises(qs.Error, match="unknown key .run.dtt."):
+        qs.System.build(run={"dt": 1e-6, "dtt": 1e-6}, materials=scene_tables(tmp_path)["materials"])
+    with pytest.raises(ValueError, match=r"particles\['radius'\]"):
+        qs.System.build(particles={"position": np.zeros((3, 3)), "radius": [1e-4, 2e-4]}, **scene_tables(tmp_path))
+    with pytest.raises(TypeError, match="run.dt"):
+        qs.System.build(run={"dt": object()})
+
+
+def test_material_setters_keep_the_bits_across_a_restart(scene, tmp_path):
+    """Coefficients and moduli changed mid-run: checked before they apply, the masses
+    follow the density, and a checkpoint keeps them (the resumed run equals the straight one)."""
+    qs.set_threads(1)
+
+    def change(s):
+        s.set_contact(friction=0.3, restitution=0.6)
+        s.set_contact(("sand", "sand"), rolling_damping=0.5)
+        s.set_material("sand", density=3000.0, youngs_modulus=6e7)
+
+    straight = qs.System.from_scene(str(scene))
+    straight.advance(3000)
+    change(straight)
+    r = straight.radii
+    assert np.array_equal(straight.masses, 4.0 * np.pi / 3.0 * r * r * r * 3000.0)  # LIGGGHTS' order, as at load
+    assert straight.contact_coefficients("sand", "sand") == {
+        "friction": 0.3, "rolling_friction": 0.1, "restitution": 0.6, "rolling_damping": 0.5}
+    straight.advance(3000)
+    a = qs.System.from_scene(str(scene))
+    a.advance(3000)
+    change(a)
+    a.advance(1000)
+    b = via_checkpoint(a, tmp_path / "m.h5", 2000)
+    assert_same_particles(straight, b)
+    # Refused values change nothing; a stiffer material meets the time-step check.
+    for call, msg in ((lambda: b.set_contact(friction=-1.0), "friction must be >= 0"),
+                      (lambda: b.set_contact(("sand", "steel"), friction=0.1), "no material named 'steel'"),
+                      (lambda: b.set_material("sand", poisson_ratio=0.6), "poisson_ratio")):
+        with pytest.raises(ValueError, match=msg):
+            call()
+    assert b.contact_coefficients("sand", "sand")["friction"] == 0.3 and b.materials[0]["poisson_ratio"] == 0.25
+    b.set_material("sand", youngs_modulus=5e13)
+    with pytest.raises(qs.Error, match="time step|dt"):
+        b.advance(1)
