@@ -187,4 +187,11 @@ void NeighborBuilder::build(Particles& p, const Domain& dom, const std::vector<W
   search_walls(p, walls, skin, wall_list);
 }
 
+std::size_t NeighborBuilder::bytes() const {
+  std::size_t b = (cell_of_.capacity() + order_.capacity() + cell_start_.capacity() + rank_.capacity()) *
+                  sizeof(std::uint32_t);
+  for (const auto& r : range_) b += r.capacity() * sizeof(std::uint32_t);
+  return b;
+}
+
 }  // namespace qs

@@ -33,6 +33,8 @@ class NeighborBuilder {
   // length is too short for the cut-off.
   void build(Particles& p, const Domain& dom, const std::vector<Wall>& walls, double skin, PairList& pairs,
              WallContactList& wall_list, NeighborStats& stats);
+  // Bytes of its work arrays (cell of each particle, sort order, cell ranges, ranks).
+  std::size_t bytes() const;
 
  private:
   // The cell grid of one build, row-major cell index (x fastest).

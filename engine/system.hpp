@@ -9,6 +9,7 @@
 #pragma once
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "kernels/kernels.hpp"
@@ -124,6 +125,16 @@ class System {
   void check_stability() const;
 
   TimeStepEstimate estimate_time_step() const;
+
+  // The bytes the System holds, by part (allocated capacity, so the slack of grown
+  // arrays counts): what a run of this size needs beside the code and the libraries.
+  struct MemoryPart {
+    std::string name;
+    std::size_t bytes = 0;
+    std::size_t per = 0;  // how many items it holds (particles, pairs, cells), for a per-item figure
+    const char* item = "particle";
+  };
+  std::vector<MemoryPart> memory_use() const;
   // The warning printed when allow_large_dt let an over-large step through ("" if none).
   const std::string& dt_warning() const { return dt_warning_; }
 

@@ -586,7 +586,15 @@ PYBIND11_MODULE(quicksand, m) {
             h.require_setup();  // the time-step check runs in the set-up
           },
           "Time step, s. Setting it re-runs the set-up checks (the stable limit) before the next step.")
-      .def_property_readonly("skin", [](const PySystem& h) { return h.sys().settings.skin; }, "m")
+      .def_property(
+          "skin", [](const PySystem& h) { return h.sys().settings.skin; },
+          [](PySystem& h, double skin) {
+            if (!(skin > 0) || !std::isfinite(skin)) throw py::value_error(fmt::format("skin must be > 0, got {}", skin));
+            h.sys().settings.skin = skin;
+            h.require_setup();  // new lists, and the wall-speed check at the new skin
+          },
+          "Verlet skin, m. Setting it re-runs the set-up (new lists at this skin) before the next step; the "
+          "physics does not change, the rebuild cadence and the listed pairs do.")
       .def_property(
           "parallel_min", [](const PySystem& h) { return h.sys().settings.parallel_min; },
           [](PySystem& h, std::int64_t n) {
@@ -754,6 +762,19 @@ PYBIND11_MODULE(quicksand, m) {
         d["rolling_damping"] = c.rolling_damping;
         return d;
       }, py::arg("a"), py::arg("b"), "The contact coefficients of a material pair (a copy).")
+      .def("memory_use", [](PySystem& h) {
+        py::list out;
+        for (const qs::System::MemoryPart& part : h.observed().memory_use()) {
+          py::dict d;
+          d["part"] = part.name;
+          d["bytes"] = part.bytes;
+          d["count"] = part.per;
+          d["item"] = part.item;
+          out.append(d);
+        }
+        return out;
+      }, "The bytes the System holds, by part (allocated capacity), with the count of what each part holds "
+         "(particles, pairs, wall contacts).")
       .def_property_readonly("scene_text", &PySystem::scene_text,
                              "The scene (or case) text it was built or read from: the text its checkpoints keep. "
                              "For a System.build, a scene file `quicksand run` runs to the same bits.");

@@ -2,6 +2,20 @@
 
 namespace qs {
 
+void PairList::release_slack() {
+  qs::release_slack(i), qs::release_slack(j), qs::release_slack(jslot), qs::release_slack(jside),
+      qs::release_slack(touching);
+  for (int a = 0; a < 3; ++a)
+    qs::release_slack(image[a]), qs::release_slack(shear[a]), qs::release_slack(roll[a]), qs::release_slack(force[a]),
+        qs::release_slack(torque_i[a]);
+}
+
+void WallContactList::release_slack() {
+  qs::release_slack(wall), qs::release_slack(i), qs::release_slack(touching);
+  for (int a = 0; a < 3; ++a)
+    qs::release_slack(shear[a]), qs::release_slack(roll[a]), qs::release_slack(force[a]), qs::release_slack(torque[a]);
+}
+
 void PairList::clear() {
   i.clear();
   j.clear();

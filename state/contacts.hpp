@@ -26,6 +26,14 @@ struct LineAllocator {
   }
 };
 
+// Gives back what a vector holds beyond a quarter over its size and 64 items (the
+// slack of growth by doubling, or of a list that shrank): a list's memory follows its
+// length. No effect on the values.
+template <class V>
+void release_slack(V& v) {
+  if (v.capacity() > v.size() + v.size() / 4 + 64) v.shrink_to_fit();
+}
+
 // When pair history is forgotten.
 //   Contact:  as soon as a contact opens (physically clean; default).
 //   Liggghts: kept after opening until the next rebuild, where it survives only for
@@ -55,6 +63,8 @@ struct PairList {
   std::size_t size() const { return i.size(); }
   void clear();
   void push(std::uint32_t a, std::uint32_t b, std::array<std::int8_t, 3> img);
+  // Frees capacity well beyond the size (after a build; no effect on the values).
+  void release_slack();
 };
 
 // Particle-wall candidates, one entry per (wall, particle).
@@ -67,6 +77,7 @@ struct WallContactList {
   std::size_t size() const { return i.size(); }
   void clear();
   void push(std::uint8_t w, std::uint32_t p);
+  void release_slack();  // as PairList's
 };
 
 }  // namespace qs

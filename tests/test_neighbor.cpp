@@ -23,6 +23,7 @@
 #include "state/error.hpp"
 #include "engine/neighbor.hpp"
 #include "engine/system.hpp"
+#include "scenes.hpp"
 #include "test_util.hpp"
 
 namespace {
@@ -802,3 +803,45 @@ TEST(NeighborErrors, PeriodicLengthTooShortNamesAxis) {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------------
+// 6. Memory: System::memory_use counts the lists' capacity, and a list that shrinks
+// (a smaller skin) gives its memory back at the next build.
+
+TEST(NeighborMemory, PairMemoryFollowsTheListedPairs) {
+  qs::System s;
+  s.set_materials(qs::MaterialTable({{"grain", 2650, 5e8, 0.25}}, qs::PairCoefficients{}));
+  s.settings.dt = 1e-7;
+  s.settings.skin = 1e-3;  // twice the largest radius: many open pairs listed
+  std::mt19937_64 rng(3);
+  qs_test::Lattice l;  // 1000 spheres, the nearest neighbours touching or nearly
+  l.rmin = 0.75e-3;
+  l.rmax = 0.9e-3;
+  l.spacing = 1.6e-3;
+  l.vmax = 0.0;
+  qs_test::fill_lattice(s, l, rng);
+  qs_test::add_z_walls(s, 0, {}, {});
+  auto pair_bytes = [&] {
+    std::size_t b = 0, items = 0;
+    for (const auto& part : s.memory_use())
+      if (std::string(part.item) == "pair") b += part.bytes, items = part.per;
+    EXPECT_EQ(items, s.pairs.size());
+    return b;
+  };
+  s.setup();
+  const std::size_t wide = s.pairs.size(), wide_bytes = pair_bytes();
+  // i, j, jslot 4 B; image 3, touching 1; shear, roll, force, torque_i 96; jside 64;
+  // jadj 4: 180 B per listed pair, up to a quarter more for growth (and 64 items per array).
+  EXPECT_GE(wide_bytes, 180 * wide);
+  EXPECT_LE(wide_bytes, 180 * wide + 180 * wide / 4 + 23 * 64 * 8);
+  s.settings.skin = 2e-5;
+  s.setup();  // a new build at the small skin
+  const std::size_t tight = s.pairs.size(), tight_bytes = pair_bytes();
+  EXPECT_LT(3 * tight, wide) << "the small skin lists far fewer pairs";
+  EXPECT_GT(tight, s.particles.size()) << "the test has teeth";
+  EXPECT_GE(tight_bytes, 180 * tight);
+  EXPECT_LE(tight_bytes, 180 * tight + 180 * tight / 4 + 23 * 64 * 8) << "the wide list's capacity was kept";
+  std::size_t total = 0;
+  for (const auto& part : s.memory_use()) total += part.bytes;
+  EXPECT_GE(total, tight_bytes + 149 * s.particles.size());  // the particle arrays at least
+}

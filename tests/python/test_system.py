@@ -170,6 +170,13 @@ def test_setters_keep_the_invariants(scene):
         s.set_wall("lid", velocity=(0, 0, -1e3))
     with pytest.raises(ValueError, match="not periodic"):
         s.set_periodic_length("z", 0.05)
+    with pytest.raises(ValueError, match="skin must be > 0"):
+        s.skin = 0.0
+    listed = lambda: next(p["count"] for p in s.memory_use() if p["item"] == "pair")
+    wide = listed()
+    s.skin = 2e-5  # new lists at the next set-up: fewer listed pairs, the same physics
+    assert s.skin == 2e-5 and listed() < wide
+    assert sum(p["bytes"] for p in s.memory_use()) > 149 * len(s)
     # Moving every particle onto one point: the set-up before the next step refuses it.
     xyz = np.zeros((400, 3)) + 0.006
     s.set_positions(xyz)
