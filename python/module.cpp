@@ -252,6 +252,18 @@ int axis_of(const std::string& a) {
   throw py::value_error(fmt::format("axis must be 'x', 'y' or 'z', got '{}'", a));
 }
 
+// A list of dicts, one per item, each filled by fill(dict, item).
+template <class Range, class Fill>
+py::list dict_list(const Range& items, Fill fill) {
+  py::list out;
+  for (const auto& x : items) {
+    py::dict d;
+    fill(d, x);
+    out.append(d);
+  }
+  return out;
+}
+
 py::dict sample_dict(const an::SampleSummary& m) {
   py::dict d;
   d["step"] = m.step;
@@ -396,18 +408,14 @@ void add_observers(py::class_<T>& cls) {
       .def("__len__", [](T& h) { return h.observed().particles.size(); })
       // Walls: copies of their state, by name.
       .def_property_readonly("walls", [](T& h) {
-        py::list out;
-        for (const qs::Wall& w : h.observed().walls) {
-          py::dict d;
+        return dict_list(h.observed().walls, [](py::dict& d, const qs::Wall& w) {
           d["name"] = w.name;
           d["axis"] = std::string(1, "xyz"[w.axis]);
           d["upper"] = w.upper;
           d["position"] = w.position;
           d["velocity"] = py::make_tuple(w.velocity.x, w.velocity.y, w.velocity.z);
           d["force"] = py::make_tuple(w.force.x, w.force.y, w.force.z);
-          out.append(d);
-        }
-        return out;
+        });
       }, "Each wall's name, axis, side, position (m), velocity (m/s) and the force on it (N): copies.")
       .def_property_readonly("box", [](T& h) {
         const qs::Domain& d = h.observed().domain;
@@ -737,16 +745,12 @@ PYBIND11_MODULE(quicksand, m) {
          "Changes a material's density (kg/m^3: its particles' masses follow), Young's modulus (Pa) or Poisson "
          "ratio; the next step re-runs the set-up (the time-step check).")
       .def_property_readonly("materials", [](const PySystem& h) {
-        py::list out;
-        for (const qs::Material& mat : h.sys().materials().materials()) {
-          py::dict d;
+        return dict_list(h.sys().materials().materials(), [](py::dict& d, const qs::Material& mat) {
           d["name"] = mat.name;
           d["density"] = mat.density;
           d["youngs_modulus"] = mat.youngs_modulus;
           d["poisson_ratio"] = mat.poisson_ratio;
-          out.append(d);
-        }
-        return out;
+        });
       }, "Each material's name, density (kg/m^3), Young's modulus (Pa) and Poisson ratio: copies, in type order.")
       .def("contact_coefficients", [](const PySystem& h, const std::string& a, const std::string& b) {
         const qs::MaterialTable& t = h.sys().materials();
@@ -763,16 +767,12 @@ PYBIND11_MODULE(quicksand, m) {
         return d;
       }, py::arg("a"), py::arg("b"), "The contact coefficients of a material pair (a copy).")
       .def("memory_use", [](PySystem& h) {
-        py::list out;
-        for (const qs::System::MemoryPart& part : h.observed().memory_use()) {
-          py::dict d;
+        return dict_list(h.observed().memory_use(), [](py::dict& d, const qs::System::MemoryPart& part) {
           d["part"] = part.name;
           d["bytes"] = part.bytes;
           d["count"] = part.per;
           d["item"] = part.item;
-          out.append(d);
-        }
-        return out;
+        });
       }, "The bytes the System holds, by part (allocated capacity), with the count of what each part holds "
          "(particles, pairs, wall contacts).")
       .def_property_readonly("scene_text", &PySystem::scene_text,
