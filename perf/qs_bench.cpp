@@ -1,6 +1,8 @@
 // Benchmark driver for perf/vs-liggghts.sh and the scaling table.
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
-//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar]   median steps/s (JSON line)
+//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar] [skin=M]   median steps/s (JSON line;
+//                                                        skin: instead of 27.5 um)
+//   qs_bench memory STATE.lmp STEPS [SKIN...]             bytes per particle by part (markdown)
 //   qs_bench export STATE.lmp DIR STEPS [K]               LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
 //                                                        inputs for the same run, one data file
 //                                                        (of K x K x K periodic copies, as in scale)
@@ -17,6 +19,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <memory>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -148,17 +151,26 @@ qs::System load(const std::string& state) {
   return s;
 }
 
-int time_run(const std::string& state, std::int64_t steps, int threads, int reps, bool scalar) {
+std::size_t memory_bytes(const qs::System& s) {
+  std::size_t b = 0;
+  for (const auto& part : s.memory_use()) b += part.bytes;
+  return b;
+}
+
+int time_run(const std::string& state, std::int64_t steps, int threads, int reps, bool scalar, double skin) {
   omp_set_num_threads(threads);
   std::vector<double> sps;
-  double p_end = 0, contacts = 0, pair_ns = 0;
+  double p_end = 0, contacts = 0, pair_ns = 0, listed = 0, bytes = 0;
+  std::int64_t builds = 0;
   qs::PhaseTimes phases;
   std::size_t n = 0;
   for (int r = 0; r < reps; ++r) {
     qs::System s = load(state);
     if (scalar) s.settings.kernel = qs::KernelFlavour::Scalar;
+    if (skin > 0) s.settings.skin = skin;
     s.setup();
     s.times = {};
+    const std::int64_t builds0 = s.neighbor_stats.builds;
     const auto t0 = std::chrono::steady_clock::now();
     s.run(steps);
     const double el = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -168,6 +180,10 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
     n = s.particles.size();
     pair_ns = 1e9 * s.times.pair / (static_cast<double>(steps) * static_cast<double>(s.contact_count()));
     phases = s.times;
+    listed = static_cast<double>(s.pairs.size()) / static_cast<double>(n);
+    builds = s.neighbor_stats.builds - builds0;
+    bytes = static_cast<double>(memory_bytes(s)) / static_cast<double>(n);
+    skin = s.settings.skin;
   }
   std::sort(sps.begin(), sps.end());
   const double med = sps[sps.size() / 2];
@@ -175,10 +191,11 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
       "{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
       "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
       "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
-      "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}]}}\n",
+      "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}], "
+      "\"skin\": {:.6g}, \"listed_pairs_per_particle\": {:.4f}, \"builds\": {}, \"bytes_per_particle\": {:.0f}}}\n",
       n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
       1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
-      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "));
+      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), skin, listed, builds, bytes);
   return 0;
 }
 
@@ -275,6 +292,50 @@ int scale(const std::string& state, int threads, std::vector<int> copies) {
   }
   json += "]";
   fmt::print("JSON {}\n", json);
+  return 0;
+}
+
+// Where the bytes go: System::memory_use per part, per particle, at each skin (after
+// the set-up and `steps` steps). The System's own arrays only: `scale` measures the
+// process's resident memory (which also holds the heap's slack and the libraries).
+int memory(const std::string& state, std::int64_t steps, std::vector<double> skins) {
+  omp_set_num_threads(1);
+  if (skins.empty()) skins = {0.0};
+  std::vector<std::vector<qs::System::MemoryPart>> tables;
+  std::vector<double> listed, used;
+  for (double skin : skins) {
+    auto s = std::make_unique<qs::System>(load(state));
+    if (skin > 0) s->settings.skin = skin;
+    s->setup();
+    s->run(steps);
+    const double n = static_cast<double>(s->particles.size());
+    listed.push_back(static_cast<double>(s->pairs.size()) / n);
+    used.push_back(s->settings.skin);
+    tables.push_back(s->memory_use());
+  }
+  fmt::print("| part | item |");
+  for (double sk : used) fmt::print(" skin {:.3g} um: B/particle (B/item) |", sk * 1e6);
+  fmt::print("\n|---|---|");
+  for (std::size_t c = 0; c < used.size(); ++c) fmt::print("---|");
+  fmt::print("\n");
+  for (std::size_t r = 0; r < tables[0].size(); ++r) {
+    fmt::print("| {} | {} |", tables[0][r].name, tables[0][r].item);
+    for (const auto& t : tables) {
+      const double n = static_cast<double>(tables[0][0].per);
+      fmt::print(" {:.1f} ({:.1f}) |", static_cast<double>(t[r].bytes) / n,
+                 t[r].per ? static_cast<double>(t[r].bytes) / static_cast<double>(t[r].per) : 0.0);
+    }
+    fmt::print("\n");
+  }
+  fmt::print("| **total** | |");
+  for (const auto& t : tables) {
+    std::size_t b = 0;
+    for (const auto& part : t) b += part.bytes;
+    fmt::print(" **{:.0f}** |", static_cast<double>(b) / static_cast<double>(t[0].per));
+  }
+  fmt::print("\n| listed pairs per particle | |");
+  for (double l : listed) fmt::print(" {:.3f} |", l);
+  fmt::print("\n");
   return 0;
 }
 
@@ -444,8 +505,24 @@ int main(int argc, char** argv) {
   try {
     const std::vector<std::string> a(argv + 1, argv + argc);
     if (a.size() >= 3 && a[0] == "prepare") return prepare(std::stoul(a[1]), a[2]);
-    if (a.size() >= 5 && a[0] == "time")
-      return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), a.size() > 5 && a[5] == "scalar");
+    if (a.size() >= 5 && a[0] == "time") {
+      bool scalar = false;
+      double skin = 0;
+      for (std::size_t q = 5; q < a.size(); ++q) {
+        if (a[q] == "scalar")
+          scalar = true;
+        else if (a[q].rfind("skin=", 0) == 0)
+          skin = std::stod(a[q].substr(5));
+        else
+          throw qs::Error("time: unknown option '" + a[q] + "' (scalar, skin=M)");
+      }
+      return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), scalar, skin);
+    }
+    if (a.size() >= 3 && a[0] == "memory") {
+      std::vector<double> skins;
+      for (std::size_t q = 3; q < a.size(); ++q) skins.push_back(std::stod(a[q]));
+      return memory(a[1], std::stoll(a[2]), skins);
+    }
     if (a.size() >= 4 && a[0] == "export")
       return export_run(a[1], a[2], std::stoll(a[3]), a.size() > 4 ? std::stoi(a[4]) : 1);
     if (a.size() >= 3 && a[0] == "scale") {
@@ -456,8 +533,8 @@ int main(int argc, char** argv) {
     if (a.size() >= 4 && a[0] == "features") return features(a[1], std::stoll(a[2]), std::stoi(a[3]));
     fmt::print(
         stderr,
-        "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] | export STATE DIR STEPS [K] | "
-        "scale STATE THREADS [K...] | features STATE STEPS THREADS\n");
+        "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] [skin=M] | export STATE DIR STEPS "
+        "[K] | scale STATE THREADS [K...] | memory STATE STEPS [SKIN...] | features STATE STEPS THREADS\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "qs_bench: {}\n", e.what());
