@@ -174,7 +174,7 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
   fmt::print(
       "{{\"particles\": {}, \"steps\": {}, \"threads\": {}, \"kernel\": \"{}\", \"steps_per_s\": {:.6g}, "
       "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
-      "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.10g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
+      "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.17g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
       "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}]}}\n",
       n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
       1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
