@@ -28,70 +28,36 @@ cd "$(dirname "$0")/.."
 source perf/lib.sh
 steps=${1:-5000}
 reps=${2:-3}
-if ! command -v lmp >/dev/null; then
-  echo "installing LAMMPS (Debian package lammps)..."
-  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO="sudo"
-  $SUDO apt-get update >/dev/null
-  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y lammps >/dev/null
-fi
-# pair granular (GRANULAR package) carries the hertz/material + mindlin + sds model.
-lmp_help=$(lmp -h 2>&1 || true)
-if ! grep -qE '(^|[[:space:]])granular([[:space:]]|$)' <<< "$lmp_help"; then
-  echo "this lmp has no pair_style granular (GRANULAR package); cannot time LAMMPS on the same model" >&2
-  exit 1
-fi
-lammps_version=$(sed -n 's/^Large-scale Atomic\/Molecular Massively Parallel Simulator - //p' <<< "$lmp_help")
-bench_build_and_sample 15625  # sets $state
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-build/qs_bench export "$state" "$work" "$steps" > "$work/export.txt"
-
-load_start=$(cut -d' ' -f1-3 /proc/loadavg)
-# One MPI run of CODE (liggghts or lmp) on INPUT with R ranks; log in $work/LOG.
-time_mpi() {
-  local code=$1 input=$2 r=$3 log=$4
-  (cd "$work" && mpirun --allow-run-as-root --oversubscribe -np "$r" "$code" -in "$input" -log "$log" > "screen.$log" 2>&1)
-}
+peers_setup "$steps"  # sets $lammps_version, $state, $work, $load_start
 # Interleaved rounds: every configuration runs once per round, so all of them sample
 # the same spells of load on this shared host (the medians compare like with like).
 for k in $(seq "$reps"); do
-  for t in 1 2; do
-    echo "round $k of $reps: quicksand, $t thread(s), $steps steps..."
-    build/qs_bench time "$state" "$steps" "$t" 1 > "$work/qs_$t.$k.json"
-  done
+  time_quicksand_round "$k" "$reps" "$steps"
   for r in 1 2; do
     echo "round $k of $reps: LIGGGHTS, $r rank(s)..."
-    time_mpi liggghts in.lmp "$r" "log.$r.$k"
+    run_mpi "$work" liggghts in.lmp "$r" "log.$r.$k"
   done
   for r in 1 2; do
     echo "round $k of $reps: LAMMPS, $r rank(s)..."
-    time_mpi lmp in.lammps "$r" "lmplog.$r.$k"
+    run_mpi "$work" lmp in.lammps "$r" "lmplog.$r.$k"
   done
 done
 echo "LAMMPS, 1 rank, nominal restitution (untimed)..."
 e_nominal=$(sed -n 's/^# Model mapping.*LIGGGHTS e = \([0-9.eE+-]*\) .*/\1/p' "$work/in.lammps")
-(cd "$work" && mpirun --allow-run-as-root -np 1 lmp -in in.lammps -var e_tsuji "$e_nominal" -log lmplog.nominal > lmpscreen.nominal 2>&1)
+run_mpi "$work" lmp in.lammps 1 lmplog.nominal -var e_tsuji "$e_nominal"
 
 LAMMPS_STRESS_BOUND=${LAMMPS_STRESS_BOUND:-0.02} /usr/bin/python3 - "$work" "$steps" "$reps" "$lammps_version" "$e_nominal" "$load_start" <<'PY'
-import json, re, statistics, sys, platform, os
+import json, re, statistics, sys, os
+sys.path.insert(0, "perf")
+from peers_lib import parse_log, cpu_model, load_average
 work, steps, reps, lmp_version, e_nominal = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4], float(sys.argv[5])
-load = {"start": sys.argv[6], "end": " ".join(open("/proc/loadavg").read().split()[:3])}
+load = {"start": sys.argv[6], "end": load_average()}
 bound = float(os.environ["LAMMPS_STRESS_BOUND"])
 
 def parse(path):
-    """steps/s of the run and its last mean stress -(trace of the virial)/3, from a LIGGGHTS or LAMMPS log."""
-    log = open(path).read()
-    m = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", log)
-    rows, names, hdr = [], None, None
-    for line in log.splitlines():
-        w = line.split()
-        if w[:1] == ["Step"]: names = hdr = w; continue
-        if names and len(w) == len(names):
-            try: rows.append([float(x) for x in w])
-            except ValueError: pass
-        if line.startswith("Loop time"): names = None
-    last = {k.removeprefix("c_"): v for k, v in zip(hdr, rows[-1])}
-    return int(m.group(3)) / float(m.group(1)), (last["pv[1]"] + last["pv[2]"] + last["pv[3]"]) / 3
+    """steps/s of the run and its last mean stress, from a LIGGGHTS or LAMMPS log."""
+    r = parse_log(path)
+    return r["steps_per_s"], r["mean_stress_end"]
 
 qs = {}
 for t in (1, 2):
@@ -112,7 +78,7 @@ lmp_coeff = next(l for l in open(f"{work}/in.lammps") if l.startswith("pair_coef
 e_tsuji = re.search(r"variable e_tsuji index (\S+)", open(f"{work}/in.lammps").read()).group(1)
 lmp_coeff = lmp_coeff.replace("${e_tsuji}", e_tsuji).strip()
 less_damping = 1 - alpha(e_nominal) / alpha(float(e_tsuji))
-cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+cpu = cpu_model()
 p_qs = qs[1]["p_end"]
 dev = max(abs(p_qs - lig_p[1]) / abs(lig_p[1]), abs(qs[2]["p_end"] - lig_p[1]) / abs(lig_p[1]))
 dev_lmp = (lmp_p[1] - p_qs) / abs(p_qs)
