@@ -244,6 +244,8 @@ int run_loop(Scene& scene, const RunContext& ctx, std::FILE* th,
   return 0;
 }
 
+}  // namespace
+
 std::int64_t protocol_int(const CheckpointInfo& info, const std::string& key, const std::string& path) {
   const auto it = info.protocol.find(key);
   if (it == info.protocol.end()) throw Error("checkpoint '" + path + "': protocol key '" + key + "' is missing");
@@ -256,8 +258,6 @@ std::int64_t protocol_int(const CheckpointInfo& info, const std::string& key, co
     throw Error("checkpoint '" + path + "': protocol key '" + key + "' is not a count: '" + it->second + "'");
   }
 }
-
-}  // namespace
 
 std::string engine_version() { return fmt::format("quicksand {} (rev {})", QS_VERSION, QS_GIT_REVISION); }
 

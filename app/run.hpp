@@ -54,6 +54,10 @@ ResolvedPrograms resolve_programs(const Scene& sc);
 // before every step.
 void apply_programs(System& s, const ResolvedPrograms& programs, std::int64_t start);
 
+// A strict non-negative integer of a checkpoint's protocol keys; throws qs::Error naming
+// the checkpoint and the key when it is missing or not a count.
+std::int64_t protocol_int(const CheckpointInfo& info, const std::string& key, const std::string& path);
+
 // "quicksand VERSION (rev REVISION)": the writer named in run checkpoints.
 std::string engine_version();
 

@@ -704,24 +704,29 @@ std::vector<System::MemoryPart> System::memory_use() const {
   const Particles& p = particles;
   const std::size_t n = p.size(), np = pairs.size(), nw = wall_contacts.size();
   std::vector<MemoryPart> out;
-  out.push_back({"particles: id, type, radius, mass, glue", cap_bytes(p.id) + cap_bytes(p.type) +
-                 cap_bytes(p.radius) + cap_bytes(p.mass) + cap_bytes(p.glue), n});
-  out.push_back({"particles: x, v, omega, force, torque", cap_bytes3(p.x) + cap_bytes3(p.v) + cap_bytes3(p.omega) +
-                 cap_bytes3(p.force) + cap_bytes3(p.torque), n});
-  out.push_back({"integration factors, positions at the last build", cap_bytes(dtfm_) + cap_bytes(dtirot_) +
-                 cap_bytes3(x_at_build_) + cap_bytes(glued_), n});
-  out.push_back({"per-particle contact ranges (force sums)", cap_bytes(istart_) + cap_bytes(jstart_) +
-                 cap_bytes(wstart_) + cap_bytes(wadj_), n});
+  out.push_back({"particles: id, type, radius, mass, glue",
+                 cap_bytes(p.id) + cap_bytes(p.type) + cap_bytes(p.radius) + cap_bytes(p.mass) + cap_bytes(p.glue), n});
+  out.push_back({"particles: x, v, omega, force, torque",
+                 cap_bytes3(p.x) + cap_bytes3(p.v) + cap_bytes3(p.omega) + cap_bytes3(p.force) + cap_bytes3(p.torque),
+                 n});
+  out.push_back({"integration factors, positions at the last build",
+                 cap_bytes(dtfm_) + cap_bytes(dtirot_) + cap_bytes3(x_at_build_) + cap_bytes(glued_), n});
+  out.push_back(
+      {"per-particle contact ranges (force sums)", cap_bytes(istart_) + cap_bytes(jstart_) + cap_bytes(wstart_), n});
   out.push_back({"neighbour search work arrays", builder_.bytes(), n});
-  out.push_back({"pairs: i, j, periodic image, touching", cap_bytes(pairs.i) + cap_bytes(pairs.j) +
-                 cap_bytes3(pairs.image) + cap_bytes(pairs.touching), np, "pair"});
-  out.push_back({"pairs: tangential and rolling history", cap_bytes3(pairs.shear) + cap_bytes3(pairs.roll), np, "pair"});
+  out.push_back({"pairs: i, j, periodic image, touching",
+                 cap_bytes(pairs.i) + cap_bytes(pairs.j) + cap_bytes3(pairs.image) + cap_bytes(pairs.touching), np,
+                 "pair"});
+  out.push_back(
+      {"pairs: tangential and rolling history", cap_bytes3(pairs.shear) + cap_bytes3(pairs.roll), np, "pair"});
   out.push_back({"pairs: force and torque on i", cap_bytes3(pairs.force) + cap_bytes3(pairs.torque_i), np, "pair"});
-  out.push_back({"pairs: j-side records and their index", cap_bytes(pairs.jside) + cap_bytes(pairs.jslot) +
-                 cap_bytes(jadj_), np, "pair"});
-  out.push_back({"wall contacts", cap_bytes(wall_contacts.wall) + cap_bytes(wall_contacts.i) +
-                 cap_bytes3(wall_contacts.shear) + cap_bytes3(wall_contacts.roll) + cap_bytes3(wall_contacts.force) +
-                 cap_bytes3(wall_contacts.torque) + cap_bytes(wall_contacts.touching), nw, "wall contact"});
+  out.push_back({"pairs: j-side records and their index",
+                 cap_bytes(pairs.jside) + cap_bytes(pairs.jslot) + cap_bytes(jadj_), np, "pair"});
+  out.push_back({"wall contacts",
+                 cap_bytes(wall_contacts.wall) + cap_bytes(wall_contacts.i) + cap_bytes3(wall_contacts.shear) +
+                     cap_bytes3(wall_contacts.roll) + cap_bytes3(wall_contacts.force) +
+                     cap_bytes3(wall_contacts.torque) + cap_bytes(wall_contacts.touching) + cap_bytes(wadj_),
+                 nw, "wall contact"});
   return out;
 }
 

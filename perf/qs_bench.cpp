@@ -151,16 +151,16 @@ qs::System load(const std::string& state) {
   return s;
 }
 
-std::size_t memory_bytes(const qs::System& s) {
+std::size_t total_bytes(const std::vector<qs::System::MemoryPart>& parts) {
   std::size_t b = 0;
-  for (const auto& part : s.memory_use()) b += part.bytes;
+  for (const auto& part : parts) b += part.bytes;
   return b;
 }
 
 int time_run(const std::string& state, std::int64_t steps, int threads, int reps, bool scalar, double skin) {
   omp_set_num_threads(threads);
   std::vector<double> sps;
-  double p_end = 0, contacts = 0, pair_ns = 0, listed = 0, bytes = 0;
+  double p_end = 0, contacts = 0, pair_ns = 0, listed = 0, bytes = 0, used_skin = 0;
   std::int64_t builds = 0;
   qs::PhaseTimes phases;
   std::size_t n = 0;
@@ -182,8 +182,8 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
     phases = s.times;
     listed = static_cast<double>(s.pairs.size()) / static_cast<double>(n);
     builds = s.neighbor_stats.builds - builds0;
-    bytes = static_cast<double>(memory_bytes(s)) / static_cast<double>(n);
-    skin = s.settings.skin;
+    bytes = static_cast<double>(total_bytes(s.memory_use())) / static_cast<double>(n);
+    used_skin = s.settings.skin;  // the state's 27.5 um when none was given
   }
   std::sort(sps.begin(), sps.end());
   const double med = sps[sps.size() / 2];
@@ -195,7 +195,7 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
       "\"skin\": {:.6g}, \"listed_pairs_per_particle\": {:.4f}, \"builds\": {}, \"bytes_per_particle\": {:.0f}}}\n",
       n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
       1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
-      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), skin, listed, builds, bytes);
+      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), used_skin, listed, builds, bytes);
   return 0;
 }
 
@@ -321,18 +321,15 @@ int memory(const std::string& state, std::int64_t steps, std::vector<double> ski
   for (std::size_t r = 0; r < tables[0].size(); ++r) {
     fmt::print("| {} | {} |", tables[0][r].name, tables[0][r].item);
     for (const auto& t : tables) {
-      const double n = static_cast<double>(tables[0][0].per);
+      const double n = static_cast<double>(t[0].per);  // particles
       fmt::print(" {:.1f} ({:.1f}) |", static_cast<double>(t[r].bytes) / n,
                  t[r].per ? static_cast<double>(t[r].bytes) / static_cast<double>(t[r].per) : 0.0);
     }
     fmt::print("\n");
   }
   fmt::print("| **total** | |");
-  for (const auto& t : tables) {
-    std::size_t b = 0;
-    for (const auto& part : t) b += part.bytes;
-    fmt::print(" **{:.0f}** |", static_cast<double>(b) / static_cast<double>(t[0].per));
-  }
+  for (const auto& t : tables)
+    fmt::print(" **{:.0f}** |", static_cast<double>(total_bytes(t)) / static_cast<double>(t[0].per));
   fmt::print("\n| listed pairs per particle | |");
   for (double l : listed) fmt::print(" {:.3f} |", l);
   fmt::print("\n");

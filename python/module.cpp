@@ -36,20 +36,6 @@ namespace an = qs::analysis;
 
 namespace {
 
-// A strict integer of a checkpoint's protocol keys (as `resume` reads them).
-std::int64_t protocol_step(const std::string& path, const std::string& key, const std::string& v) {
-  std::size_t used = 0;
-  long long n = -1;
-  try {
-    n = std::stoll(v, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != v.size() || v.empty() || n < 0)
-    throw qs::Error("checkpoint '" + path + "': protocol key " + key + " is not a step: '" + v + "'");
-  return n;
-}
-
 // One System as Python holds it: the scene it came from (settings, walls' motion
 // programs, its text for checkpoints), and whether a set-up pass is due before the
 // next step. Held by pointer: the resolved programs point into scene.programs.
@@ -97,9 +83,8 @@ class PySystem {
       }
       h->scene_.glued_layers.clear();  // applied when the run started; the state has them
       if (from != info.protocol.end()) h->from_ = from->second;
-      const auto st = info.protocol.find("start_step");
-      if (st != info.protocol.end()) {
-        h->start_ = protocol_step(path, "start_step", st->second);
+      if (info.protocol.count("start_step") != 0) {
+        h->start_ = qs::protocol_int(info, "start_step", path);
         h->programs_armed_ = true;
       }
       h->has_scene_ = true;
