@@ -50,7 +50,12 @@ std::string axes(const std::array<bool, 3>& p) {
 
 void compare_settings(const Settings& ck, const Settings& sc, Differences& d) {
   d.add("run.dt", ck.dt, sc.dt);
-  d.add("run.skin", ck.skin, sc.skin);
+  // An adaptive skin is compared as a mode: its value follows the motion.
+  auto skin_text = [](const Settings& s) { return s.skin_auto ? std::string("adaptive") : show(s.skin); };
+  if (ck.skin_auto != sc.skin_auto)
+    d.lines.push_back(fmt::format("run.skin: {} in the checkpoint, {} in the scene", skin_text(ck), skin_text(sc)));
+  else if (!ck.skin_auto)
+    d.add("run.skin", ck.skin, sc.skin);
   d.add("run.gravity", ck.gravity, sc.gravity);
   d.add("run.history_lifetime", std::string(describe(kHistoryLifetimes, ck.lifetime).name),
         std::string(describe(kHistoryLifetimes, sc.lifetime).name));
@@ -143,7 +148,7 @@ Scene scene_on_checkpoint(const std::string& text, const std::string& name, cons
   }
   for (const WallProgram& p : sc.programs) d.lines.push_back("wall[" + p.wall + "].motion: " + p.describe());
   // A skin of 0 is set-up's 0.5 r_min: resolved here so that the comparison is of values.
-  if (!(s.settings.skin > 0.0) && ck.particles.size() > 0)
+  if (!s.settings.skin_auto && !(s.settings.skin > 0.0) && ck.particles.size() > 0)
     s.settings.skin = 0.5 * *std::min_element(ck.particles.radius.begin(), ck.particles.radius.end());
   compare_settings(ck.settings, s.settings, d);
   rep.changed = std::move(d.lines);

@@ -130,7 +130,10 @@ void write_liggghts(const System& s, const std::string& dir, const LiggghtsExpor
             s.domain.periodic[2] ? "p" : "f");
   out.print("newton off\ncommunicate single vel yes\nprocessors {}\n", opt.processors);
   out.print("read_data {}\n", opt.data_file);
-  out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", st.skin);
+  // LIGGGHTS has a fixed skin only: an adaptive one's ceiling, the largest the run may use.
+  if (st.skin_auto)
+    out.print("# quicksand's skin is adaptive (now {:.6g} m); LIGGGHTS gets its ceiling, 0.5 r_min\n", st.skin);
+  out.print("neighbor {:.17g} bin\nneigh_modify delay 0 every 1 check yes\n", s.skin_limit());
   out.print("hard_particles yes\n");
   auto per_type = [&](auto get) {
     std::string r;

@@ -270,7 +270,7 @@ ResolvedPrograms resolve_programs(const Scene& sc) {
     if (w == s.walls.size()) throw Error(sc.source + ": a motion program names no wall of the run: '" + p.wall + "'");
     p.lengths(s.settings.dt);  // throws on a segment of no step
     const int a = s.walls[w].axis;
-    const double limit = s.settings.skin / (2.0 * s.settings.dt), v = p.max_speed(a);
+    const double limit = s.skin_limit() / (2.0 * s.settings.dt), v = p.max_speed(a);
     if (v > limit)
       throw Error(fmt::format("{}: wall '{}': its motion program reaches {} m/s along its normal, above the limit "
                               "skin/(2 dt) = {} m/s (a wall may move at most half the skin per step); slow it, or "
@@ -324,9 +324,10 @@ int run_scene(Scene& scene, const RunOptions& opt) {
   const TimeStepEstimate e = s.estimate_time_step();
   console::print(
         "quicksand {}: {} particles, {} walls, dt = {:.4g} s ({:.1f}% of Rayleigh {:.4g} s, {:.1f}% of Hertz "
-        "{:.4g} s), skin = {:.4g} m, {} steps\n",
+        "{:.4g} s), skin = {:.4g} m{}, {} steps\n",
         QS_VERSION, s.particles.size(), s.walls.size(), s.settings.dt, 100 * s.settings.dt / e.rayleigh, e.rayleigh,
-        100 * s.settings.dt / e.hertz, e.hertz, s.settings.skin, scene.steps);
+        100 * s.settings.dt / e.hertz, e.hertz, s.settings.skin,
+        s.settings.skin_auto ? " (adaptive)" : "", scene.steps);
 
   if (out.liggghts) {
     LiggghtsExport le;

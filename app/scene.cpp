@@ -210,6 +210,7 @@ Scene parse_scene(const std::string& text, const std::string& name, const System
     sc.steps = r->integer("steps");
     if (sc.steps < 0) r->fail("steps", "must be >= 0");
     st.skin = r->nonnegative("skin", 0.0);
+    st.skin_auto = st.skin == 0.0;  // 0 (the default): the adaptive skin
     st.gravity = r->vec3("gravity", Vec3{});
     st.lifetime =
         *value_named(kHistoryLifetimes, r->choice("history_lifetime", names_of(kHistoryLifetimes), "contact"));

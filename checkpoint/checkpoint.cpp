@@ -257,6 +257,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     const Settings& s = sys.settings;
     write_attr(g.loc, "dt", s.dt);
     write_attr(g.loc, "skin", s.skin);
+    write_attr(g.loc, "skin_auto", std::uint8_t{s.skin_auto});
     write_attr(g.loc, "gravity", s.gravity);
     write_attr(g.loc, "lifetime", std::string(describe(kHistoryLifetimes, s.lifetime).name));
     write_attr(g.loc, "rolling", std::string(describe(s.rolling).name));
@@ -274,7 +275,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     // A new Settings field must be written here and read below (and listed in
     // docs/checkpoint-format.md); then update the size (tests/test_checkpoint.cpp checks
     // that every field round-trips).
-    static_assert(sizeof(Settings) == 128, "Settings changed: store the new field in the checkpoint");
+    static_assert(sizeof(Settings) == 136, "Settings changed: store the new field in the checkpoint");
   }
   hook("/settings");
   {
@@ -447,6 +448,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "periodic_change", st.periodic_change);
     write_attr(g.loc, "time_origin", st.time_origin);
     write_attr(g.loc, "step_origin", st.step_origin);
+    write_attr(g.loc, "build_step", sys.build_step());
     write_attr(g.loc, "builds", std::int64_t{sys.neighbor_stats.builds});
   }
   hook("/neighbor");
@@ -675,6 +677,8 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
     Settings& st = s.settings;
     st.dt = read_attr<double>(g.loc, "dt");
     st.skin = read_attr<double>(g.loc, "skin");
+    // Older files had a fixed skin only.
+    st.skin_auto = H5Aexists(g.loc.id, "skin_auto") > 0 && read_attr<std::uint8_t>(g.loc, "skin_auto") != 0;
     st.gravity = read_attr_vec3(g.loc, "gravity");
     const std::string lt = read_attr_string(g.loc, "lifetime");
     const auto lifetime = value_named(kHistoryLifetimes, lt);
@@ -816,6 +820,7 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
       st.step_origin = read_attr<std::int64_t>(g.loc, "step_origin");
     }
     s.neighbor_stats.builds = read_attr<std::int64_t>(g.loc, "builds");
+    if (H5Aexists(g.loc.id, "build_step") > 0) st.build_step = read_attr<std::int64_t>(g.loc, "build_step");
   }
   {
     OpenGroup g = open_group(root, "protocol");

@@ -134,12 +134,13 @@ void check_setup_overlaps(const System& s) {
 }
 
 void check_wall_speeds(const System& s, bool setup) {
-  const double limit = s.settings.skin / (2.0 * s.settings.dt);
+  const double skin = s.skin_limit();
+  const double limit = skin / (2.0 * s.settings.dt);
   for (const Wall& w : s.walls) {
     const double v = std::abs(w.velocity[w.axis]);
     if (v > limit || !std::isfinite(v)) {
       const std::string msg = "wall '" + w.name + "' moves at " + num(v) + " m/s along its normal, above the limit " +
-                              "skin/(2 dt) = " + num(s.settings.skin) + " m / (2 x " + num(s.settings.dt) +
+                              "skin/(2 dt) = " + num(skin) + " m / (2 x " + num(s.settings.dt) +
                               " s) = " + num(limit) +
                               " m/s (a wall may move at most half the skin per step); reduce the wall speed (a "
                               "servo's max_strain_rate) or dt, or enlarge skin";
@@ -197,14 +198,15 @@ void check_step(const System& s, double& prev_ke) {
   }
 
   // (c1) a particle moving more than the skin in one step.
-  const double vlim = st.skin / st.dt;
+  const double skin = s.skin_limit();
+  const double vlim = skin / st.dt;
   if (vmax2 > vlim * vlim) {
     std::size_t im = 0;
     double best = -1.0;
     for (std::size_t i = 0; i < p.size(); ++i)
       if (p.glue[i] == kFree && dot(p.vel(i), p.vel(i)) > best) best = dot(p.vel(i), p.vel(i)), im = i;
     throw InstabilityError(at_step(s) + "particle " + pid(s, im) + " moves at " + num(std::sqrt(best)) +
-                           " m/s, more than the skin per step (skin/dt = " + num(st.skin) + " m / " + num(st.dt) +
+                           " m/s, more than the skin per step (skin/dt = " + num(skin) + " m / " + num(st.dt) +
                            " s = " + num(vlim) + " m/s): contacts are no longer resolved; " + likely_cause(s));
   }
 

@@ -16,6 +16,7 @@
 //        checks while above 0.5 M impact_velocity^2 (M the free mass);
 //   (d) at the start of every step: a wall whose normal speed exceeds skin / (2 dt)
 //       (a servo may change wall velocities during a run).
+// "skin" is System::skin_limit(): the fixed skin, or the adaptive skin's ceiling.
 #pragma once
 #include <string>
 

@@ -68,7 +68,7 @@ void System::validate(bool layout) const {
   materials_.validate();
   if (!(settings.dt > 0.0) || !std::isfinite(settings.dt)) throw Error("dt must be > 0, got " + num(settings.dt));
   if (!(settings.skin >= 0.0) || !std::isfinite(settings.skin))
-    throw Error("skin must be >= 0 (0 = half the smallest radius), got " + num(settings.skin));
+    throw Error("skin must be >= 0 (0 = chosen at set-up), got " + num(settings.skin));
   if (settings.rolling == RollingModel::Epsd3)
     check("rolling_stiffness", kRollingStiffnessRange, settings.rolling_stiffness);
   check("dt_fraction", kDtFractionRange, settings.dt_fraction);
@@ -128,10 +128,20 @@ void System::setup() {
   validate();
   features_ = kernel_features(materials_);
   const std::size_t n = particles.size();
-  if (settings.skin <= 0.0) {
-    double rmin = INFINITY;
-    for (double r : particles.radius) rmin = std::min(rmin, r);
-    settings.skin = n ? 0.5 * rmin : 1e-3;
+  if (settings.skin_auto) {
+    // The first lists' skin from the current velocities (a packing at rest gets the
+    // floor; the motion measured at the next builds takes over from there).
+    double vmax = 0.0, wmax = 0.0;
+    for (std::size_t i = 0; i < n; ++i) vmax = std::max(vmax, std::sqrt(dot(particles.vel(i), particles.vel(i))));
+    for (const Wall& w : walls) wmax = std::max(wmax, std::abs(w.velocity[w.axis]));
+    const double rmin = smallest_radius();
+    const double used = std::max(2.0 * vmax, vmax + wmax) * settings.dt;
+    settings.skin = n ? std::clamp(std::sqrt(kAutoSkinBalance * rmin * used), kAutoSkinFloor * rmin,
+                                   kAutoSkinCeiling * rmin)
+                      : 1e-3;
+    if (!std::isfinite(settings.skin)) settings.skin = kAutoSkinCeiling * rmin;
+  } else if (settings.skin <= 0.0) {
+    settings.skin = n ? 0.5 * smallest_radius() : 1e-3;
   }
   guards::check_wall_speeds(*this, true);
 
@@ -151,6 +161,7 @@ void System::setup() {
   refresh_integration_factors();
   impose_glued_motion();
   rebuild();
+  build_step_ = step;
   check_glued_layout();
   guards::check_setup_overlaps(*this);
   compute_forces(true);
@@ -282,6 +293,34 @@ bool System::needs_rebuild(double maxd2) const {
   return wd > 0.0 && std::sqrt(maxd2) + wd > skin;
 }
 
+void System::adapt_skin(double maxd2) {
+  // The skin the motion used since the last build, per step: pairs approach by twice
+  // the largest displacement plus the periodic length's change, particles and walls by
+  // the displacement plus the wall's (the quantities needs_rebuild compares with the
+  // skin). The next skin balances open pairs against builds (kAutoSkinBalance).
+  const double d = std::sqrt(maxd2);
+  double wd = 0.0;
+  for (std::size_t w = 0; w < walls.size() && w < wall_at_build_.size(); ++w)
+    wd = std::max(wd, std::abs(walls[w].position - wall_at_build_[w]));
+  const double used = std::max(2.0 * d + periodic_change_, wd > 0.0 ? d + wd : 0.0);
+  const double steps = static_cast<double>(std::max<std::int64_t>(1, step + 1 - build_step_));
+  const double rmin = smallest_radius();
+  const double s = std::sqrt(kAutoSkinBalance * rmin * used / steps);
+  settings.skin = std::isfinite(s) ? std::clamp(s, kAutoSkinFloor * rmin, kAutoSkinCeiling * rmin)
+                                   : kAutoSkinCeiling * rmin;
+}
+
+double System::smallest_radius() const {
+  double rmin = INFINITY;
+  for (double r : particles.radius) rmin = std::min(rmin, r);
+  return rmin;
+}
+
+double System::skin_limit() const {
+  if (!settings.skin_auto) return settings.skin;
+  return particles.size() ? kAutoSkinCeiling * smallest_radius() : settings.skin;
+}
+
 void System::set_periodic_length(int axis, double length) {
   const double old = domain.length(axis);
   domain.set_length(axis, length, particles);
@@ -289,7 +328,7 @@ void System::set_periodic_length(int axis, double length) {
 }
 
 System::RestartState System::restart_state() const {
-  return RestartState{x_at_build_, wall_at_build_, periodic_change_, time_origin_, step_origin_};
+  return RestartState{x_at_build_, wall_at_build_, periodic_change_, time_origin_, step_origin_, build_step_};
 }
 
 void System::restore_from_checkpoint(RestartState state) {
@@ -328,6 +367,7 @@ void System::restore_from_checkpoint(RestartState state) {
   periodic_change_ = state.periodic_change;
   time_origin_ = state.time_origin;
   step_origin_ = state.step_origin;
+  build_step_ = state.build_step >= 0 ? state.build_step : step;
   clock_dt_ = settings.dt;
   // Files written while the engine grouped the j-side outputs by particle hold them
   // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).
@@ -584,7 +624,11 @@ void System::advance() {
   times.integrate += since(t0);
   // (3) neighbour lists
   t0 = Clock::now();
-  if (needs_rebuild(maxd2)) rebuild();
+  if (needs_rebuild(maxd2)) {
+    if (settings.skin_auto) adapt_skin(maxd2);
+    rebuild();
+    build_step_ = step + 1;  // the lists are of x(n+1)
+  }
   times.neighbor += since(t0);
   // (4) forces at x(n+1), v(n+1/2), and (5) the second half kick, particle by
   // particle right after its sum (timed as the gather)

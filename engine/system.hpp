@@ -37,7 +37,13 @@ struct PhaseTimes {
 
 struct Settings {
   double dt = 1e-6;   // s
-  double skin = 0.0;  // m; 0 picks 0.5 r_min at set-up
+  // Verlet skin, m. Fixed (skin_auto = false): this skin throughout, 0 picks 0.5 r_min
+  // at set-up. Adaptive (skin_auto = true): the engine sets it at every build from the
+  // motion since the last one (System::adapt_skin), between kAutoSkinFloor and
+  // kAutoSkinCeiling times r_min, and it reads back as the skin of the current lists.
+  // The rebuild check is the same exact one in both modes.
+  double skin = 0.0;
+  bool skin_auto = false;
   Vec3 gravity{};     // m/s^2
   HistoryLifetime lifetime = HistoryLifetime::Contact;
   RollingModel rolling = RollingModel::Epsd3;
@@ -69,6 +75,18 @@ struct Settings {
   // (see KernelParams::stream_jside; 0 = always). No effect on values.
   std::int64_t stream_min_pairs = 131072;
 };
+
+// The adaptive skin (Settings::skin_auto), in units of the smallest radius: each
+// build picks s = sqrt(kAutoSkinBalance r_min u), u the skin the motion used per step
+// since the last build, which balances the cost of the open pairs a wider skin lists
+// against that of the builds a narrower one makes more frequent (docs/engine.md), and
+// clamps it to [kAutoSkinFloor, kAutoSkinCeiling] r_min. The ceiling is the fixed
+// default, 0.5 r_min; the limits that bound motion per step (the wall-speed and
+// particle-speed guards, a periodic length's change) use the ceiling, so switching the
+// adaptive skin on refuses nothing that the fixed default allowed.
+inline constexpr double kAutoSkinFloor = 0.02;
+inline constexpr double kAutoSkinCeiling = 0.5;
+inline constexpr double kAutoSkinBalance = 25.0;
 
 using Mat3 = std::array<std::array<double, 3>, 3>;
 
@@ -126,6 +144,13 @@ class System {
 
   TimeStepEstimate estimate_time_step() const;
 
+  // The largest skin this run may use: the fixed skin, or with skin_auto the ceiling
+  // kAutoSkinCeiling r_min (0 before the first set-up of an adaptive run). The limits
+  // on motion per step are stated against it.
+  double skin_limit() const;
+  // The step of the last neighbour build (the adaptive skin measures motion from it).
+  std::int64_t build_step() const { return build_step_; }
+
   // The bytes the System holds, by part (allocated capacity, so the slack of grown
   // arrays counts): what a run of this size needs beside the code and the libraries.
   struct MemoryPart {
@@ -159,13 +184,14 @@ class System {
   // change since then (they decide when the next rebuild happens), and the origin of
   // the clock (time = time_origin + (step - step_origin) dt; it moves to the current
   // step when dt changes, so the time of a run whose dt changed stays the sum of its
-  // steps).
+  // steps), and the step of the last build (the adaptive skin's rate of motion).
   struct RestartState {
     std::array<std::vector<double>, 3> x_at_build;
     std::vector<double> wall_at_build;
     double periodic_change = 0.0;
     double time_origin = 0.0;
     std::int64_t step_origin = 0;
+    std::int64_t build_step = -1;  // step of the last build (< 0: unknown, taken as the current step)
   };
   RestartState restart_state() const;
   // Restores a checkpointed state: the public members (particles, lists in memory
@@ -181,6 +207,8 @@ class System {
   void compute_forces(bool setup_pass, bool then_kick = false);
   void rebuild();
   bool needs_rebuild(double maxd2) const;
+  void adapt_skin(double maxd2);
+  double smallest_radius() const;
   void refresh_integration_factors();
   double kick_and_drift();
   void impose_glued_motion();
@@ -193,6 +221,7 @@ class System {
   std::array<std::vector<double>, 3> x_at_build_;
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
+  std::int64_t build_step_ = 0;   // step of the last build
   double time_origin_ = 0.0;      // the clock (RestartState)
   std::int64_t step_origin_ = 0;
   double clock_dt_ = -1.0;             // dt of the last step (< 0: none since construction or restore)

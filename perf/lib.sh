@@ -65,10 +65,12 @@ peers_setup() {
 
 # quicksand's part of timing round K of REPS: `qs_bench time` (its defaults) for STEPS
 # steps with 1 and then 2 threads; the JSON lines in $work/qs_T.K.json.
+# time_quicksand_round K REPS STEPS [qs_bench time options, e.g. skin=auto]
 time_quicksand_round() {
   local k=$1 reps=$2 steps=$3
+  shift 3
   for t in 1 2; do
-    echo "round $k of $reps: quicksand, $t thread(s), $steps steps..."
-    build/qs_bench time "$state" "$steps" "$t" 1 > "$work/qs_$t.$k.json"
+    echo "round $k of $reps: quicksand, $t thread(s), $steps steps $*..."
+    build/qs_bench time "$state" "$steps" "$t" 1 "$@" > "$work/qs_$t.$k.json"
   done
 }

@@ -227,7 +227,9 @@ def report(work, steps, reps, steps_tune, lammps_version, load_start):
         qs[th] = {"threads": th, "median_steps_per_s": statistics.median(r["steps_per_s"] for r in runs),
                   "runs_steps_per_s": [r["steps_per_s"] for r in runs],
                   "mean_stress_end": [r["p_end"] for r in runs], "kernel": runs[0]["kernel"],
-                  "particles": runs[0]["particles"], "contacts_per_particle": runs[0]["contacts_per_particle"]}
+                  "particles": runs[0]["particles"], "contacts_per_particle": runs[0]["contacts_per_particle"],
+                  "skin_m": runs[0]["skin"], "skin_auto": runs[0].get("skin_auto", False),
+                  "listed_pairs_per_particle": runs[0].get("listed_pairs_per_particle")}
     for peer, per in best.items():
         for ranks, c in per.items():
             runs = [parse_log(os.path.join(work, f"time.{peer}.r{ranks}.{k}.log")) for k in range(1, reps + 1)]

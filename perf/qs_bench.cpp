@@ -1,8 +1,9 @@
 // Benchmark driver for perf/vs-liggghts.sh and the scaling table.
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
-//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar] [skin=M]   median steps/s (JSON line;
-//                                                        skin: instead of 27.5 um)
-//   qs_bench memory STATE.lmp STEPS [SKIN...]             bytes per particle by part (markdown)
+//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar] [skin=M|skin=auto]   median steps/s
+//                                                        (JSON line; skin: a fixed one instead of
+//                                                        27.5 um, or the adaptive skin)
+//   qs_bench memory STATE.lmp STEPS [SKIN|auto...]        bytes per particle by part (markdown)
 //   qs_bench export STATE.lmp DIR STEPS [K]               LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
 //                                                        inputs for the same run, one data file
 //                                                        (of K x K x K periodic copies, as in scale)
@@ -168,6 +169,7 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
     qs::System s = load(state);
     if (scalar) s.settings.kernel = qs::KernelFlavour::Scalar;
     if (skin > 0) s.settings.skin = skin;
+    s.settings.skin_auto = skin < 0;  // skin=auto
     s.setup();
     s.times = {};
     const std::int64_t builds0 = s.neighbor_stats.builds;
@@ -192,10 +194,12 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
       "\"particle_steps_per_s\": {:.6g}, \"contacts_per_particle\": {:.4f}, \"ns_per_contact\": {:.4g}, "
       "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.17g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
       "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}], "
-      "\"skin\": {:.6g}, \"listed_pairs_per_particle\": {:.4f}, \"builds\": {}, \"bytes_per_particle\": {:.0f}}}\n",
+      "\"skin\": {:.6g}, \"skin_auto\": {}, \"listed_pairs_per_particle\": {:.4f}, \"builds\": {}, "
+      "\"bytes_per_particle\": {:.0f}}}\n",
       n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
       1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
-      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), used_skin, listed, builds, bytes);
+      phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), used_skin, skin < 0, listed, builds,
+      bytes);
   return 0;
 }
 
@@ -306,6 +310,7 @@ int memory(const std::string& state, std::int64_t steps, std::vector<double> ski
   for (double skin : skins) {
     auto s = std::make_unique<qs::System>(load(state));
     if (skin > 0) s->settings.skin = skin;
+    s->settings.skin_auto = skin < 0;  // auto
     s->setup();
     s->run(steps);
     const double n = static_cast<double>(s->particles.size());
@@ -508,16 +513,18 @@ int main(int argc, char** argv) {
       for (std::size_t q = 5; q < a.size(); ++q) {
         if (a[q] == "scalar")
           scalar = true;
+        else if (a[q] == "skin=auto")
+          skin = -1;
         else if (a[q].rfind("skin=", 0) == 0)
           skin = std::stod(a[q].substr(5));
         else
-          throw qs::Error("time: unknown option '" + a[q] + "' (scalar, skin=M)");
+          throw qs::Error("time: unknown option '" + a[q] + "' (scalar, skin=M, skin=auto)");
       }
       return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), scalar, skin);
     }
     if (a.size() >= 3 && a[0] == "memory") {
       std::vector<double> skins;
-      for (std::size_t q = 3; q < a.size(); ++q) skins.push_back(std::stod(a[q]));
+      for (std::size_t q = 3; q < a.size(); ++q) skins.push_back(a[q] == "auto" ? -1.0 : std::stod(a[q]));
       return memory(a[1], std::stoll(a[2]), skins);
     }
     if (a.size() >= 4 && a[0] == "export")

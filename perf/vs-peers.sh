@@ -12,11 +12,12 @@
 #    cut-off-sized bins; LAMMPS at each skin with its default neighbour bins (half the
 #    cut-off) and `neigh_modify binsize` = the cut-off. The cut-off is the largest
 #    diameter plus the skin. The fastest configuration per peer and rank count is kept.
-# 2. Timing: quicksand (`qs_bench time`, its defaults, 1 and 2 threads) and each peer's
+# 2. Timing: quicksand (`qs_bench time ... skin=auto`: its default, the adaptive skin; 1 and
+#    2 threads) and each peer's
 #    best at 1 and 2 ranks, STEPS steps, in REPS interleaved rounds (every configuration
 #    once per round, so all sample the same spells of load); medians; quicksand's ratio
 #    against the fastest peer at each core count and against each peer.
-# 3. Same end state: quicksand against LIGGGHTS as exported (equal skin, no sort, 1 rank;
+# 3. Same end state: quicksand (at its adaptive skin) against LIGGGHTS as exported (27.5 um, no sort, 1 rank;
 #    one untimed run of STEPS steps) within 1e-6 relative in end mean stress; and, over the
 #    tuning runs, every configuration of a peer against that peer's reference (27.5 um,
 #    its export's options, 1 rank): a skin, a sort or a bin size changes the lists and the
@@ -53,7 +54,7 @@ done < "$work/tune.plan"
 
 /usr/bin/python3 perf/peers_lib.py choose "$work" "$steps"
 for k in $(seq "$reps"); do
-  time_quicksand_round "$k" "$reps" "$steps"
+  time_quicksand_round "$k" "$reps" "$steps" skin=auto  # quicksand's default skin
   for r in 1 2; do
     while read -r peer code ranks; do
       [ "$ranks" = "$r" ] || continue

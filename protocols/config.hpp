@@ -37,7 +37,7 @@ struct SampleConfig {
 
 struct EngineConfig {
   double dt = 2e-9;   // s
-  double skin = 0.0;  // m; 0 = 0.5 r_min
+  double skin = 0.0;  // m; 0 = the adaptive skin (Settings::skin_auto), else fixed
   double dt_fraction = 0.2;
   int threads = 0;              // 0 = OpenMP default
   bool allow_large_dt = false;  // run with dt above the stable limit (loudly reported)
@@ -107,7 +107,7 @@ struct ShearConfig {
   std::string stress_volume = "between_layers";
   double density_scale = 1.0;
   double dt = 0.0;                      // s; 0 = [engine] dt (preparation may run a larger one with mass scaling)
-  double skin = 0.0;                    // m; neighbour-list skin of the shear test, 0 = the prepared sample's
+  double skin = 0.0;                    // m; neighbour-list skin of the shear test, 0 = adaptive
   std::int64_t control_interval = 10;   // steps between stress evaluations (reversal check)
   std::int64_t record_interval = 1000;  // steps between recorded rows
   double ru_threshold = 0.99, p_threshold = 1e3;  // initial liquefaction: r_u >= or p < (Pa)

@@ -68,6 +68,7 @@ System build_sample(const CaseConfig& c, const Gradation& g, double friction, do
   s.set_materials(case_materials(c.material, friction, density_scale));
   s.settings.dt = c.engine.dt;
   s.settings.skin = c.engine.skin;
+  s.settings.skin_auto = c.engine.skin == 0.0;
   s.settings.dt_fraction = c.engine.dt_fraction;
   s.settings.allow_large_dt = c.engine.allow_large_dt;
   s.settings.rolling = c.material.rolling_friction > 0 || c.material.wall_rolling_friction > 0 ? RollingModel::Epsd3

@@ -79,6 +79,9 @@ void Shear::begin(System& s, double nominal_p0) {
     throw Error(fmt::format("shear.glue_thickness = {} x d_max glues every particle", sh.glue_thickness));
   if (sh.density_scale != 1.0) set_density_scale(s, c_.material, sh.density_scale);
   if (sh.dt > 0) s.settings.dt = sh.dt;
+  // A given skin is kept fixed; 0 (the default) makes it adaptive, whatever the
+  // sample was prepared with.
+  s.settings.skin_auto = !(sh.skin > 0);
   if (sh.skin > 0) s.settings.skin = sh.skin;
   s.setup();
   h_ = specimen_length(s, 2);

@@ -582,12 +582,18 @@ PYBIND11_MODULE(quicksand, m) {
       .def_property(
           "skin", [](const PySystem& h) { return h.sys().settings.skin; },
           [](PySystem& h, double skin) {
-            if (!(skin > 0) || !std::isfinite(skin)) throw py::value_error(fmt::format("skin must be > 0, got {}", skin));
+            if (!(skin >= 0) || !std::isfinite(skin))
+              throw py::value_error(fmt::format("skin must be >= 0 (0 = adaptive), got {}", skin));
             h.sys().settings.skin = skin;
+            h.sys().settings.skin_auto = skin == 0.0;
             h.require_setup();  // new lists, and the wall-speed check at the new skin
           },
-          "Verlet skin, m. Setting it re-runs the set-up (new lists at this skin) before the next step; the "
-          "physics does not change, the rebuild cadence and the listed pairs do.")
+          "Verlet skin, m: that of the current lists. Setting a positive value fixes it, 0 makes it adaptive "
+          "(chosen at every build from the motion, between 0.02 and 0.5 r_min); either re-runs the set-up (new "
+          "lists) before the next step. The physics does not change, the rebuild cadence and the listed pairs do.")
+      .def_property_readonly(
+          "skin_auto", [](const PySystem& h) { return h.sys().settings.skin_auto; },
+          "True when the skin is adaptive (the default of scene files and System.build).")
       .def_property(
           "parallel_min", [](const PySystem& h) { return h.sys().settings.parallel_min; },
           [](PySystem& h, std::int64_t n) {
@@ -647,9 +653,10 @@ PYBIND11_MODULE(quicksand, m) {
           const auto& v = *velocity;
           for (double c : v)
             if (!std::isfinite(c)) throw py::value_error("set_wall: velocity must be finite");
-          // Before the first set-up the skin may still be 0 (0.5 r_min at set-up): the
+          // Before the first set-up the skin may still be 0 (resolved at set-up): the
           // set-up checks the wall speeds then.
-          const double limit = s.settings.skin > 0 ? s.settings.skin / (2.0 * s.settings.dt) : INFINITY;
+          const double skin = s.skin_limit();
+          const double limit = skin > 0 ? skin / (2.0 * s.settings.dt) : INFINITY;
           const double vn = v[static_cast<std::size_t>(w.axis)];
           if (std::fabs(vn) > limit)
             throw py::value_error(fmt::format("set_wall: '{}' would move {} m/s along its normal, above skin/(2 dt) "
@@ -669,16 +676,17 @@ PYBIND11_MODULE(quicksand, m) {
         if (!(length > 0) || !std::isfinite(length))
           throw py::value_error(fmt::format("set_periodic_length: length must be > 0, got {}", length));
         const double rmax = *std::max_element(s.particles.radius.begin(), s.particles.radius.end());
-        const double cut = 2.0 * (2.0 * rmax + s.settings.skin);
+        const double skin = s.skin_limit();
+        const double cut = 2.0 * (2.0 * rmax + skin);
         if (length <= cut)
           throw py::value_error(fmt::format("set_periodic_length: {} m along {} is not above twice the largest "
                                             "cut-off 2(2 r_max + skin) = {} m", length, axis, cut));
         const double change = std::fabs(length - s.domain.length(a));
-        if (change > 0.5 * s.settings.skin)
+        if (change > 0.5 * skin)
           throw py::value_error(fmt::format("set_periodic_length: a change of {} m along {} in one call is above "
                                             "half the skin ({} m): the affine remap would move particles past "
                                             "what the lists cover; change it in smaller steps", change, axis,
-                                            0.5 * s.settings.skin));
+                                            0.5 * skin));
         s.set_periodic_length(a, length);
       }, py::arg("axis"), py::arg("length"),
          "Changes a periodic length, m, remapping the positions affinely (as the stress-controlled axes do); "

@@ -151,11 +151,13 @@ class Threads {
 // start from the dense state at step 4000 (reached on one thread) and run N = 1000
 // steps a half: on a busy 2-core machine every forked loop can wait for a descheduled
 // thread (3000-step halves from step 0 took minutes there).
-void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1, int threads_second = 1) {
+void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int threads_first = 1, int threads_second = 1,
+                         bool skin_auto = false) {
   const bool threaded = threads_first != 1 || threads_second != 1;
   const std::int64_t N = threaded ? 1000 : 3000, start = threaded ? 4000 : 0;
   qs::System init = scene(lifetime);
   init.settings.parallel_min = 0;
+  init.settings.skin_auto = skin_auto;
   {
     const Threads t(1);
     init.setup();
@@ -195,6 +197,10 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int thre
   EXPECT_EQ(qs::checkpoint_hash(path).size(), 8u + 16u);
   expect_identical(first, second);  // the round trip itself
   EXPECT_EQ(second.settings.parallel_min, 0);
+  EXPECT_EQ(second.settings.skin_auto, skin_auto);
+  EXPECT_EQ(second.settings.skin, first.settings.skin);
+  EXPECT_EQ(second.build_step(), first.build_step());
+  const double skin_at_half = first.settings.skin;
   {
     const Threads t2(threads_second);
     run_to(second, start + 2 * N);
@@ -216,6 +222,12 @@ void check_exact_restart(qs::HistoryLifetime lifetime, const char* tag, int thre
               straight.wall_contact_count(), static_cast<long long>(b1 - b0),
               static_cast<long long>(second.neighbor_stats.builds - b1));
   expect_identical(straight, second);
+  EXPECT_EQ(straight.settings.skin, second.settings.skin);
+  if (skin_auto) {
+    // The adaptive skin has followed the motion: another skin than at the half.
+    EXPECT_NE(second.settings.skin, skin_at_half) << "the adaptive skin never changed";
+    std::printf("%s: adaptive skin %.4g m at the half, %.4g m at the end\n", tag, skin_at_half, second.settings.skin);
+  }
   fs::remove(path);
   fs::remove(qs::xdmf_path(path));
 }
@@ -225,6 +237,11 @@ TEST(Checkpoint, ExactRestartLiggghtsLifetime) { check_exact_restart(qs::History
 TEST(Checkpoint, ExactRestartTwoThreads) {
   check_exact_restart(qs::HistoryLifetime::Contact, "contact_2t", 2, 2);
   check_exact_restart(qs::HistoryLifetime::Liggghts, "liggghts_2t", 2, 2);
+}
+TEST(Checkpoint, ExactRestartAdaptiveSkin) {
+  // The adaptive skin is state: its value and the step of the last build (its rate of
+  // motion) come back from the file, so the next builds pick the same skins.
+  check_exact_restart(qs::HistoryLifetime::Contact, "contact_auto", 1, 1, true);
 }
 TEST(Checkpoint, ExactRestartWrittenOnTwoThreadsRestoredOnOne) {
   check_exact_restart(qs::HistoryLifetime::Contact, "contact_2to1", 2, 1);
@@ -682,7 +699,8 @@ TEST(Checkpoint, EverySettingsFieldRoundTrips) {
   qs::Settings& st = s.settings;
   const qs::Settings def;
   st.dt = 4e-7;
-  st.skin = 3e-4;
+  st.skin = 3e-4;  // with skin_auto the set-up replaces it: the value read back is the set-up's
+  st.skin_auto = true;
   st.gravity = {0.5, -0.25, -9.75};
   st.lifetime = qs::HistoryLifetime::Liggghts;
   st.rolling = qs::RollingModel::Epsd2;
@@ -705,6 +723,7 @@ TEST(Checkpoint, EverySettingsFieldRoundTrips) {
   const qs::Settings& b = back.settings;
   EXPECT_EQ(b.dt, st.dt);
   EXPECT_EQ(b.skin, st.skin);
+  EXPECT_EQ(b.skin_auto, st.skin_auto);
   for (int a = 0; a < 3; ++a) EXPECT_EQ(b.gravity[a], st.gravity[a]);
   EXPECT_EQ(b.lifetime, st.lifetime);
   EXPECT_EQ(b.rolling, st.rolling);

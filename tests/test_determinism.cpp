@@ -93,6 +93,20 @@ TEST(Determinism, OneTwoThreeThreadsBitwise) {
   expect_identical(a, c, "1 vs 3 threads");
 }
 
+TEST(Determinism, AdaptiveSkinOneTwoThreadsBitwise) {
+  // The adaptive skin is chosen from a max-reduction of the displacements: the same
+  // skins, builds and bits for any thread count.
+  qs::System init = dense_sample(qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
+  init.settings.skin_auto = true;
+  const qs::System a = run(init, 1, kShort);
+  const qs::System b = run(init, 2, kShort);
+  EXPECT_EQ(a.neighbor_stats.builds, b.neighbor_stats.builds);
+  EXPECT_EQ(a.settings.skin, b.settings.skin);
+  std::printf("adaptive skin: %lld builds, skin %.4g m at the end\n", static_cast<long long>(a.neighbor_stats.builds),
+              a.settings.skin);
+  expect_identical(a, b, "adaptive skin, 1 vs 2 threads");
+}
+
 TEST(Determinism, ScalarAndSimdKernelsBitwise) {
   qs::System init = dense_sample(qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
   init.settings.kernel = qs::KernelFlavour::Scalar;

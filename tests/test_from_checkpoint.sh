@@ -88,7 +88,7 @@ out=$("$qs" run changed.toml --from a/checkpoint.h5 -t 1 2>&1); rc=$?
 for line in "changed: contact\[sand-sand\].friction: 0.5 in the checkpoint, 0.3 in the scene" \
             "changed: wall\[lid\].velocity: \[0, 0, 0\] in the checkpoint, \[0, 0, -0.2\] in the scene" \
             "changed: run.dt: 1e-06 in the checkpoint, 5e-07 in the scene" \
-            "changed: run.skin: 0.0002 in the checkpoint, 0.00025" \
+            "changed: run.skin: 0.0002 in the checkpoint, adaptive in the scene" \
             "particles glued to wall 'floor'" "a set-up pass evaluates the forces"; do
   grep -q -- "$line" <<<"$out" && ok "listed: ${line//\\/}" || bad "not listed: $line"
 done

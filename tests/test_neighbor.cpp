@@ -424,6 +424,8 @@ struct DynamicOptions {
   double speed = 1.0;          // m/s, particle speed
   double top_gap = 0.0;        // m, particles placed below Lz - top_gap
   double up_bias = 0.0;        // added to the random direction's z before normalising
+  bool skin_auto = false;      // the adaptive skin instead of 0.25 mm
+  std::size_t min_contacts = 20;  // the largest number of pair contacts at one step must exceed it
 };
 
 qs::Particles rsa_particles(Rng& rng, const qs::Domain& dom, int n, double rmin, double rmax, double zlo, double zhi,
@@ -466,6 +468,7 @@ void run_dynamic(const DynamicOptions& o) {
   s.set_materials(qs::MaterialTable({qs::Material{"soft", 2500, 1e7, 0.25}}, qs::PairCoefficients{0.7, 0.4, 0.1, 0.3}));
   s.settings.dt = 8e-6;
   s.settings.skin = 0.25e-3;
+  s.settings.skin_auto = o.skin_auto;
   if (o.walls) {
     qs::Wall lower = plane(2, false, 0.0);
     lower.name = "bottom";
@@ -483,6 +486,7 @@ void run_dynamic(const DynamicOptions& o) {
   Failures fail;
   std::size_t max_touch = 0, sum_touch = 0, wall_touch = 0;
   double L = Lx;
+  double skin_lo = s.settings.skin, skin_hi = s.settings.skin;
   for (int step = 0; step < o.steps; ++step) {
     if (o.change_length) {
       // Slow compression of x, with occasional jumps (0.3 skin, 1.2 skin, and an
@@ -495,6 +499,8 @@ void run_dynamic(const DynamicOptions& o) {
       s.set_periodic_length(0, L);
     }
     s.advance();
+    skin_lo = std::min(skin_lo, s.settings.skin);
+    skin_hi = std::max(skin_hi, s.settings.skin);
     const qs::Particles& p = s.particles;
     const std::size_t n = p.size();
     std::set<Key> touching;
@@ -539,19 +545,36 @@ void run_dynamic(const DynamicOptions& o) {
   fail.report(label);
   const std::int64_t rebuilds = s.neighbor_stats.builds - builds0;
   EXPECT_GE(rebuilds, 10) << label << ": the run must exercise the rebuild criterion";
-  EXPECT_GT(max_touch, 20u) << label << ": the run must have contacts";
+  EXPECT_GT(max_touch, o.min_contacts) << label << ": the run must have contacts";
   if (o.walls) {
     EXPECT_GT(wall_touch, 50u) << label;
   }
-  std::printf("[dynamic %s] %d steps, %lld rebuilds, mean %.1f / max %zu pair contacts, %zu wall contact-steps\n",
+  if (o.skin_auto) {
+    const double rmin = *std::min_element(s.particles.radius.begin(), s.particles.radius.end());
+    EXPECT_GE(skin_lo, qs::kAutoSkinFloor * rmin) << label;
+    EXPECT_LE(skin_hi, qs::kAutoSkinCeiling * rmin) << label;
+    EXPECT_LT(skin_lo, skin_hi) << label << ": the adaptive skin never changed";
+  }
+  std::printf("[dynamic %s] %d steps, %lld rebuilds, mean %.1f / max %zu pair contacts, %zu wall contact-steps, "
+              "skin %.3g..%.3g m\n",
               label.c_str(), o.steps, static_cast<long long>(rebuilds), static_cast<double>(sum_touch) / o.steps,
-              max_touch, wall_touch);
+              max_touch, wall_touch, skin_lo, skin_hi);
 }
 
 TEST(NeighborDynamic, TouchingPairsMatchBruteForcePeriodic) { run_dynamic({.seed = 3, .steps = 300}); }
 
 TEST(NeighborDynamic, TouchingPairsMatchBruteForceChangingPeriodicLength) {
   run_dynamic({.seed = 4, .steps = 300, .walls = false, .wall_speed = 0.0, .change_length = true});
+}
+
+TEST(NeighborDynamic, TouchingPairsMatchBruteForceAdaptiveSkin) {
+  // Slower particles (the skin then stays inside its bounds instead of at the
+  // ceiling): the skin changes at every build and the lists stay exact, with a
+  // changing periodic length and with a moving wall.
+  // (Slow particles touch less at a time: 12 and 16 pair contacts at most.)
+  run_dynamic({.seed = 9, .steps = 1500, .change_length = true, .speed = 0.1, .skin_auto = true, .min_contacts = 8});
+  run_dynamic({.seed = 10, .steps = 1500, .walls = true, .wall_speed = 0.2, .speed = 0.1, .up_bias = 1.0,
+               .skin_auto = true, .min_contacts = 8});
 }
 
 TEST(NeighborDynamic, TouchingPairsMatchBruteForceMovingWall) {

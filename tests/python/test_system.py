@@ -170,12 +170,12 @@ def test_setters_keep_the_invariants(scene):
         s.set_wall("lid", velocity=(0, 0, -1e3))
     with pytest.raises(ValueError, match="not periodic"):
         s.set_periodic_length("z", 0.05)
-    with pytest.raises(ValueError, match="skin must be > 0"):
-        s.skin = 0.0
+    with pytest.raises(ValueError, match="skin must be >= 0"):
+        s.skin = -1e-6
     listed = lambda: next(p["count"] for p in s.memory_use() if p["item"] == "pair")
     wide = listed()
     s.skin = 2e-5  # new lists at the next set-up: fewer listed pairs, the same physics
-    assert s.skin == 2e-5 and listed() < wide
+    assert s.skin == 2e-5 and not s.skin_auto and listed() < wide
     assert sum(p["bytes"] for p in s.memory_use()) > 149 * len(s)
     # Moving every particle onto one point: the set-up before the next step refuses it.
     xyz = np.zeros((400, 3)) + 0.006
@@ -196,8 +196,10 @@ def test_a_prepared_sample_round_trip(tmp_path):
     a.advance(150)
     b = via_checkpoint(a, tmp_path / "p.h5", 250)
     assert_same_particles(straight, b)
+    # The limit is half the largest skin the run may use (an adaptive skin's ceiling,
+    # 0.5 r_min): a change of 0.3 r_min exceeds it.
     with pytest.raises(ValueError, match="above half the skin"):
-        b.set_periodic_length("x", b.box["hi"][0] - b.box["lo"][0] + b.skin)
+        b.set_periodic_length("x", b.box["hi"][0] - b.box["lo"][0] + 0.3 * min(b.radii))
 
 
 def test_engine_errors_are_python_exceptions(tmp_path):
