@@ -89,7 +89,7 @@ struct PreparationConfig {
   double pc_v1 = 0.13;               // m/s
   std::int64_t pc_n_stage = 100000;  // steps between injections (case files: default 0.2 ms, the paper's
                                      // 1e5 steps of 2e-9 s, in steps of the case's dt)
-  std::int64_t pc_kicks = 10;        // velocity injections before stage 2 may end
+  std::int64_t pc_kicks = 100;       // velocity injections before stage 2 may end (docs/reproduction.md)
   ServoConfig servo;
 };
 
