@@ -4,6 +4,8 @@
 // figures (app/analysis_cmd.hpp); campaign (app/campaign.hpp).
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
+#include <string>
 #include <fmt/format.h>
 
 #include "app/analysis_cmd.hpp"
@@ -15,6 +17,7 @@
 #include "app/run.hpp"
 #include "app/scene.hpp"
 #include "app/text_file.hpp"
+#include "engine/thread_governor.hpp"
 #include "kernels/kernels.hpp"
 #include "state/error.hpp"
 #include "qs_revision.hpp"  // QS_GIT_REVISION, generated at build time
@@ -24,6 +27,12 @@ int main(int argc, char** argv) {
   // are printed, not when a block buffer fills or the process ends.
   std::setvbuf(stdout, nullptr, _IOLBF, 0);
   qs::console::set_command_line(argc, argv);
+  // The adaptive team size (engine/thread_governor.hpp): a team that a busy machine
+  // makes slower than one thread falls back to one; QS_FIXED_THREADS=1 keeps it fixed.
+  {
+    const char* fixed = std::getenv("QS_FIXED_THREADS");
+    qs::set_adaptive_threads(!(fixed && std::string(fixed) == "1"));
+  }
   CLI::App app{
       "quicksand: a DEM engine for granular geomechanics (Hertz, history tangential, EPSD3 rolling "
       "resistance, as LIGGGHTS 3.8.0). Units are SI."};
@@ -68,7 +77,8 @@ int main(int argc, char** argv) {
   run->add_flag("--quiet,-q", quiet, "Print nothing but errors");
   run->add_option("--threads,-t", threads,
                   "OpenMP threads (default: OMP_NUM_THREADS or all cores); results are "
-                  "bitwise the same for any count")
+                  "bitwise the same for any count. A team that a busy machine makes slower than one thread "
+                  "runs on one until it is faster again (QS_FIXED_THREADS=1: never)")
       ->check(CLI::PositiveNumber);
   qs::add_progress_options(run);
   run->add_flag("--scalar", scalar, "Use the scalar reference kernels instead of the SIMD ones (same bits, slower)");

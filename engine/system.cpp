@@ -613,6 +613,7 @@ void System::check_stability() const {
 
 void System::advance() {
   if (!is_setup_) setup();
+  governor_.before_step(adaptive_threads() && static_cast<std::int64_t>(particles.size()) > settings.parallel_min);
   if (factors_dt_ != settings.dt) refresh_integration_factors();
   const double dt = settings.dt;
   auto t0 = Clock::now();

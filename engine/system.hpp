@@ -19,6 +19,7 @@
 #include "neighbor.hpp"
 #include "state/particles.hpp"
 #include "state/walls.hpp"
+#include "thread_governor.hpp"
 
 namespace qs {
 
@@ -150,6 +151,8 @@ class System {
   double skin_limit() const;
   // The step of the last neighbour build (the adaptive skin measures motion from it).
   std::int64_t build_step() const { return build_step_; }
+  // The adaptive team size (engine/thread_governor.hpp; on when set_adaptive_threads).
+  const ThreadGovernor& thread_governor() const { return governor_; }
 
   // The bytes the System holds, by part (allocated capacity, so the slack of grown
   // arrays counts): what a run of this size needs beside the code and the libraries.
@@ -222,6 +225,7 @@ class System {
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
   std::int64_t build_step_ = 0;   // step of the last build
+  ThreadGovernor governor_;       // no state of the physics: not checkpointed
   double time_origin_ = 0.0;      // the clock (RestartState)
   std::int64_t step_origin_ = 0;
   double clock_dt_ = -1.0;             // dt of the last step (< 0: none since construction or restore)

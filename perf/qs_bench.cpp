@@ -1,8 +1,10 @@
 // Benchmark driver for perf/vs-liggghts.sh and the scaling table.
 //   qs_bench prepare N OUT.lmp     dense periodic sample at p ~ 100 kPa, paper materials
-//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar] [skin=M|skin=auto]   median steps/s
-//                                                        (JSON line; skin: a fixed one instead of
-//                                                        27.5 um, or the adaptive skin)
+//   qs_bench time STATE.lmp STEPS THREADS REPS [scalar] [skin=M|skin=auto] [adapt]   median
+//                                                        steps/s (JSON line; skin: a fixed one
+//                                                        instead of 27.5 um, or the adaptive skin;
+//                                                        adapt: the adaptive team size, as the
+//                                                        command line runs)
 //   qs_bench memory STATE.lmp STEPS [SKIN|auto...]        bytes per particle by part (markdown)
 //   qs_bench export STATE.lmp DIR STEPS [K]               LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
 //                                                        inputs for the same run, one data file
@@ -162,7 +164,8 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
   omp_set_num_threads(threads);
   std::vector<double> sps;
   double p_end = 0, contacts = 0, pair_ns = 0, listed = 0, bytes = 0, used_skin = 0;
-  std::int64_t builds = 0;
+  std::int64_t builds = 0, switches = 0, probes = 0;
+  int team = threads;
   qs::PhaseTimes phases;
   std::size_t n = 0;
   for (int r = 0; r < reps; ++r) {
@@ -186,6 +189,9 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
     builds = s.neighbor_stats.builds - builds0;
     bytes = static_cast<double>(total_bytes(s.memory_use())) / static_cast<double>(n);
     used_skin = s.settings.skin;  // the state's 27.5 um when none was given
+    switches = s.thread_governor().switches();
+    probes = s.thread_governor().probes();
+    team = s.thread_governor().team() > 0 ? s.thread_governor().team() : threads;
   }
   std::sort(sps.begin(), sps.end());
   const double med = sps[sps.size() / 2];
@@ -195,11 +201,12 @@ int time_run(const std::string& state, std::int64_t steps, int threads, int reps
       "\"pair_kernel_ns_per_contact\": {:.4g}, \"p_end\": {:.17g}, \"phase_seconds\": {{\"neighbor\": {:.4g}, "
       "\"pair\": {:.4g}, \"wall\": {:.4g}, \"gather\": {:.4g}, \"integrate\": {:.4g}}}, \"runs\": [{}], "
       "\"skin\": {:.6g}, \"skin_auto\": {}, \"listed_pairs_per_particle\": {:.4f}, \"builds\": {}, "
-      "\"bytes_per_particle\": {:.0f}}}\n",
+      "\"bytes_per_particle\": {:.0f}, \"adaptive_threads\": {}, \"team_switches\": {}, \"team_probes\": {}, "
+      "\"team_at_end\": {}}}\n",
       n, steps, threads, scalar ? "scalar" : qs::simd_arch_name(), med, med * static_cast<double>(n), contacts,
       1e9 / (med * contacts * static_cast<double>(n)) * threads, pair_ns, p_end, phases.neighbor, phases.pair,
       phases.wall, phases.gather, phases.integrate, fmt::join(sps, ", "), used_skin, skin < 0, listed, builds,
-      bytes);
+      bytes, qs::adaptive_threads(), switches, probes, team);
   return 0;
 }
 
@@ -515,10 +522,12 @@ int main(int argc, char** argv) {
           scalar = true;
         else if (a[q] == "skin=auto")
           skin = -1;
+        else if (a[q] == "adapt")
+          qs::set_adaptive_threads(true);
         else if (a[q].rfind("skin=", 0) == 0)
           skin = std::stod(a[q].substr(5));
         else
-          throw qs::Error("time: unknown option '" + a[q] + "' (scalar, skin=M, skin=auto)");
+          throw qs::Error("time: unknown option '" + a[q] + "' (scalar, skin=M, skin=auto, adapt)");
       }
       return time_run(a[1], std::stoll(a[2]), std::stoi(a[3]), std::stoi(a[4]), scalar, skin);
     }

@@ -107,6 +107,42 @@ TEST(Determinism, AdaptiveSkinOneTwoThreadsBitwise) {
   expect_identical(a, b, "adaptive skin, 1 vs 2 threads");
 }
 
+TEST(Determinism, TeamChangedBetweenStepsBitwise) {
+  // What the adaptive team size (engine/thread_governor.hpp) relies on: the team may
+  // change between any two steps without changing a bit. Here it alternates 2, 1, 3
+  // threads every 7 steps, against one thread throughout; then the governor itself,
+  // on, from a team of 2.
+  const qs::System init = dense_sample(qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
+  const qs::System a = run(init, 1, kShort);
+  qs::System b = init;
+  omp_set_num_threads(2);
+  b.settings.parallel_min = 0;
+  b.setup();
+  const int teams[3] = {2, 1, 3};
+  const double L0 = b.domain.length(0);
+  for (std::int64_t k = 0; k < kShort; ++k) {
+    if (k % 7 == 0) omp_set_num_threads(teams[(k / 7) % 3]);
+    // the same driving as run()
+    if (k < 4000) {
+      const double L = L0 * (1.0 - 0.28 * static_cast<double>(k + 1) / 4000.0);
+      b.set_periodic_length(0, L);
+      b.set_periodic_length(1, L);
+    } else if (k == 4000) {
+      b.walls[0].velocity = {};
+      b.walls[1].velocity = {0.05, 0, 0};
+    }
+    b.advance();
+  }
+  expect_identical(a, b, "team changed every 7 steps");
+  qs::set_adaptive_threads(true);
+  const qs::System c = run(init, 2, kShort);
+  qs::set_adaptive_threads(false);
+  std::printf("governor: team %d at the end, %lld probes, %lld switches\n", c.thread_governor().team(),
+              static_cast<long long>(c.thread_governor().probes()), static_cast<long long>(c.thread_governor().switches()));
+  EXPECT_GT(c.thread_governor().probes(), 0) << "the governor never probed";
+  expect_identical(a, c, "adaptive team from 2 threads");
+}
+
 TEST(Determinism, ScalarAndSimdKernelsBitwise) {
   qs::System init = dense_sample(qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
   init.settings.kernel = qs::KernelFlavour::Scalar;
