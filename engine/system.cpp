@@ -128,20 +128,18 @@ void System::setup() {
   validate();
   features_ = kernel_features(materials_);
   const std::size_t n = particles.size();
+  rmin_count_ = 0;  // the radii may have changed since the last set-up
+  rmin_ = smallest_radius();
+  rmin_count_ = n;
   if (settings.skin_auto) {
     // The first lists' skin from the current velocities (a packing at rest gets the
     // floor; the motion measured at the next builds takes over from there).
     double vmax = 0.0, wmax = 0.0;
     for (std::size_t i = 0; i < n; ++i) vmax = std::max(vmax, std::sqrt(dot(particles.vel(i), particles.vel(i))));
     for (const Wall& w : walls) wmax = std::max(wmax, std::abs(w.velocity[w.axis]));
-    const double rmin = smallest_radius();
-    const double used = std::max(2.0 * vmax, vmax + wmax) * settings.dt;
-    settings.skin = n ? std::clamp(std::sqrt(kAutoSkinBalance * rmin * used), kAutoSkinFloor * rmin,
-                                   kAutoSkinCeiling * rmin)
-                      : 1e-3;
-    if (!std::isfinite(settings.skin)) settings.skin = kAutoSkinCeiling * rmin;
+    settings.skin = n ? auto_skin(std::max(2.0 * vmax, vmax + wmax) * settings.dt, 1.0) : 1e-3;
   } else if (settings.skin <= 0.0) {
-    settings.skin = n ? 0.5 * smallest_radius() : 1e-3;
+    settings.skin = n ? 0.5 * rmin_ : 1e-3;
   }
   guards::check_wall_speeds(*this, true);
 
@@ -304,13 +302,18 @@ void System::adapt_skin(double maxd2) {
     wd = std::max(wd, std::abs(walls[w].position - wall_at_build_[w]));
   const double used = std::max(2.0 * d + periodic_change_, wd > 0.0 ? d + wd : 0.0);
   const double steps = static_cast<double>(std::max<std::int64_t>(1, step + 1 - build_step_));
+  settings.skin = auto_skin(used, steps);
+}
+
+// The adaptive skin for `used` metres of skin used over `steps` steps (kAutoSkinBalance).
+double System::auto_skin(double used, double steps) const {
   const double rmin = smallest_radius();
   const double s = std::sqrt(kAutoSkinBalance * rmin * used / steps);
-  settings.skin = std::isfinite(s) ? std::clamp(s, kAutoSkinFloor * rmin, kAutoSkinCeiling * rmin)
-                                   : kAutoSkinCeiling * rmin;
+  return std::isfinite(s) ? std::clamp(s, kAutoSkinFloor * rmin, kAutoSkinCeiling * rmin) : kAutoSkinCeiling * rmin;
 }
 
 double System::smallest_radius() const {
+  if (rmin_count_ > 0 && rmin_count_ == particles.size()) return rmin_;
   double rmin = INFINITY;
   for (double r : particles.radius) rmin = std::min(rmin, r);
   return rmin;
@@ -368,6 +371,9 @@ void System::restore_from_checkpoint(RestartState state) {
   time_origin_ = state.time_origin;
   step_origin_ = state.step_origin;
   build_step_ = state.build_step >= 0 ? state.build_step : step;
+  rmin_count_ = 0;
+  rmin_ = smallest_radius();
+  rmin_count_ = n;
   clock_dt_ = settings.dt;
   // Files written while the engine grouped the j-side outputs by particle hold them
   // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).

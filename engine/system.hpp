@@ -211,6 +211,7 @@ class System {
   void rebuild();
   bool needs_rebuild(double maxd2) const;
   void adapt_skin(double maxd2);
+  double auto_skin(double used, double steps) const;
   double smallest_radius() const;
   void refresh_integration_factors();
   double kick_and_drift();
@@ -225,6 +226,10 @@ class System {
   std::vector<double> wall_at_build_;
   double periodic_change_ = 0.0;  // sum |dL| since the last build
   std::int64_t build_step_ = 0;   // step of the last build
+  // The smallest radius at the last set-up or restore, and the particle count it is of
+  // (the adaptive skin's bounds, read every step by the wall-speed guard).
+  double rmin_ = 0.0;
+  std::size_t rmin_count_ = 0;
   ThreadGovernor governor_;       // no state of the physics: not checkpointed
   double time_origin_ = 0.0;      // the clock (RestartState)
   std::int64_t step_origin_ = 0;
