@@ -16,6 +16,7 @@
 #include "app/toml_reader.hpp"
 #include "checkpoint/checkpoint.hpp"
 #include "checkpoint/results.hpp"
+#include "protocols/runner.hpp"
 #include "state/error.hpp"
 
 namespace qs::campaign {
@@ -194,6 +195,14 @@ std::string stored_case_text(const std::string& path) {
 
 void record_results(Case& c) {
   c.checkpoint_hash = fs::exists(c.from) ? checkpoint_hash(c.from) : "";
+  // The case's own CPU account covers attempts this campaign did not see end (a machine
+  // stopped under it); the reaped sum covers work after a killed attempt's last
+  // checkpoint. Either is a lower bound of what the case cost: keep the larger.
+  try {
+    c.cpu_seconds = std::max(c.cpu_seconds, protocols::read_cpu_account(c.dir));
+  } catch (const std::exception& e) {
+    console::warn(std::string("WARNING: ") + e.what() + "; the campaign's own CPU count is kept");
+  }
   if (c.kind != Kind::Shear) return;
   c.result_hash = checkpoint_hash((fs::path(c.dir) / "shear_end.h5").string());
   const auto series = analysis::read_series((fs::path(c.dir) / "series.h5").string());

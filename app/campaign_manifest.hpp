@@ -35,7 +35,9 @@ struct Case {
   Status status = Status::Pending;
   std::string started, ended, host, error, checkpoint_hash, result_hash;
   int attempts = 0;
-  double cpu_seconds = 0;  // user + system time of the case's processes, summed over its attempts
+  // User + system time of the case's processes, summed over the attempts this campaign
+  // reaped, or the case's own account (cpu.toml) when that is larger.
+  double cpu_seconds = 0;
   bool liquefied = false;
   double n_il = std::nan(""), cycles = std::nan("");
 };

@@ -1,9 +1,15 @@
 #include "runner.hpp"
 
+#include <sys/resource.h>
+
 #include <csignal>
 #include <filesystem>
+#include <fmt/format.h>
+#include <fstream>
+#include <system_error>
 
 #include "checkpoint/checkpoint.hpp"
+#include "state/error.hpp"
 
 namespace qs::protocols {
 
@@ -23,6 +29,47 @@ void write_protocol_checkpoint(const System& s, const RunControl& rc, const std:
   info.parent_hash = rc.parent_hash;
   info.protocol = protocol;
   write_checkpoint(s, (std::filesystem::path(rc.directory) / file).string(), info);
+  write_cpu_account(rc.directory, rc.cpu_before);
+}
+
+double process_cpu_seconds() {
+  struct rusage ru {};
+  if (::getrusage(RUSAGE_SELF, &ru) != 0) return 0.0;
+  return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
+         1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
+}
+
+void write_cpu_account(const std::string& dir, double cpu_before) {
+  namespace fs = std::filesystem;
+  const fs::path path = fs::path(dir) / kCpuAccountFile, tmp = fs::path(dir) / (std::string(kCpuAccountFile) + ".tmp");
+  {
+    std::ofstream o(tmp, std::ios::trunc);
+    o << "# CPU seconds (user + system, all threads) of this case's attempts up to its last checkpoint\n"
+      << fmt::format("cpu_seconds = {:.3f}\n", cpu_before + process_cpu_seconds());
+    if (!o) throw Error("cannot write " + tmp.string());
+  }
+  std::error_code ec;
+  fs::rename(tmp, path, ec);
+  if (ec) throw Error("cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message());
+}
+
+double read_cpu_account(const std::string& dir) {
+  const std::string path = (std::filesystem::path(dir) / kCpuAccountFile).string();
+  std::ifstream in(path);
+  if (!in) return 0.0;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("cpu_seconds = ", 0) != 0) continue;
+    try {
+      std::size_t used = 0;
+      const std::string v = line.substr(14);
+      const double x = std::stod(v, &used);
+      if (used == v.size() && x >= 0) return x;
+    } catch (const std::exception&) {
+    }
+    break;
+  }
+  throw Error(path + ": no line 'cpu_seconds = <seconds>' (the case's CPU account; delete the file to start it at 0)");
 }
 
 Cadence::Cadence(const RunControl& rc, std::int64_t step)

@@ -46,6 +46,9 @@ struct RunControl {
   std::function<void(const System&)> after_control;   // at every control point (trajectory dumps; may be empty)
   std::string engine_version;
   std::string parent_hash;
+  // CPU seconds the case's earlier attempts spent up to the checkpoint this run resumed
+  // from (read_cpu_account); 0 for a fresh start. See write_protocol_checkpoint.
+  double cpu_before = 0;
   // Test hook: called after every control point with the step; returning true stops the
   // run there as if killed (nothing more is written).
   std::function<bool(std::int64_t)> stop_after;
@@ -58,9 +61,21 @@ void request_stop(int signal) noexcept;
 int stop_requested() noexcept;  // the signal number, 0 if none
 
 // Writes `file` in rc.directory: the system, the case text and the protocol's state, with
-// the run's lineage (engine version, parent hash) and the stage name.
+// the run's lineage (engine version, parent hash) and the stage name. Then it writes the
+// case's CPU account beside it (write_cpu_account), so that the CPU time of an attempt
+// killed without a checkpoint of its own is lost only back to the last checkpoint.
 void write_protocol_checkpoint(const System& s, const RunControl& rc, const std::string& file, const std::string& stage,
                                const std::string& case_text, const StateMap& protocol);
+
+// The case's CPU account, <dir>/cpu.toml: user + system seconds of every attempt up to
+// its last checkpoint (rc.cpu_before + this process's own), written atomically. It is
+// kept out of the checkpoints, whose bits must not depend on the machine's load.
+inline constexpr const char* kCpuAccountFile = "cpu.toml";
+void write_cpu_account(const std::string& dir, double cpu_before);
+// The account's seconds; 0 if the folder has none. Throws qs::Error for a malformed file.
+double read_cpu_account(const std::string& dir);
+// User + system CPU seconds of this process so far (all threads).
+double process_cpu_seconds();
 
 // Decides when the next resume checkpoint is due, and rate-limits progress reports.
 class Cadence {

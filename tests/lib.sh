@@ -83,15 +83,16 @@ case = "s6.toml"
 TOML
 }
 
-# Every result file of campaign A equals campaign B's (logs, manifest, lock, report aside).
+# Every result file of campaign A equals campaign B's (logs, manifest, lock, CPU accounts,
+# report aside).
 same_outputs() {  # same_outputs NAME DIR_A DIR_B
   local n=0 diffs=0 f
   while IFS= read -r f; do
     n=$((n + 1))
     if ! cmp -s "$2/$f" "$3/$f"; then diffs=$((diffs + 1)); echo "  differs: $f"; fi
-  done < <(cd "$2" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | sort)
+  done < <(cd "$2" && find . -type f ! -name log.txt ! -name manifest.toml ! -name cpu.toml ! -name .campaign.lock ! -path './report/*' | sort)
   local m
-  m=$(cd "$3" && find . -type f ! -name log.txt ! -name manifest.toml ! -name .campaign.lock ! -path './report/*' | wc -l)
+  m=$(cd "$3" && find . -type f ! -name log.txt ! -name manifest.toml ! -name cpu.toml ! -name .campaign.lock ! -path './report/*' | wc -l)
   if [ "$diffs" -eq 0 ] && [ "$n" -gt 20 ] && [ "$n" -eq "$m" ]; then ok "$1 ($n files bitwise equal)"
   else bad "$1: $diffs of $n files differ ($m files in $3)"; fi
 }

@@ -115,7 +115,13 @@ for _ in $(seq 1 600); do [ -s "$tmp/killed/checkpoint.h5" ] && break; sleep 0.0
 sleep 0.$((RANDOM % 5))
 kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
 if [ -s "$tmp/killed/shear_end.h5" ]; then echo "note: the run finished before the kill"; fi
+cpu_killed=$(sed -n 's/^cpu_seconds = //p' "$tmp/killed/cpu.toml" 2>/dev/null)
+[ -n "$cpu_killed" ] && ok "a checkpoint writes the case's CPU account ($cpu_killed s)" || bad "no cpu.toml beside the checkpoint"
 expect resume 0 "" -- "$qs" resume "$tmp/killed" -t 1
+cpu_end=$(sed -n 's/^cpu_seconds = //p' "$tmp/killed/cpu.toml" 2>/dev/null)
+awk -v a="${cpu_killed:-x}" -v b="${cpu_end:-0}" 'BEGIN { exit !(a + 0 == a && b > a) }' &&
+  ok "the resumed attempt adds its CPU to the killed one's ($cpu_killed -> $cpu_end s)" ||
+  bad "CPU account after the resume: $cpu_end s, at the kill: $cpu_killed s"
 if cmp -s "$tmp/single/series.csv" "$tmp/killed/series.csv"; then ok "resumed shear equals the uninterrupted run bit for bit"; else bad "resumed shear differs"; fi
 h5dump -d /particles/x "$tmp/single/shear_end.h5" > "$tmp/a.txt" 2>/dev/null
 h5dump -d /particles/x "$tmp/killed/shear_end.h5" > "$tmp/b.txt" 2>/dev/null

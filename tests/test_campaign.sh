@@ -153,6 +153,26 @@ else
   cmp -s term/C/csr-0.3/series.csv serial/A/csr-0.3/series.csv && ok "stopped by SIGTERM and resumed: same bits" ||
     bad "SIGTERM-resumed series differs"
 fi
+# SIGKILL (the machine stops under the campaign): the attempt is never reaped, but the
+# case's own CPU account, written with its checkpoints, keeps its time in the manifest.
+setsid "$qs" campaign ck.toml --out gone -t 1 --no-report > gone.log 2>&1 &
+pid=$!
+for _ in $(seq 1 600); do [ -s gone/C/csr-0.3/cpu.toml ] && break; sleep 0.02; done
+sleep 0.3
+kill -KILL -- -"$pid" 2>/dev/null
+wait "$pid" 2>/dev/null
+cpu_gone=$(sed -n 's/^cpu_seconds = //p' gone/C/csr-0.3/cpu.toml 2>/dev/null)
+if [ -s gone/C/csr-0.3/series.h5 ] && [ -s gone/C/csr-0.3/shear_end.h5 ]; then
+  echo "note: the case finished before SIGKILL arrived; the CPU account across a kill was not exercised"
+elif [ -z "$cpu_gone" ]; then
+  bad "no CPU account beside the killed case's checkpoint"
+else
+  expect gone-continue 0 "C/csr-0.3 resumes from its checkpoint" -- "$qs" campaign ck.toml --out gone -t 1 --no-report
+  cpu_man=$(grep -A12 'id = "C/csr-0.3"' gone/manifest.toml | sed -n 's/^cpu_seconds = //p' | head -1)
+  awk -v a="$cpu_gone" -v b="${cpu_man:-0}" 'BEGIN { exit !(b >= a && a > 0) }' &&
+    ok "killed with the machine and resumed: the manifest keeps the lost attempt's CPU ($cpu_gone -> $cpu_man s)" ||
+    bad "manifest cpu_seconds $cpu_man s < the killed attempt's account $cpu_gone s"
+fi
 printf '[campaign]\ncsr = [0.3]\n[[sample]]\ncheckpoint = "serial/A/PA_stage2.h5"\n' > ck2.toml
 expect stage-checkpoint nonzero "is not a prepared sample" -- "$qs" campaign ck2.toml --out x
 finish
