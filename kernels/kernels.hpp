@@ -3,6 +3,7 @@
 // engine then gathers them onto particles in a fixed order. These kernels are the
 // reference that vectorised ones are tested against. No I/O, no allocation.
 #pragma once
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -13,6 +14,11 @@
 #include "state/walls.hpp"
 
 namespace qs {
+
+// Bytes per particle of the SIMD pair kernel's packed copy of the particle state (one
+// 128-byte record each, kept by the calling thread and refreshed every evaluation;
+// System::memory_use counts it).
+inline constexpr std::size_t kSimdPackedBytesPerParticle = 128;
 
 struct KernelParams {
   double dt = 0;

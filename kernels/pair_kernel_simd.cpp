@@ -72,6 +72,7 @@ inline B gather(const std::vector<double>& a, const Lanes& l) { return gather(a.
 // Packed particle state (one 128-byte record per particle, refreshed once per pair
 // evaluation): the pair kernel gathers i and j from 2 cache lines each instead of 13.
 constexpr std::int64_t kPackStride = 16;
+static_assert(kPackStride * sizeof(double) == kSimdPackedBytesPerParticle);
 enum PackField : int { kPx = 0, kPy, kPz, kPr, kPvx, kPvy, kPvz, kPm, kPwx, kPwy, kPwz, kPtype, kPglued };
 // Lane l reads pk[l.idx[l] + field]: idx holds particle index * kPackStride (the
 // hardware gather's scale is at most 8 bytes).

@@ -21,8 +21,11 @@
 namespace {
 
 // Flops of one touching contact through the full reference path (EPSD3, friction,
-// damping): geometry 28, hertz 14, tangential 40, torques 15, rolling 35, stores 0.
-constexpr double kFlopsPerContact = 132;
+// damping, sticking, rolling uncapped) as compiled: 113 multiplies + 75 adds (no FMA:
+// -ffp-contract=off), besides 7 square roots and 4 divisions. By part, as written:
+// geometry 32, Hertz normal 16, tangential velocity 34, history + Coulomb 33,
+// rolling 49, force and torque assembly 27 (191; the compiler shares three).
+constexpr double kFlopsPerContact = 188;
 
 const char* sample_path() {
   const char* p = std::getenv("QS_BENCH_SAMPLE");

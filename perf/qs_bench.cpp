@@ -9,9 +9,11 @@
 //   qs_bench export STATE.lmp DIR STEPS [K]               LIGGGHTS (in.lmp) and LAMMPS (in.lammps)
 //                                                        inputs for the same run, one data file
 //                                                        (of K x K x K periodic copies, as in scale)
-//   qs_bench scale STATE.lmp THREADS [K...]              cost per particle-step and memory
-//                                                        per particle, N = n K^3 (periodic copies;
-//                                                        K = 1 2 3 4 6 8 unless given)
+//   qs_bench scale STATE.lmp THREADS [K...] [skin=M|skin=auto]   cost per particle-step and
+//                                                        memory per particle, N = n K^3 (periodic
+//                                                        copies; K = 1 2 3 4 6 8 unless given),
+//                                                        and the resident memory's growth per
+//                                                        particle from the first size to the last
 //   qs_bench features STATE.lmp STEPS THREADS             what skipping model parts buys
 // Materials and time step are the paper's (Table 1): rho 2650, E 70 GPa, nu 0.25,
 // e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
@@ -246,7 +248,7 @@ qs::System replicate(const qs::System& base, int k) {
   return s;
 }
 
-int scale(const std::string& state, int threads, std::vector<int> copies) {
+int scale(const std::string& state, int threads, std::vector<int> copies, double skin) {
   if (copies.empty()) copies = {1, 2, 3, 4, 6, 8};
   omp_set_num_threads(threads);
   const qs::System base = load(state);
@@ -262,14 +264,25 @@ int scale(const std::string& state, int threads, std::vector<int> copies) {
   fmt::print("|---|---|---|---|---|---|---|\n");
   std::string json = "[";
   double first = 0;
+  struct Size {
+    double n, bytes, skin;
+  };
+  std::vector<Size> sizes;
   for (int k : copies) {
     if (k < 1) throw qs::Error(fmt::format("scale: K = {} copies per axis (must be >= 1)", k));
     const double rss0 = rss_bytes();
     qs::System warm = replicate(base, k);
+    if (skin != 0) {
+      warm.settings.skin_auto = skin < 0;  // skin=auto
+      if (skin > 0) warm.settings.skin = skin;
+    }
     warm.setup();
-    const double mem = (rss_bytes() - rss0) / static_cast<double>(warm.particles.size());
-    const double n = static_cast<double>(warm.particles.size());
     warm.run(2);
+    // The resident growth of the running state (its lists built at its own skin).
+    const double grown = rss_bytes() - rss0;
+    const double mem = grown / static_cast<double>(warm.particles.size());
+    const double n = static_cast<double>(warm.particles.size());
+    sizes.push_back({n, grown, warm.settings.skin});
     // Repetitions of the window: at least 3, and at least 2e7 particle-steps in all.
     const int reps = std::max(3, static_cast<int>(std::ceil(2e7 / (n * kWindow))));
     std::vector<double> ns;
@@ -302,6 +315,16 @@ int scale(const std::string& state, int threads, std::vector<int> copies) {
         sum.gather * per, sum.integrate * per, sum.neighbor * per);
   }
   json += "]";
+  if (sizes.size() >= 2 && sizes.back().n > sizes.front().n) {
+    const Size &a = sizes.front(), &b = sizes.back();
+    const double growth = (b.bytes - a.bytes) / (b.n - a.n);
+    fmt::print("resident memory growth from {:.0f} to {:.0f} particles: {:.0f} B per particle (skin {} at the largest: "
+               "{:.3g} um)\n",
+               a.n, b.n, growth, skin < 0 ? "adaptive" : "fixed", 1e6 * b.skin);
+    json = fmt::format("{{\"sizes\": {}, \"rss_growth_bytes_per_particle\": {:.1f}, \"from\": {:.0f}, \"to\": {:.0f}, "
+                       "\"skin_auto\": {}}}",
+                       json, growth, a.n, b.n, skin < 0);
+  }
   fmt::print("JSON {}\n", json);
   return 0;
 }
@@ -540,14 +563,22 @@ int main(int argc, char** argv) {
       return export_run(a[1], a[2], std::stoll(a[3]), a.size() > 4 ? std::stoi(a[4]) : 1);
     if (a.size() >= 3 && a[0] == "scale") {
       std::vector<int> copies;
-      for (std::size_t q = 3; q < a.size(); ++q) copies.push_back(std::stoi(a[q]));
-      return scale(a[1], std::stoi(a[2]), copies);
+      double skin = 0;  // 0: the benchmark's fixed 27.5 um
+      for (std::size_t q = 3; q < a.size(); ++q) {
+        if (a[q] == "skin=auto")
+          skin = -1;
+        else if (a[q].rfind("skin=", 0) == 0)
+          skin = std::stod(a[q].substr(5));
+        else
+          copies.push_back(std::stoi(a[q]));
+      }
+      return scale(a[1], std::stoi(a[2]), copies, skin);
     }
     if (a.size() >= 4 && a[0] == "features") return features(a[1], std::stoll(a[2]), std::stoi(a[3]));
     fmt::print(
         stderr,
         "usage: qs_bench prepare N OUT.lmp | time STATE STEPS THREADS REPS [scalar] [skin=M] | export STATE DIR STEPS "
-        "[K] | scale STATE THREADS [K...] | memory STATE STEPS [SKIN...] | features STATE STEPS THREADS\n");
+        "[K] | scale STATE THREADS [K...] [skin=M|skin=auto] | memory STATE STEPS [SKIN...] | features STATE STEPS THREADS\n");
     return 2;
   } catch (const std::exception& e) {
     fmt::print(stderr, "qs_bench: {}\n", e.what());
