@@ -32,6 +32,18 @@ if [ -s serial/report/table2.md ] && { { [ "${liq:-0}" -gt 0 ] && [ -s serial/re
    { [ "${liq:-0}" -eq 0 ] && [ ! -e serial/report/fig5_csr_vs_nil.png ]; }; }; then
   ok "report written ($liq tests liquefied; Fig. 5 drawn only if some did)"
 else bad "report in serial/report: $(ls serial/report 2>&1 | tr '\n' ' ')"; fi
+# scripts/shear_results.py: one shear.csv row per test, one crr.csv row per sample, each
+# test's CPU time from the manifest.
+srcdir=$(cd "$(dirname "$0")/.." && pwd)
+if /usr/bin/python3 "$srcdir/scripts/shear_results.py" serial --out results --quicksand "$qs" > sr.log 2>&1; then
+  rows=$(($(wc -l < results/shear.csv) - 1)) srows=$(($(wc -l < results/crr.csv) - 1))
+  cpu_ok=$(awk -F, 'NR == 1 { for (k = 1; k <= NF; ++k) if ($k == "cpu_seconds") c = k; next }
+                    { n += ($c > 0 && $5 == "done") } END { print n + 0 }' results/shear.csv)
+  [ "$rows" -eq 4 ] && [ "$srows" -eq 2 ] && [ "$cpu_ok" -eq 4 ] &&
+    head -1 results/shear.csv | grep -q "^sample,csr,tau_amp_kPa,p0_kPa,status,n_il," &&
+    ok "shear_results.py: 4 tests done with their CPU time, 2 samples" ||
+    bad "shear_results.py: $rows tests ($cpu_ok done with CPU), $srows samples: $(cat results/shear.csv)"
+else bad "shear_results.py failed: $(cat sr.log)"; fi
 cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds = //p')
 awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report

@@ -1,0 +1,149 @@
+#!/usr/bin/python3
+"""The shear campaign's results for results/paper/: shear.csv (one row per test),
+crr.csv (one row per sample: the fit CSR = a N_IL^-b and the CRR at N = 20) and the
+figures (fig4_*.png, fig5-fig7), from a campaign root.
+
+    /usr/bin/python3 scripts/shear_results.py ROOT [--out results/paper] [--quicksand build/quicksand]
+
+Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL, the
+instability, the fits; docs/analysis.md), from each test's series.h5 (CSR, tau_amp, p0,
+the case's preset, the engine) and from ROOT/manifest.toml (CPU seconds per test, the
+larger of the reaped processes' time and the case's own account). Tests still running or
+never run have no series.h5 with a result and are listed as status "running"/"pending"
+with empty measures, so the table says how far the campaign got. The Table 2 files in
+OUT (table2.csv, table2.md: scripts/table2.py) are not touched.
+"""
+import argparse
+import csv
+import glob
+import math
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import tomllib
+
+import h5py
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def text(v):
+    return v.decode() if isinstance(v, bytes) else str(v)
+
+
+def fmt(x, spec="{:.6g}"):
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return ""
+    return spec.format(x)
+
+
+def manifest_cases(root):
+    path = os.path.join(root, "manifest.toml")
+    if not os.path.exists(path):
+        sys.exit(f"shear_results.py: {path} not found: is {root} a campaign root?")
+    with open(path, "rb") as f:
+        m = tomllib.load(f)
+    return {c["folder"]: c for c in m.get("case", []) if c.get("kind") == "shear"}
+
+
+def series_attrs(path):
+    with h5py.File(path, "r") as f:
+        a = {k: f.attrs[k] for k in f.attrs}
+    out = {k: float(a[k]) for k in ("csr", "tau_amp", "p0", "dt", "gamma_dot") if k in a}
+    out["engine"] = text(a.get("engine_version", ""))
+    preset = ""
+    try:
+        case = tomllib.loads(text(a.get("case_text", "")))
+        preset = case.get("case", {}).get("preset", "")
+    except tomllib.TOMLDecodeError:
+        pass
+    out["preset"] = preset or "none"
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", help="campaign root (holds manifest.toml)")
+    ap.add_argument("--out", default=os.path.join(HERE, "..", "results", "paper"))
+    ap.add_argument("--quicksand", default=os.path.join(HERE, "..", "build", "quicksand"))
+    args = ap.parse_args()
+    root = os.path.abspath(args.root)
+    os.makedirs(args.out, exist_ok=True)
+    cases = manifest_cases(root)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        r = subprocess.run([args.quicksand, "figures", root, "--out", tmp], capture_output=True, text=True)
+        if r.returncode != 0:
+            sys.exit(f"shear_results.py: quicksand figures failed ({r.returncode}):\n{r.stdout}{r.stderr}")
+        pngs = sorted(glob.glob(os.path.join(tmp, "fig*.png")))
+        for p in pngs:
+            shutil.copy(p, args.out)
+        summary = h5py.File(os.path.join(tmp, "campaign_summary.h5"), "r")
+
+        shear_rows, crr_rows, seen = [], [], set()
+        for name in sorted(summary["samples"]):
+            s = summary["samples"][name]
+            sa = {k: s.attrs[k] for k in s.attrs}
+            folder = text(sa.get("folder", name))
+            for cname in sorted(s["cases"]) if "cases" in s else []:
+                c = s["cases"][cname]
+                ca = {k: c.attrs[k] for k in c.attrs}
+                cid = f"{folder}/{cname}"
+                seen.add(cid)
+                m = cases.get(cid, {})
+                sr = series_attrs(os.path.join(root, text(ca["series"])))
+                reached = bool(ca.get("reached", False))
+                inst = bool(ca.get("instability", False))
+                shear_rows.append({
+                    "sample": name, "csr": fmt(sr.get("csr", float(ca.get("csr", math.nan)))),
+                    "tau_amp_kPa": fmt(sr.get("tau_amp", math.nan) / 1e3), "p0_kPa": fmt(sr.get("p0", math.nan) / 1e3),
+                    "status": m.get("status", "unknown"),
+                    "n_il": fmt(float(ca["n_il"])) if reached else "",
+                    "liquefied": int(reached),
+                    "instability": int(inst),
+                    "instability_n": fmt(float(ca.get("instability_cycle", math.nan))) if inst else "",
+                    "cycles_run": fmt(float(ca.get("cycles_run", math.nan))),
+                    "cpu_seconds": fmt(m.get("cpu_seconds"), "{:.0f}"),
+                    "preset": sr["preset"], "dt": fmt(sr.get("dt")), "gamma_dot": fmt(sr.get("gamma_dot")),
+                    "engine": sr["engine"], "case": cid,
+                })
+            crr, se = float(sa.get("crr", math.nan)), float(sa.get("se_log_crr", math.nan))
+            crr_rows.append({
+                "sample": name, "tests": len(s["cases"]) if "cases" in s else 0,
+                "fit_n": int(sa.get("fit_n", 0)), "a": fmt(float(sa.get("fit_a", math.nan))),
+                "b": fmt(float(sa.get("fit_b", math.nan))), "se_b": fmt(float(sa.get("fit_se_b", math.nan))),
+                "crr": fmt(crr), "crr_low": fmt(crr * math.exp(-se)) if se == se else "",
+                "crr_high": fmt(crr * math.exp(se)) if se == se else "",
+                "D_r_percent": fmt(100 * float(sa.get("d_r_core", math.nan)), "{:.1f}"),
+                "e0": fmt(float(sa.get("e_core", math.nan)), "{:.4f}"),
+                "z_m0": fmt(float(sa.get("z_m", math.nan)), "{:.3f}"),
+                "a_c0": fmt(float(sa.get("a_c", math.nan)), "{:.3f}"),
+                "fit_note": text(sa.get("fit_note", "")),
+            })
+        summary.close()
+    # Tests of the manifest without a series yet (pending, or running before its first row).
+    for cid, m in sorted(cases.items()):
+        if cid in seen:
+            continue
+        shear_rows.append({"sample": m.get("sample", ""), "csr": fmt(m.get("csr")), "status": m.get("status", ""),
+                           "cpu_seconds": fmt(m.get("cpu_seconds"), "{:.0f}"), "case": cid})
+
+    def write(path, rows):
+        keys = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["sample"]
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=keys, restval="")
+            w.writeheader()
+            w.writerows(rows)
+
+    write(os.path.join(args.out, "shear.csv"), shear_rows)
+    write(os.path.join(args.out, "crr.csv"), crr_rows)
+    done = sum(1 for r in shear_rows if r.get("status") == "done")
+    cpu = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds"))
+    print(f"shear_results.py: {len(shear_rows)} tests ({done} done, {cpu / 3600:.2f} CPU hours), {len(crr_rows)} samples, "
+          f"{len(pngs)} figures -> {os.path.abspath(args.out)}")
+
+
+if __name__ == "__main__":
+    main()
