@@ -1,7 +1,8 @@
 #!/usr/bin/python3
 """The shear campaign's results for results/paper/: shear.csv (one row per test),
-crr.csv (one row per sample: the fit CSR = a N_IL^-b and the CRR at N = 20) and the
-figures (fig4_*.png, fig5-fig7), from a campaign root.
+crr.csv (one row per sample: the fit CSR = a N_IL^-b and the CRR at N = 20), the
+figures (fig4_*.png, fig5-fig7) and each finished test's series.h5 under 2 MB
+(series/<sample>_<test>.h5), from a campaign root.
 
     /usr/bin/python3 scripts/shear_results.py ROOT [--out results/paper] [--quicksand build/quicksand]
 
@@ -27,6 +28,7 @@ import tomllib
 import h5py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+SERIES_MAX_BYTES = 2 * 1024 * 1024  # larger series stay in the campaign root
 
 
 def text(v):
@@ -93,7 +95,12 @@ def main():
                 cid = f"{folder}/{cname}"
                 seen.add(cid)
                 m = cases.get(cid, {})
-                sr = series_attrs(os.path.join(root, text(ca["series"])))
+                series = os.path.join(root, text(ca["series"]))
+                sr = series_attrs(series)
+                # A finished test's series (CSR, p, tau, gamma per row) if small.
+                if m.get("status") == "done" and os.path.getsize(series) < SERIES_MAX_BYTES:
+                    os.makedirs(os.path.join(args.out, "series"), exist_ok=True)
+                    shutil.copy(series, os.path.join(args.out, "series", f"{name}_{cname}.h5"))
                 reached = bool(ca.get("reached", False))
                 inst = bool(ca.get("instability", False))
                 shear_rows.append({
