@@ -2,7 +2,10 @@
 """The shear campaign's results for results/paper/: shear.csv (one row per test),
 crr.csv (one row per sample: the fit CSR = a N_IL^-b and the CRR at N = 20), the
 figures (fig4_*.png, fig5-fig7) and each finished test's series.h5 under 2 MB
-(series/<sample>_<test>.h5), from a campaign root.
+(series/<sample>_<test>.h5), from a campaign root. It also prints, per sample whose
+tests do not yet bracket N_IL = 20 (one below 10 cycles, one above 20), the CSRs that
+would (at N = 5 and 35, from the fit through its liquefied tests, or from one test with
+b = 0.25): the next entries of the campaign file's `csr` list.
 
     /usr/bin/python3 scripts/shear_results.py ROOT [--out results/paper] [--quicksand build/quicksand]
 
@@ -29,6 +32,42 @@ import h5py
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 SERIES_MAX_BYTES = 2 * 1024 * 1024  # larger series stay in the campaign root
+N_REF = 20.0   # CRR = CSR at N_IL = 20
+B_GUESS = 0.25  # slope b of CSR = a N^-b assumed from a single test (typical of the paper's curves)
+
+
+def next_csrs(tests):
+    """CSRs that would complete a bracket of N_IL = 20 (one test below 10 cycles, one
+    above 20): from the fit through the liquefied tests, or from one test and b = 0.25.
+    tests: (csr, n_il or None if not liquefied, done). Returns (proposals, why)."""
+    liq = [(c, n) for c, n, d in tests if d and n is not None and n > 0]
+    high = [c for c, n, d in tests if d and n is None]  # ran to max_cycles: below the CRR
+    below = any(n < 10 for _, n in liq)
+    above = any(n > N_REF for _, n in liq) or bool(high)
+    if below and above:
+        return [], "bracketed"
+    if not liq:
+        return [], "no test has liquefied yet" if not high else "none liquefied: try a higher CSR"
+    if len(liq) >= 2:
+        lc = [math.log(c) for c, _ in liq]
+        ln = [math.log(n) for _, n in liq]
+        mc, mn = sum(lc) / len(lc), sum(ln) / len(ln)
+        sxx = sum((x - mn) ** 2 for x in ln)
+        b = -sum((x - mn) * (y - mc) for x, y in zip(ln, lc)) / sxx if sxx > 0 else B_GUESS
+        b = b if b > 0 else B_GUESS
+        loga = mc + b * mn
+        basis = f"fit b = {b:.3g}"
+    else:
+        (c0, n0), b = liq[0], B_GUESS
+        loga = math.log(c0) + b * math.log(n0)
+        basis = f"one test and b = {b}"
+    csr_at = lambda n: math.exp(loga - b * math.log(n))
+    out = []
+    if not below:
+        out.append(csr_at(5))
+    if not above:
+        out.append(csr_at(35))
+    return [round(c, 3) for c in out], basis
 
 
 def text(v):
@@ -116,6 +155,11 @@ def main():
                     "preset": sr["preset"], "dt": fmt(sr.get("dt")), "gamma_dot": fmt(sr.get("gamma_dot")),
                     "engine": sr["engine"], "case": cid,
                 })
+            tests = [(float(r["csr"]), float(r["n_il"]) if r["n_il"] else None, r["status"] == "done")
+                     for r in shear_rows if r["sample"] == name and r["csr"]]
+            props, why = next_csrs(tests)
+            if props or why != "bracketed":
+                print(f"  {name}: " + (f"next CSR {', '.join(map(str, props))} ({why})" if props else why))
             crr, se = float(sa.get("crr", math.nan)), float(sa.get("se_log_crr", math.nan))
             crr_rows.append({
                 "sample": name, "tests": len(s["cases"]) if "cases" in s else 0,
