@@ -75,6 +75,8 @@ std::string claim_folder(const std::string& dir, bool overwrite, const std::stri
   const fs::path aside = fs::path(dir) / fmt::format("replaced-{}", k);
   fs::create_directory(aside);
   for (const std::string& name : found) fs::rename(fs::path(dir) / name, aside / name);
+  // The earlier run's CPU account goes with its results (it is not a result itself).
+  if (fs::exists(fs::path(dir) / "cpu.toml")) fs::rename(fs::path(dir) / "cpu.toml", aside / "cpu.toml");
   console::print("--overwrite: moved the earlier results of {} ({}) into {}\n", dir, list, aside.string());
   return aside.string();
 }

@@ -412,7 +412,7 @@ int resume_prepare(const std::string& dir, const CheckpointInfo& info, int threa
   }
   auto rc = run_control(c, dir, false);
   rc.parent_hash = info.parent_hash;
-  rc.cpu_before = protocols::read_cpu_account(dir);
+  rc.cpu_before = protocols::resume_cpu_account(dir);
   const auto dumps = attach_dumps(rc, c, dir, false, s);
   const StopSignals graceful(on_stop_signal);
   const std::string path = prep.run(s, rc);
@@ -436,13 +436,13 @@ int resume_shear(const std::string& dir, const CheckpointInfo& info, int threads
   System s;
   read_checkpoint((fs::path(dir) / "checkpoint.h5").string(), s);
   sh.load_rows(dir, s.step);
-  auto rc = run_control(c, dir, true);
-  rc.parent_hash = info.parent_hash;
-  rc.cpu_before = protocols::read_cpu_account(dir);
   if (!sh.stop_reason().empty()) {
     console::print("{}: the shear test has already finished ({})\n", dir, sh.stop_reason());
     return 0;
   }
+  auto rc = run_control(c, dir, true);
+  rc.parent_hash = info.parent_hash;
+  rc.cpu_before = protocols::resume_cpu_account(dir);
   const auto dumps = attach_dumps(rc, c, dir, false, s);
   const StopSignals graceful(on_stop_signal);
   sh.run(s, rc);

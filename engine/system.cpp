@@ -765,6 +765,8 @@ std::vector<System::MemoryPart> System::memory_use() const {
   out.push_back(
       {"per-particle contact ranges (force sums)", cap_bytes(istart_) + cap_bytes(jstart_) + cap_bytes(wstart_), n});
   out.push_back({"neighbour search work arrays", builder_.bytes(), n});
+  // The kernel keeps one such buffer per calling thread, shared by every System that
+  // thread steps and sized to the largest of them: counted here as this System's.
   out.push_back({"SIMD kernel's packed particle copy",
                  settings.kernel == KernelFlavour::Simd ? n * kSimdPackedBytesPerParticle : 0, n});
   out.push_back({"pairs: i, j, periodic image, touching",

@@ -19,6 +19,7 @@
 // e 0.8, mu 0.5, mu_r 0.1, dt 2e-9 s; EPSD3 with K_r 2.25, eta_r 0.3.
 #include <fmt/format.h>
 #include <fmt/os.h>
+#include <malloc.h>
 #include <omp.h>
 
 #include <algorithm>
@@ -270,6 +271,10 @@ int scale(const std::string& state, int threads, std::vector<int> copies, double
   std::vector<Size> sizes;
   for (int k : copies) {
     if (k < 1) throw qs::Error(fmt::format("scale: K = {} copies per axis (must be >= 1)", k));
+    // What the previous size freed back to the heap is given back to the system first,
+    // so that this size's growth is its own (glibc keeps freed blocks otherwise; a
+    // fresh process per size is the clean measure: docs/performance.md).
+    ::malloc_trim(0);
     const double rss0 = rss_bytes();
     qs::System warm = replicate(base, k);
     if (skin != 0) {
@@ -567,10 +572,12 @@ int main(int argc, char** argv) {
       for (std::size_t q = 3; q < a.size(); ++q) {
         if (a[q] == "skin=auto")
           skin = -1;
-        else if (a[q].rfind("skin=", 0) == 0)
+        else if (a[q].rfind("skin=", 0) == 0) {
           skin = std::stod(a[q].substr(5));
-        else
+          if (!(skin > 0)) throw qs::Error("scale: skin=" + a[q].substr(5) + " (give a skin > 0 in m, or skin=auto)");
+        } else {
           copies.push_back(std::stoi(a[q]));
+        }
       }
       return scale(a[1], std::stoi(a[2]), copies, skin);
     }

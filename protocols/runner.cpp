@@ -2,6 +2,7 @@
 
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <csignal>
 #include <filesystem>
 #include <fmt/format.h>
@@ -9,6 +10,7 @@
 #include <system_error>
 
 #include "checkpoint/checkpoint.hpp"
+#include "checkpoint/h5io.hpp"
 #include "state/error.hpp"
 
 namespace qs::protocols {
@@ -29,7 +31,11 @@ void write_protocol_checkpoint(const System& s, const RunControl& rc, const std:
   info.parent_hash = rc.parent_hash;
   info.protocol = protocol;
   write_checkpoint(s, (std::filesystem::path(rc.directory) / file).string(), info);
-  write_cpu_account(rc.directory, rc.cpu_before);
+  try {
+    write_cpu_account(rc.directory, rc);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "WARNING: {} (the case's CPU account is not updated)\n", e.what());
+  }
 }
 
 double process_cpu_seconds() {
@@ -39,18 +45,16 @@ double process_cpu_seconds() {
          1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
 }
 
-void write_cpu_account(const std::string& dir, double cpu_before) {
+void write_cpu_account(const std::string& dir, const RunControl& rc) {
   namespace fs = std::filesystem;
   const fs::path path = fs::path(dir) / kCpuAccountFile, tmp = fs::path(dir) / (std::string(kCpuAccountFile) + ".tmp");
   {
     std::ofstream o(tmp, std::ios::trunc);
     o << "# CPU seconds (user + system, all threads) of this case's attempts up to its last checkpoint\n"
-      << fmt::format("cpu_seconds = {:.3f}\n", cpu_before + process_cpu_seconds());
+      << fmt::format("cpu_seconds = {:.3f}\n", rc.cpu_before + std::max(0.0, process_cpu_seconds() - rc.cpu_start));
     if (!o) throw Error("cannot write " + tmp.string());
   }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) throw Error("cannot rename " + tmp.string() + " to " + path.string() + ": " + ec.message());
+  h5::commit_file(tmp.string(), path.string(), "CPU account", true);
 }
 
 double read_cpu_account(const std::string& dir) {
@@ -70,6 +74,15 @@ double read_cpu_account(const std::string& dir) {
     break;
   }
   throw Error(path + ": no line 'cpu_seconds = <seconds>' (the case's CPU account; delete the file to start it at 0)");
+}
+
+double resume_cpu_account(const std::string& dir) {
+  try {
+    return read_cpu_account(dir);
+  } catch (const std::exception& e) {
+    fmt::print(stderr, "WARNING: {}; the account restarts at 0 s\n", e.what());
+    return 0.0;
+  }
 }
 
 Cadence::Cadence(const RunControl& rc, std::int64_t step)

@@ -36,6 +36,9 @@ struct StageReport {
   double z = 0, z_m = 0;                     // coordination 2 N_c / N_p and the mechanical z_m
 };
 
+// User + system CPU seconds of this process so far (all threads).
+double process_cpu_seconds();
+
 struct RunControl {
   std::string directory;                          // output folder (created)
   std::int64_t checkpoint_interval = 0;           // steps between resume checkpoints, 0 = off
@@ -49,6 +52,9 @@ struct RunControl {
   // CPU seconds the case's earlier attempts spent up to the checkpoint this run resumed
   // from (read_cpu_account); 0 for a fresh start. See write_protocol_checkpoint.
   double cpu_before = 0;
+  // This process's CPU seconds when the run's control was made: the run's own time is
+  // counted from here (a Python session may have run other cases before it).
+  double cpu_start = process_cpu_seconds();
   // Test hook: called after every control point with the step; returning true stops the
   // run there as if killed (nothing more is written).
   std::function<bool(std::int64_t)> stop_after;
@@ -68,14 +74,16 @@ void write_protocol_checkpoint(const System& s, const RunControl& rc, const std:
                                const std::string& case_text, const StateMap& protocol);
 
 // The case's CPU account, <dir>/cpu.toml: user + system seconds of every attempt up to
-// its last checkpoint (rc.cpu_before + this process's own), written atomically. It is
-// kept out of the checkpoints, whose bits must not depend on the machine's load.
+// its last checkpoint (rc.cpu_before + this run's own since rc.cpu_start), written
+// atomically and durably. It is kept out of the checkpoints, whose bits must not depend
+// on the machine's load. A failure to write it is a warning, not the run's end.
 inline constexpr const char* kCpuAccountFile = "cpu.toml";
-void write_cpu_account(const std::string& dir, double cpu_before);
+void write_cpu_account(const std::string& dir, const RunControl& rc);
 // The account's seconds; 0 if the folder has none. Throws qs::Error for a malformed file.
 double read_cpu_account(const std::string& dir);
-// User + system CPU seconds of this process so far (all threads).
-double process_cpu_seconds();
+// The same for a resume: a malformed account is warned about (on stderr) and counts 0,
+// so a damaged accounting file never stops a case from continuing.
+double resume_cpu_account(const std::string& dir);
 
 // Decides when the next resume checkpoint is due, and rate-limits progress reports.
 class Cadence {

@@ -67,7 +67,9 @@ def next_csrs(tests):
         out.append(csr_at(5))
     if not above:
         out.append(csr_at(35))
-    return [round(c, 3) for c in out], basis
+    done = {round(c, 6) for c, _, _ in tests}
+    out = sorted({float(f"{min(max(c, 0.001), 2.0):.3g}") for c in out} - done)
+    return out, basis
 
 
 def text(v):
@@ -155,11 +157,6 @@ def main():
                     "preset": sr["preset"], "dt": fmt(sr.get("dt")), "gamma_dot": fmt(sr.get("gamma_dot")),
                     "engine": sr["engine"], "case": cid,
                 })
-            tests = [(float(r["csr"]), float(r["n_il"]) if r["n_il"] else None, r["status"] == "done")
-                     for r in shear_rows if r["sample"] == name and r["csr"]]
-            props, why = next_csrs(tests)
-            if props or why != "bracketed":
-                print(f"  {name}: " + (f"next CSR {', '.join(map(str, props))} ({why})" if props else why))
             crr, se = float(sa.get("crr", math.nan)), float(sa.get("se_log_crr", math.nan))
             crr_rows.append({
                 "sample": name, "tests": len(s["cases"]) if "cases" in s else 0,
@@ -181,8 +178,21 @@ def main():
         shear_rows.append({"sample": m.get("sample", ""), "csr": fmt(m.get("csr")), "status": m.get("status", ""),
                            "cpu_seconds": fmt(m.get("cpu_seconds"), "{:.0f}"), "case": cid})
 
+    shear_rows.sort(key=lambda r: (r.get("sample", ""), float(r["csr"]) if r.get("csr") else 0.0))
+    for name in sorted({r["sample"] for r in shear_rows}):
+        mine = [r for r in shear_rows if r["sample"] == name and r.get("csr")]
+        queued = [r["csr"] for r in mine if r.get("status") != "done"]
+        tests = [(float(r["csr"]), float(r["n_il"]) if r.get("n_il") else None, r.get("status") == "done") for r in mine]
+        props, why = next_csrs(tests)
+        if queued:
+            print(f"  {name}: CSR {', '.join(queued)} not finished yet" + (f" (then perhaps {', '.join(map(str, props))}: {why})" if props else ""))
+        elif props or why != "bracketed":
+            print(f"  {name}: " + (f"next CSR {', '.join(map(str, props))} ({why})" if props else why))
+
     def write(path, rows):
-        keys = list(dict.fromkeys(k for r in rows for k in r)) if rows else ["sample"]
+        # The first full row's column order (every row of the summary has every key).
+        full = max(rows, key=len) if rows else {"sample": ""}
+        keys = list(full) + [k for k in dict.fromkeys(k for r in rows for k in r) if k not in full]
         with open(path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=keys, restval="")
             w.writeheader()

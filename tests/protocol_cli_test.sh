@@ -111,7 +111,7 @@ awk -v a="$last_p" -v b="$an_p" 'BEGIN { exit !(a > 0 && (a - b) * (a - b) <= 1e
 sed -i 's/^\[shear\]/[output]\ncheckpoint_every = 2000\n[shear]/' "$tmp/tiny.toml"
 "$qs" shear "$tmp/tiny.toml" --from "$tmp/prep/prepared.h5" --csr 0.25 --out "$tmp/killed" -t 1 -q &
 pid=$!
-for _ in $(seq 1 600); do [ -s "$tmp/killed/checkpoint.h5" ] && break; sleep 0.05; done
+for _ in $(seq 1 600); do [ -s "$tmp/killed/checkpoint.h5" ] && [ -s "$tmp/killed/cpu.toml" ] && break; sleep 0.05; done
 sleep 0.$((RANDOM % 5))
 kill -9 $pid 2>/dev/null; wait $pid 2>/dev/null
 if [ -s "$tmp/killed/shear_end.h5" ]; then echo "note: the run finished before the kill"; fi
