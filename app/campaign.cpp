@@ -1,6 +1,7 @@
 // Campaigns: the scheduler (rank 0 hands out cases to local child processes and other
 // ranks, records them in the manifest, reports) and the worker of the other ranks.
 #include "app/campaign.hpp"
+#include "protocols/runner.hpp"
 
 #include <sys/file.h>
 #include <sys/resource.h>
@@ -99,9 +100,7 @@ class LocalSlots {
       struct rusage ru {};
       const pid_t r = ::wait4(it->first, &st, WNOHANG, &ru);
       if (r == it->first) {
-        const double cpu = static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
-                           1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
-        out.push_back({it->second, exit_status(st), cpu});
+        out.push_back({it->second, exit_status(st), protocols::rusage_cpu_seconds(ru)});
         it = running_.erase(it);
       } else {
         ++it;

@@ -128,9 +128,7 @@ void System::setup() {
   validate();
   features_ = kernel_features(materials_);
   const std::size_t n = particles.size();
-  rmin_count_ = 0;  // the radii may have changed since the last set-up
-  rmin_ = smallest_radius();
-  rmin_count_ = n;
+  cache_smallest_radius();  // the radii may have changed since the last set-up
   if (settings.skin_auto) {
     // The first lists' skin from the current velocities (a packing at rest gets the
     // floor; the motion measured at the next builds takes over from there).
@@ -312,6 +310,12 @@ double System::auto_skin(double used, double steps) const {
   return std::isfinite(s) ? std::clamp(s, kAutoSkinFloor * rmin, kAutoSkinCeiling * rmin) : kAutoSkinCeiling * rmin;
 }
 
+void System::cache_smallest_radius() {
+  rmin_count_ = 0;  // scan the radii, not the cache
+  rmin_ = smallest_radius();
+  rmin_count_ = particles.size();
+}
+
 double System::smallest_radius() const {
   if (rmin_count_ > 0 && rmin_count_ == particles.size()) return rmin_;
   double rmin = INFINITY;
@@ -371,9 +375,7 @@ void System::restore_from_checkpoint(RestartState state) {
   time_origin_ = state.time_origin;
   step_origin_ = state.step_origin;
   build_step_ = state.build_step >= 0 ? state.build_step : step;
-  rmin_count_ = 0;
-  rmin_ = smallest_radius();
-  rmin_count_ = n;
+  cache_smallest_radius();
   clock_dt_ = settings.dt;
   // Files written while the engine grouped the j-side outputs by particle hold them
   // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).

@@ -213,6 +213,7 @@ class System {
   void adapt_skin(double maxd2);
   double auto_skin(double used, double steps) const;
   double smallest_radius() const;
+  void cache_smallest_radius();  // rmin_ and rmin_count_ from the current radii
   void refresh_integration_factors();
   double kick_and_drift();
   void impose_glued_motion();

@@ -1,7 +1,5 @@
 #include "runner.hpp"
 
-#include <sys/resource.h>
-
 #include <algorithm>
 #include <csignal>
 #include <filesystem>
@@ -40,7 +38,10 @@ void write_protocol_checkpoint(const System& s, const RunControl& rc, const std:
 
 double process_cpu_seconds() {
   struct rusage ru {};
-  if (::getrusage(RUSAGE_SELF, &ru) != 0) return 0.0;
+  return ::getrusage(RUSAGE_SELF, &ru) == 0 ? rusage_cpu_seconds(ru) : 0.0;
+}
+
+double rusage_cpu_seconds(const struct ::rusage& ru) {
   return static_cast<double>(ru.ru_utime.tv_sec + ru.ru_stime.tv_sec) +
          1e-6 * static_cast<double>(ru.ru_utime.tv_usec + ru.ru_stime.tv_usec);
 }

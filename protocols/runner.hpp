@@ -1,6 +1,8 @@
 // What every long protocol run shares: where checkpoints go, how often they are
 // written, and the progress report.
 #pragma once
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cstdint>
 #include <functional>
@@ -36,8 +38,10 @@ struct StageReport {
   double z = 0, z_m = 0;                     // coordination 2 N_c / N_p and the mechanical z_m
 };
 
-// User + system CPU seconds of this process so far (all threads).
+// User + system CPU seconds of this process so far (all threads), and of a rusage
+// record (getrusage, wait4).
 double process_cpu_seconds();
+double rusage_cpu_seconds(const struct ::rusage& ru);
 
 struct RunControl {
   std::string directory;                          // output folder (created)
