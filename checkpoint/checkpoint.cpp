@@ -271,11 +271,10 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
     write_attr(g.loc, "guard_every", std::int64_t{s.guard_every});
     write_attr(g.loc, "max_overlap_fraction", s.max_overlap_fraction);
     write_attr(g.loc, "energy_growth_limit", s.energy_growth_limit);
-    write_attr(g.loc, "stream_min_pairs", std::int64_t{s.stream_min_pairs});
     // A new Settings field must be written here and read below (and listed in
     // docs/checkpoint-format.md); then update the size (tests/test_checkpoint.cpp checks
     // that every field round-trips).
-    static_assert(sizeof(Settings) == 136, "Settings changed: store the new field in the checkpoint");
+    static_assert(sizeof(Settings) == 128, "Settings changed: store the new field in the checkpoint");
   }
   hook("/settings");
   {
@@ -392,19 +391,14 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
       write3(g.loc, "roll", pl.roll);
       write3(g.loc, "force", pl.force);
       write3(g.loc, "torque_i", pl.torque_i);
-      write1(g.loc, "jslot", pl.jslot);
-      // The j-side records are stored as the two Px3 datasets they hold.
-      std::array<std::vector<double>, 3> fj, tj;
+      // force_j (= -force, not kept in memory) is written for readers of the file.
+      std::array<std::vector<double>, 3> fj;
       for (int a = 0; a < 3; ++a) {
         fj[a].resize(pl.size());
-        tj[a].resize(pl.size());
-        for (std::size_t k = 0; k < pl.size(); ++k) {
-          fj[a][k] = pl.force_j(a, k);
-          tj[a][k] = pl.torque_j(a, k);
-        }
+        for (std::size_t k = 0; k < pl.size(); ++k) fj[a][k] = pl.force_j(a, k);
       }
       write3(g.loc, "force_j", fj);
-      write3(g.loc, "torque_j", tj);
+      write3(g.loc, "torque_j", pl.torque_j);
       write1(g.loc, "touching", pl.touching);
       // shear: the tangential spring's displacement; roll: the rolling torque history M_h.
       set_units(g.loc, {{"i", "1"},
@@ -414,7 +408,6 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
                         {"roll", "N m"},
                         {"force", "N"},
                         {"torque_i", "N m"},
-                        {"jslot", "1"},
                         {"force_j", "N"},
                         {"torque_j", "N m"},
                         {"touching", "1"}});
@@ -710,8 +703,7 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
         has("max_overlap_fraction") ? read_attr<double>(g.loc, "max_overlap_fraction") : defaults.max_overlap_fraction;
     st.energy_growth_limit =
         has("energy_growth_limit") ? read_attr<double>(g.loc, "energy_growth_limit") : defaults.energy_growth_limit;
-    st.stream_min_pairs =
-        has("stream_min_pairs") ? read_attr<std::int64_t>(g.loc, "stream_min_pairs") : defaults.stream_min_pairs;
+    // (stream_min_pairs, in files of engines that streamed the j-side outputs, is ignored.)
   }
   {
     OpenGroup g = open_group(root, "materials");
@@ -785,15 +777,18 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
       pl.roll = read3<double>(g.loc, "roll", np);
       pl.force = read3<double>(g.loc, "force", np);
       pl.torque_i = read3<double>(g.loc, "torque_i", np);
-      pl.jslot = read1<std::uint32_t>(g.loc, "jslot", np);
-      const auto fj = read3<double>(g.loc, "force_j", np);
-      const auto tj = read3<double>(g.loc, "torque_j", np);
-      pl.jside.assign(PairList::kJside * np, 0.0);
-      for (std::size_t k = 0; k < np; ++k)
-        for (std::size_t a = 0; a < 3; ++a) {
-          pl.jside[PairList::kJside * k + a] = fj[a][k];
-          pl.jside[PairList::kJside * k + 3 + a] = tj[a][k];
+      pl.torque_j = read3<double>(g.loc, "torque_j", np);
+      // Files of engines that grouped the j-side outputs by particle hold torque_j at
+      // slot jslot[k] (and a jslot dataset; later files have none: slot k is pair k).
+      if (H5Lexists(g.loc.id, "jslot", H5P_DEFAULT) > 0) {
+        const auto slot = read1<std::uint32_t>(g.loc, "jslot", np);
+        std::array<std::vector<double>, 3> moved = pl.torque_j;
+        for (std::size_t k = 0; k < np; ++k) {
+          if (slot[k] >= np) g.loc.fail("pair " + std::to_string(k) + ": jslot out of range");
+          for (int a = 0; a < 3; ++a) moved[a][k] = pl.torque_j[a][slot[k]];
         }
+        pl.torque_j = std::move(moved);
+      }
       pl.touching = read1<std::uint8_t>(g.loc, "touching", np);
     }
     {

@@ -377,24 +377,6 @@ void System::restore_from_checkpoint(RestartState state) {
   build_step_ = state.build_step >= 0 ? state.build_step : step;
   cache_smallest_radius();
   clock_dt_ = settings.dt;
-  // Files written while the engine grouped the j-side outputs by particle hold them
-  // at slot jslot[k]: move them to k (build_adjacency makes jslot the identity).
-  const std::size_t np = pairs.size();
-  if (pairs.jslot.size() != np)
-    bad("jslot has " + std::to_string(pairs.jslot.size()) + " rows for " + std::to_string(np) + " pairs");
-  bool identity = true;
-  for (std::size_t k = 0; k < np; ++k) {
-    if (pairs.jslot[k] >= np) bad("pair " + std::to_string(k) + ": jslot out of range");
-    identity = identity && pairs.jslot[k] == k;
-  }
-  if (!identity) {
-    if (pairs.jside.size() != PairList::kJside * np) bad("j-side outputs do not match the pairs");
-    decltype(pairs.jside) moved(pairs.jside.size());
-    for (std::size_t k = 0; k < np; ++k)
-      for (std::size_t q = 0; q < PairList::kJside; ++q)
-        moved[PairList::kJside * k + q] = pairs.jside[PairList::kJside * pairs.jslot[k] + q];
-    pairs.jside = std::move(moved);
-  }
   refresh_integration_factors();
   build_adjacency();
   dt_warning_.clear();
@@ -413,7 +395,6 @@ KernelParams System::kernel_params(bool setup_pass) const {
   kp.friction = features_.friction || !light;
   kp.damping = features_.damping || !light;
   kp.parallel_min = settings.parallel_min;
-  kp.stream_jside = static_cast<std::int64_t>(pairs.size()) >= settings.stream_min_pairs;
   return kp;
 }
 
@@ -421,8 +402,8 @@ void System::build_adjacency() {
   // Per-particle ranges for the force sums. Pairs are listed by their first member in
   // memory order, so particle i's pairs as "i" are the contiguous range
   // [istart_[i], istart_[i+1]). Its pairs as "j" are jadj_[jstart_[i] .. jstart_[i+1]),
-  // in increasing pair index; the kernels write their j-side outputs at the pair index
-  // (jslot is the identity). Wall contacts by particle: wadj_[wstart_[i] .. wstart_[i+1]).
+  // in increasing pair index; the kernels write both sides' outputs at the pair index.
+  // Wall contacts by particle: wadj_[wstart_[i] .. wstart_[i+1]).
   const std::size_t n = particles.size(), np = pairs.size(), nw = wall_contacts.size();
   istart_.assign(n + 1, 0);
   jstart_.assign(n + 1, 0);
@@ -446,8 +427,6 @@ void System::build_adjacency() {
   wadj_.resize(nw);
   release_slack(wadj_);
   for (std::size_t k = 0; k < nw; ++k) wadj_[fill[wall_contacts.i[k]]++] = static_cast<std::uint32_t>(k);
-  pairs.jslot.resize(np);
-  for (std::size_t k = 0; k < np; ++k) pairs.jslot[k] = static_cast<std::uint32_t>(k);
 }
 
 namespace {
@@ -483,10 +462,8 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
   const std::int64_t n = static_cast<std::int64_t>(particles.size());
   const double *Fx = pairs.force[0].data(), *Fy = pairs.force[1].data(), *Fz = pairs.force[2].data();
   const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
-  const double* J = pairs.jside.data();
-  constexpr std::size_t kJ = PairList::kJside;
+  const double *Jx = pairs.torque_j[0].data(), *Jy = pairs.torque_j[1].data(), *Jz = pairs.torque_j[2].data();
   const std::size_t nj = jadj_.size();
-  constexpr std::size_t kPrefetch = 16;
   // With then_kick, the second half kick of advance() follows each particle's sum:
   // v += dt/2 f/m, w += dt/2 tau / (0.4 m r^2), as in kick_and_drift.
   const double* dtfm = dtfm_.data();
@@ -506,16 +483,19 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
       tz += Tz[k];
     }
     for (std::uint32_t e = jstart_[i]; e < jstart_[i + 1]; ++e) {
+      // The force on j is -F: x - F is x + (-F) exactly, as when -F was stored.
       const std::uint32_t k = jadj_[e];
-      // Scattered reads, one cache line each: ask for them ahead (no effect on values).
-      if (e + kPrefetch < nj) __builtin_prefetch(J + kJ * jadj_[e + kPrefetch]);
-      const double* r = J + kJ * k;
-      fx += r[0];
-      fy += r[1];
-      fz += r[2];
-      tx += r[3];
-      ty += r[4];
-      tz += r[5];
+      if (e + 16 < nj) {
+        const std::uint32_t q = jadj_[e + 16];
+        __builtin_prefetch(Fx + q), __builtin_prefetch(Fy + q), __builtin_prefetch(Fz + q);
+        __builtin_prefetch(Jx + q), __builtin_prefetch(Jy + q), __builtin_prefetch(Jz + q);
+      }
+      fx -= Fx[k];
+      fy -= Fy[k];
+      fz -= Fz[k];
+      tx += Jx[k];
+      ty += Jy[k];
+      tz += Jz[k];
     }
     for (std::uint32_t e = wstart_[i]; e < wstart_[i + 1]; ++e) {
       const std::uint32_t k = wadj_[e];
@@ -776,9 +756,9 @@ std::vector<System::MemoryPart> System::memory_use() const {
                  "pair"});
   out.push_back(
       {"pairs: tangential and rolling history", cap_bytes3(pairs.shear) + cap_bytes3(pairs.roll), np, "pair"});
-  out.push_back({"pairs: force and torque on i", cap_bytes3(pairs.force) + cap_bytes3(pairs.torque_i), np, "pair"});
-  out.push_back({"pairs: j-side records and their index",
-                 cap_bytes(pairs.jside) + cap_bytes(pairs.jslot) + cap_bytes(jadj_), np, "pair"});
+  out.push_back({"pairs: force, torque on i and on j",
+                 cap_bytes3(pairs.force) + cap_bytes3(pairs.torque_i) + cap_bytes3(pairs.torque_j), np, "pair"});
+  out.push_back({"pairs: index of the pairs by second member", cap_bytes(jadj_), np, "pair"});
   out.push_back({"wall contacts",
                  cap_bytes(wall_contacts.wall) + cap_bytes(wall_contacts.i) + cap_bytes3(wall_contacts.shear) +
                      cap_bytes3(wall_contacts.roll) + cap_bytes3(wall_contacts.force) +

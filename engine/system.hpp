@@ -72,9 +72,6 @@ struct Settings {
   bool light_kernels = true;
   // Loops shorter than this stay on one thread (see KernelParams::parallel_min).
   std::int64_t parallel_min = 8192;
-  // Pair lists at least this long get their j-side records written past the cache
-  // (see KernelParams::stream_jside; 0 = always). No effect on values.
-  std::int64_t stream_min_pairs = 131072;
 };
 
 // The adaptive skin (Settings::skin_auto), in units of the smallest radius: each

@@ -9,7 +9,7 @@ namespace qs::detail {
 inline namespace QS_KERNEL_ARCH_NS {
 
 // One particle-pair contact k of the list: geometry, then hertz, tangential and
-// rolling in LIGGGHTS' order. Writes force and torques of contact k, both sides at
+// rolling in LIGGGHTS' order. Writes the force on i and the torques on both sides at
 // index k (zero when open).
 template <RollingModel R, bool Friction, bool Damping>
 inline void pair_contact(const Particles& p, const double (&L)[3], const PairConstants* pc, std::size_t nt,
@@ -29,9 +29,7 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     if (kp.lifetime == HistoryLifetime::Contact) {
       for (int a = 0; a < 3; ++a) pl.shear[a][k] = pl.roll[a][k] = 0.0;
     }
-    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = 0.0;
-    double* js = pl.jside.data() + PairList::kJside * k;
-    for (std::size_t q = 0; q < PairList::kJside; ++q) js[q] = 0.0;
+    for (int a = 0; a < 3; ++a) pl.force[a][k] = pl.torque_i[a][k] = pl.torque_j[a][k] = 0.0;
     return;
   }
   pl.touching[k] = 1;
@@ -85,14 +83,11 @@ inline void pair_contact(const Particles& p, const double (&L)[3], const PairCon
     ti = ti - M;
     tj = tj + M;
   }
-  double* js = pl.jside.data() + PairList::kJside * k;
   for (int a = 0; a < 3; ++a) {
     pl.force[a][k] = F[a];
     pl.torque_i[a][k] = ti[a];
-    js[a] = -F[a];
-    js[3 + a] = tj[a];
+    pl.torque_j[a][k] = tj[a];
   }
-  js[6] = js[7] = 0.0;
 }
 
 // Particle-wall contact of LIGGGHTS fix wall/gran (primitive planes): R* = r_i,

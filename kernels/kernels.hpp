@@ -16,9 +16,9 @@
 namespace qs {
 
 // Bytes per particle of the SIMD pair kernel's packed copy of the particle state (one
-// 128-byte record each, kept by the calling thread and refreshed every evaluation;
+// 96-byte record each, kept by the calling thread and refreshed every evaluation;
 // System::memory_use counts it).
-inline constexpr std::size_t kSimdPackedBytesPerParticle = 128;
+inline constexpr std::size_t kSimdPackedBytesPerParticle = 96;
 
 struct KernelParams {
   double dt = 0;
@@ -43,15 +43,6 @@ struct KernelParams {
   // 4096 and 28.3 s with 8192, the same as on 1 thread. The results do not depend on
   // it (every loop is deterministic for any thread count).
   std::int64_t parallel_min = 8192;
-  // Write the pairs' j-side records (PairList::jside) with non-temporal full-line
-  // stores (AVX-512 builds; elsewhere ignored; a template flag of the pair loop). A
-  // record is read back only by the force sums after the whole pair loop, so once the
-  // step's data outgrow the cache it is gone from it by then: streaming saves reading
-  // each line in before it is overwritten. For short lists, where it would still be
-  // cached, it costs. No effect on values. docs/performance.md "Scaling": 145-163 ->
-  // 117-132 ns per particle-step from 59319 to 1.1e6 spheres, 82-87 -> 95 at 2197
-  // (hence System's stream_min_pairs).
-  bool stream_jside = false;
 };
 
 // What the material table needs (see KernelParams), decided once per run.

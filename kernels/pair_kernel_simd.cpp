@@ -3,7 +3,7 @@
 //
 // One lane per contact, W = batch<double>::size contacts per step: the lane's indices
 // are loaded, particle state read from a packed per-particle copy (pack_particles,
-// refreshed once per pair evaluation; 128-byte records loaded whole and transposed
+// refreshed once per pair evaluation; 96-byte records loaded whole and transposed
 // on AVX-512) and pair constants gathered, the model evaluated with
 // masks instead of branches (contact_model_simd.hpp), and forces and torques of both
 // sides, history and touching flag written back contiguously at offset k. The last
@@ -69,11 +69,16 @@ inline B gather(const double* base, const Lanes& l) {
 }
 inline B gather(const std::vector<double>& a, const Lanes& l) { return gather(a.data(), l); }
 
-// Packed particle state (one 128-byte record per particle, refreshed once per pair
+// Packed particle state (one 96-byte record per particle, refreshed once per pair
 // evaluation): the pair kernel gathers i and j from 2 cache lines each instead of 13.
-constexpr std::int64_t kPackStride = 16;
+// The last field holds the type (low 32 bits) and 1 << 32 when the particle is glued
+// or frozen, as an int64.
+constexpr std::int64_t kPackStride = 12;
 static_assert(kPackStride * sizeof(double) == kSimdPackedBytesPerParticle);
-enum PackField : int { kPx = 0, kPy, kPz, kPr, kPvx, kPvy, kPvz, kPm, kPwx, kPwy, kPwz, kPtype, kPglued };
+enum PackField : int { kPx = 0, kPy, kPz, kPr, kPvx, kPvy, kPvz, kPm, kPwx, kPwy, kPwz, kPtag };
+constexpr std::int64_t kGluedTag = std::int64_t{1} << 32;
+// The AVX-512 loads read 8 doubles from a record's field 8 on: 4 past its end.
+constexpr std::size_t kPackTail = 4;
 // Lane l reads pk[l.idx[l] + field]: idx holds particle index * kPackStride (the
 // hardware gather's scale is at most 8 bytes).
 using PackedLanes = Lanes;
@@ -201,44 +206,18 @@ inline void transpose8(const __m512d (&row)[8], __m512d (&col)[8]) {
   col[7] = _mm512_maskz_shuffle_f64x2(0xFF, u[3], u[7], 0xEE);
 }
 #endif
-// The W lanes' j-side records (PairList::jside: fx fy fz tx ty tz 0 0 per pair) at
-// dst (line-aligned): on AVX-512 one 8x8 transpose and eight full-line stores,
-// non-temporal with Stream (KernelParams::stream_jside; the loop ends in a fence).
-template <bool Stream>
-inline void store_jside(double* dst, const V3& f, const V3& t) {
-  static_assert(PairList::kJside == 8);
-#if XSIMD_WITH_AVX512F
-  const __m512d zero = _mm512_setzero_pd();
-  const __m512d row[8] = {f.x, f.y, f.z, t.x, t.y, t.z, zero, zero};
-  __m512d col[8];
-  transpose8(row, col);
-  if constexpr (Stream)
-    for (std::size_t l = 0; l < 8; ++l) _mm512_stream_pd(dst + 8 * l, col[l]);
-  else
-    for (std::size_t l = 0; l < 8; ++l) _mm512_store_pd(dst + 8 * l, col[l]);
-#else
-  alignas(kAlign) double buf[6][W];
-  f.x.store_aligned(buf[0]), f.y.store_aligned(buf[1]), f.z.store_aligned(buf[2]);
-  t.x.store_aligned(buf[3]), t.y.store_aligned(buf[4]), t.z.store_aligned(buf[5]);
-  for (std::size_t l = 0; l < W; ++l) {
-    for (std::size_t q = 0; q < 6; ++q) dst[8 * l + q] = buf[q][l];
-    dst[8 * l + 6] = dst[8 * l + 7] = 0.0;
-  }
-#endif
-}
-
 template <bool Omega>
 inline PackedState load_state(const double* pk, const Lanes& l) {
   PackedState s;
 #if XSIMD_WITH_AVX512F
-  static_assert(W == 8 && kPackStride == 16);
+  static_assert(W == 8 && kPackStride == 12);
   __m512d row[8], col[8];
-  for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_load_pd(pk + l.idx[q]);
+  for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_loadu_pd(pk + l.idx[q]);
   transpose8(row, col);
   s.x = col[0], s.y = col[1], s.z = col[2], s.r = col[3];
   s.vx = col[4], s.vy = col[5], s.vz = col[6], s.m = col[7];
   if constexpr (Omega) {
-    for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_load_pd(pk + l.idx[q] + 8);
+    for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_loadu_pd(pk + l.idx[q] + 8);
     transpose8(row, col);
     s.wx = col[0], s.wy = col[1], s.wz = col[2];
   }
@@ -263,7 +242,9 @@ const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
   const std::size_t n = p.size();
   if (n > buf.capacity) {
     ::operator delete[](buf.data, std::align_val_t{64});
-    buf.data = static_cast<double*>(::operator new[](n* kPackStride * sizeof(double), std::align_val_t{64}));
+    buf.data = static_cast<double*>(
+        ::operator new[]((n * kPackStride + kPackTail) * sizeof(double), std::align_val_t{64}));
+    for (std::size_t q = 0; q < kPackTail; ++q) buf.data[n * kPackStride + q] = 0.0;
     buf.capacity = n;
   }
   double* pk = buf.data;
@@ -283,17 +264,16 @@ const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
     r[kPwx] = p.omega[0][i];
     r[kPwy] = p.omega[1][i];
     r[kPwz] = p.omega[2][i];
-    const std::int64_t t = p.type[i];
-    std::memcpy(r + kPtype, &t, sizeof t);
-    r[kPglued] = p.glue[i] != kFree ? 1.0 : 0.0;
-    r[13] = r[14] = r[15] = 0.0;
+    const std::int64_t tag = static_cast<std::int64_t>(static_cast<std::uint32_t>(p.type[i])) |
+                             (p.glue[i] != kFree ? kGluedTag : 0);
+    std::memcpy(r + kPtag, &tag, sizeof tag);
   }
   return pk;
 }
 
 // Contacts k .. k+W-1: pair_contact lane-wise. Per lane ~ 200 flops, 7 sqrt and 9
 // divisions (5 of them skipped in batches where no lane slides or caps its rolling).
-template <RollingModel R, bool Friction, bool Damping, bool Stream>
+template <RollingModel R, bool Friction, bool Damping>
 inline void pair_batch(const double* pk, const double (&L)[3], const PairConstants* pc, std::size_t nt,
                        const KernelParams& kp, double K_r, PairList& pl, std::size_t k) {
   const double dt = kp.dt;
@@ -330,8 +310,7 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
     }
     store3(pl.force, k, zero3);
     store3(pl.torque_i, k, zero3);
-    double* js = pl.jside.data() + PairList::kJside * k;
-    for (std::size_t q = 0; q < PairList::kJside * W; q += W) zero.store_unaligned(js + q);
+    store3(pl.torque_j, k, zero3);
     return;
   }
 
@@ -340,13 +319,14 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   for (std::size_t l = 0; l < W; ++l) {
     const double* ri = pk + li.idx[l];
     const double* rj = pk + lj.idx[l];
-    std::int64_t ti, tj;
-    std::memcpy(&ti, ri + kPtype, sizeof ti);
-    std::memcpy(&tj, rj + kPtype, sizeof tj);
+    std::int64_t tagi, tagj;
+    std::memcpy(&tagi, ri + kPtag, sizeof tagi);
+    std::memcpy(&tagj, rj + kPtag, sizeof tagj);
+    const std::int64_t ti = tagi & 0xffffffff, tj = tagj & 0xffffffff;
     lc.idx[l] =
         kConstantsStride * static_cast<std::int64_t>(static_cast<std::size_t>(ti) * nt + static_cast<std::size_t>(tj));
-    glued_i |= static_cast<unsigned>(ri[kPglued] != 0.0) << l;
-    glued_j |= static_cast<unsigned>(rj[kPglued] != 0.0) << l;
+    glued_i |= static_cast<unsigned>((tagi & kGluedTag) != 0) << l;
+    glued_j |= static_cast<unsigned>((tagj & kGluedTag) != 0) << l;
   }
   lc.load();
   const model::simd::PairConstantsB<B> c = gather_constants(pc, lc);
@@ -411,15 +391,13 @@ inline void pair_batch(const double* pk, const double (&L)[3], const PairConstan
   }
   store3(pl.force, k, select3(closed, F, zero3));
   store3(pl.torque_i, k, select3(closed, ti, zero3));
-  store_jside<Stream>(pl.jside.data() + PairList::kJside * k,
-                      select3(closed, V3{flip_sign(F.x), flip_sign(F.y), flip_sign(F.z)}, zero3),
-                      select3(closed, tj, zero3));
+  store3(pl.torque_j, k, select3(closed, tj, zero3));
   store_touching(pl.touching.data() + k, closed);
 }
 
 constexpr std::int64_t kRecordPrefetch = 2;  // batches ahead
 
-template <RollingModel R, bool Friction, bool Damping, bool Stream>
+template <RollingModel R, bool Friction, bool Damping>
 void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
   const double L[3] = {dom.length(0), dom.length(1), dom.length(2)};
   const double K_r = kp.rolling_stiffness_for(R);
@@ -442,16 +420,11 @@ void pair_loop(const Particles& p, const Domain& dom, const MaterialTable& mt, c
         for (std::size_t l = 0; l < W; ++l) {
           const double* r = pk + kPackStride * static_cast<std::size_t>(jn[l]);
           __builtin_prefetch(r);
-          __builtin_prefetch(r + 8);
+          __builtin_prefetch(r + kPackStride - 1);
         }
       }
-      pair_batch<R, Friction, Damping, Stream>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
+      pair_batch<R, Friction, Damping>(pk, L, pc, nt, kp, K_r, pl, static_cast<std::size_t>(b) * W);
     }
-#if XSIMD_WITH_AVX512F
-    // Non-temporal stores are weakly ordered: make this thread's visible before the
-    // region's closing barrier (the force sums read them).
-    if constexpr (Stream) _mm_sfence();
-#endif
   }
   for (std::size_t k = static_cast<std::size_t>(nb) * W; k < n; ++k)
     detail::pair_contact<R, Friction, Damping>(p, L, pc, nt, kp, K_r, pl, k);
@@ -569,12 +542,7 @@ void wall_loop(const Particles& p, const std::vector<Wall>& walls, const Materia
 }
 
 void pair_forces(const Particles& p, const Domain& dom, const MaterialTable& mt, const KernelParams& kp, PairList& pl) {
-  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() {
-    if (kp.stream_jside)
-      pair_loop<R, Fr, Da, true>(p, dom, mt, kp, pl);
-    else
-      pair_loop<R, Fr, Da, false>(p, dom, mt, kp, pl);
-  });
+  detail::dispatch_model(kp, [&]<RollingModel R, bool Fr, bool Da>() { pair_loop<R, Fr, Da>(p, dom, mt, kp, pl); });
 }
 
 void wall_forces(const Particles& p, const std::vector<Wall>& walls, const MaterialTable& mt, const KernelParams& kp,

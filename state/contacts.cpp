@@ -3,11 +3,10 @@
 namespace qs {
 
 void PairList::release_slack() {
-  qs::release_slack(i), qs::release_slack(j), qs::release_slack(jslot), qs::release_slack(jside),
-      qs::release_slack(touching);
+  qs::release_slack(i), qs::release_slack(j), qs::release_slack(touching);
   for (int a = 0; a < 3; ++a)
     qs::release_slack(image[a]), qs::release_slack(shear[a]), qs::release_slack(roll[a]), qs::release_slack(force[a]),
-        qs::release_slack(torque_i[a]);
+        qs::release_slack(torque_i[a]), qs::release_slack(torque_j[a]);
 }
 
 void WallContactList::release_slack() {
@@ -19,8 +18,6 @@ void WallContactList::release_slack() {
 void PairList::clear() {
   i.clear();
   j.clear();
-  jslot.clear();
-  jside.clear();
   touching.clear();
   for (int a = 0; a < 3; ++a) {
     image[a].clear();
@@ -28,21 +25,21 @@ void PairList::clear() {
     roll[a].clear();
     force[a].clear();
     torque_i[a].clear();
+    torque_j[a].clear();
   }
 }
 
 void PairList::push(std::uint32_t a, std::uint32_t b, std::array<std::int8_t, 3> img) {
-  jslot.push_back(static_cast<std::uint32_t>(i.size()));
   i.push_back(a);
   j.push_back(b);
   touching.push_back(0);
-  jside.resize(jside.size() + kJside, 0.0);
   for (int c = 0; c < 3; ++c) {
     image[c].push_back(img[static_cast<std::size_t>(c)]);
     shear[c].push_back(0.0);
     roll[c].push_back(0.0);
     force[c].push_back(0.0);
     torque_i[c].push_back(0.0);
+    torque_j[c].push_back(0.0);
   }
 }
 

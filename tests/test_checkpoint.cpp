@@ -108,7 +108,7 @@ void expect_identical(const qs::System& a, const qs::System& b) {
   EXPECT_TRUE(same(l.shear, m.shear)) << "tangential history";
   EXPECT_TRUE(same(l.roll, m.roll)) << "rolling history";
   EXPECT_TRUE(same(l.force, m.force) && same(l.torque_i, m.torque_i)) << "pair forces";
-  EXPECT_TRUE(same(l.jslot, m.jslot) && same(l.jside, m.jside)) << "j side";
+  EXPECT_TRUE(same(l.torque_j, m.torque_j)) << "j side";
   EXPECT_TRUE(same(l.touching, m.touching));
   const qs::WallContactList &u = a.wall_contacts, &w = b.wall_contacts;
   EXPECT_TRUE(same(u.wall, w.wall) && same(u.i, w.i)) << "wall contact list";
@@ -500,6 +500,53 @@ TEST(Checkpoint, RefusesForgedExtentsAndLinksOutOfTheFile) {
   expect_refused(linked, "/particles/radius is a link out of the file");
 }
 
+// Files of engines that kept the pairs' j-side outputs in per-particle slots hold a
+// jslot dataset and torque_j at slot jslot[k]: the reader moves each back to its pair
+// (here a reversed order, as such an engine could have written), and refuses a slot
+// past the list. Files written now have no jslot.
+TEST(Checkpoint, ReadsTheJSlotsOfOlderFiles) {
+  const qs::System s = scene_at(kSqueeze);
+  const std::string path = tmp_path("jslot.h5");
+  qs::write_checkpoint(s, path, qs::CheckpointInfo{1, "prep", "test", "", "", {}}, {false, 4, false});
+  const std::size_t np = s.pairs.size();
+  ASSERT_GT(np, 10u);
+  std::size_t torqued = 0;
+  for (std::size_t k = 0; k < np; ++k) torqued += s.pairs.torque_j[0][k] != 0.0;
+  ASSERT_GT(torqued, 10u) << "no j-side torques to move";
+  auto forge = [&](const std::string& name, std::uint32_t last_slot) {
+    const std::string file = copy_of(path, name);
+    const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
+    EXPECT_EQ(H5Lexists(f, "/contacts/pairs/jslot", H5P_DEFAULT), 0) << "a new file holds no jslot";
+    std::vector<std::uint32_t> slot(np);
+    std::vector<double> tj(3 * np);  // P x 3, row-major
+    for (std::size_t k = 0; k < np; ++k) {
+      slot[k] = static_cast<std::uint32_t>(np - 1 - k);
+      for (std::size_t a = 0; a < 3; ++a) tj[3 * slot[k] + a] = s.pairs.torque_j[a][k];
+    }
+    slot[0] = last_slot;
+    const hsize_t dims[1] = {np};
+    const hid_t space = H5Screate_simple(1, dims, nullptr);
+    const hid_t ds = H5Dcreate2(f, "/contacts/pairs/jslot", H5T_NATIVE_UINT32, space, H5P_DEFAULT, H5P_DEFAULT,
+                                H5P_DEFAULT);
+    EXPECT_GE(H5Dwrite(ds, H5T_NATIVE_UINT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, slot.data()), 0);
+    H5Dclose(ds);
+    H5Sclose(space);
+    const hid_t t = H5Dopen2(f, "/contacts/pairs/torque_j", H5P_DEFAULT);
+    EXPECT_GE(H5Dwrite(t, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, tj.data()), 0);
+    H5Dclose(t);
+    H5Fclose(f);
+    restamp(file);
+    return file;
+  };
+  const std::string older = forge("jslot-older.h5", static_cast<std::uint32_t>(np - 1));
+  qs::System r;
+  qs::read_checkpoint(older, r);
+  expect_identical(s, r);
+  const std::string broken = forge("jslot-broken.h5", static_cast<std::uint32_t>(np));
+  expect_refused(broken, "pair 0: jslot out of range");
+  for (const auto& p : {path, older, broken}) fs::remove(p), fs::remove(qs::xdmf_path(p));
+}
+
 TEST(Checkpoint, ChecksumNamesTheDataset) {
   const std::string good = good_checkpoint("good2.h5");
   const std::string bad = copy_of(good, "bad_data.h5");
@@ -714,7 +761,6 @@ TEST(Checkpoint, EverySettingsFieldRoundTrips) {
   st.kernel = qs::KernelFlavour::Scalar;
   st.light_kernels = false;
   st.parallel_min = 3;
-  st.stream_min_pairs = 77;
   s.setup();
   const std::string path = tmp_path("settings.h5");
   qs::write_checkpoint(s, path, qs::CheckpointInfo{});
@@ -737,10 +783,8 @@ TEST(Checkpoint, EverySettingsFieldRoundTrips) {
   EXPECT_EQ(b.kernel, st.kernel);
   EXPECT_EQ(b.light_kernels, st.light_kernels);
   EXPECT_EQ(b.parallel_min, st.parallel_min);
-  EXPECT_EQ(b.stream_min_pairs, st.stream_min_pairs);
   // and every value above differs from its default, so a field read back as the
   // default would fail
-  EXPECT_NE(st.stream_min_pairs, def.stream_min_pairs);
   EXPECT_NE(st.guard_every, def.guard_every);
   EXPECT_NE(st.parallel_min, def.parallel_min);
   fs::remove(path);

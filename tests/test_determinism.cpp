@@ -152,18 +152,6 @@ TEST(Determinism, ScalarAndSimdKernelsBitwise) {
   expect_identical(a, b, "scalar vs SIMD");
 }
 
-// The j-side records written past the cache (non-temporal stores, KernelParams::
-// stream_jside; the engine picks them for long pair lists) against cached stores,
-// on 2 threads vs 1: the same bits.
-TEST(Determinism, StreamedJsideRecordsBitwise) {
-  qs::System init = dense_sample(qs::PairCoefficients{0.6, 0.5, 0.1, 0.3});
-  init.settings.stream_min_pairs = std::numeric_limits<std::int64_t>::max();
-  const qs::System cached = run(init, 1, kShort);
-  init.settings.stream_min_pairs = 0;
-  const qs::System streamed = run(init, 2, kShort);
-  expect_identical(cached, streamed, "streamed vs cached j-side records");
-}
-
 // Light kernels against the full ones where the scene does not need a part.
 void light_vs_full(const qs::PairCoefficients& c, const char* what) {
   qs::System init = dense_sample(c);

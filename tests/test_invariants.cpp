@@ -148,9 +148,9 @@ void swap_trials(qs::RollingModel model, bool periodic, SwapStats& st, bool expe
       const Vec3 f1{l1.force[0][0], l1.force[1][0], l1.force[2][0]};
       const Vec3 f2{l2.force[0][0], l2.force[1][0], l2.force[2][0]};
       const Vec3 ti1{l1.torque_i[0][0], l1.torque_i[1][0], l1.torque_i[2][0]};
-      const Vec3 tj1{l1.torque_j(0, 0), l1.torque_j(1, 0), l1.torque_j(2, 0)};
+      const Vec3 tj1{l1.torque_j[0][0], l1.torque_j[1][0], l1.torque_j[2][0]};
       const Vec3 ti2{l2.torque_i[0][0], l2.torque_i[1][0], l2.torque_i[2][0]};
-      const Vec3 tj2{l2.torque_j(0, 0), l2.torque_j(1, 0), l2.torque_j(2, 0)};
+      const Vec3 tj2{l2.torque_j[0][0], l2.torque_j[1][0], l2.torque_j[2][0]};
       const double tscale = norm(ti1) + norm(tj1);
       bool torque_bits = true;
       for (int a = 0; a < 3; ++a) {
@@ -262,8 +262,8 @@ TEST(InvariantSwap, SystemOrientationFlip) {
     ASSERT_EQ(B.particles.id[B.pairs.i[0]], b_in_B);
     for (int c = 0; c < 3; ++c) {
       ASSERT_TRUE(exact(B.pairs.force[c][0], -A.pairs.force[c][0])) << "step " << step;
-      ASSERT_TRUE(exact(B.pairs.torque_i[c][0], A.pairs.torque_j(c, 0))) << "step " << step;
-      ASSERT_TRUE(exact(B.pairs.torque_j(c, 0), A.pairs.torque_i[c][0])) << "step " << step;
+      ASSERT_TRUE(exact(B.pairs.torque_i[c][0], A.pairs.torque_j[c][0])) << "step " << step;
+      ASSERT_TRUE(exact(B.pairs.torque_j[c][0], A.pairs.torque_i[c][0])) << "step " << step;
     }
     touching_steps += A.pairs.touching[0];
   }

@@ -853,17 +853,17 @@ TEST(NeighborMemory, PairMemoryFollowsTheListedPairs) {
   };
   s.setup();
   const std::size_t wide = s.pairs.size(), wide_bytes = pair_bytes();
-  // i, j, jslot 4 B; image 3, touching 1; shear, roll, force, torque_i 96; jside 64;
-  // jadj 4: 180 B per listed pair, up to a quarter more for growth (and 64 items per array).
-  EXPECT_GE(wide_bytes, 180 * wide);
-  EXPECT_LE(wide_bytes, 180 * wide + 180 * wide / 4 + 23 * 64 * 8);
+  // i, j 4 B; image 3, touching 1; shear, roll, force, torque_i, torque_j 120; jadj 4:
+  // 136 B per listed pair, up to a quarter more for growth (and 64 items per array).
+  EXPECT_GE(wide_bytes, 136 * wide);
+  EXPECT_LE(wide_bytes, 136 * wide + 136 * wide / 4 + 22 * 64 * 8);
   s.settings.skin = 2e-5;
   s.setup();  // a new build at the small skin
   const std::size_t tight = s.pairs.size(), tight_bytes = pair_bytes();
   EXPECT_LT(3 * tight, wide) << "the small skin lists far fewer pairs";
   EXPECT_GT(tight, s.particles.size()) << "the test has teeth";
-  EXPECT_GE(tight_bytes, 180 * tight);
-  EXPECT_LE(tight_bytes, 180 * tight + 180 * tight / 4 + 23 * 64 * 8) << "the wide list's capacity was kept";
+  EXPECT_GE(tight_bytes, 136 * tight);
+  EXPECT_LE(tight_bytes, 136 * tight + 136 * tight / 4 + 22 * 64 * 8) << "the wide list's capacity was kept";
   std::size_t total = 0;
   for (const auto& part : s.memory_use()) total += part.bytes;
   EXPECT_GE(total, tight_bytes + 149 * s.particles.size());  // the particle arrays at least

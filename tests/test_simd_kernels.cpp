@@ -301,7 +301,7 @@ Diff compare_pairs(const PairList& ref, const PairList& got, std::size_t& touch)
   Diff d;
   compare(ref.force, got.force, d);
   compare(ref.torque_i, got.torque_i, d);
-  compare(ref.jside, got.jside, d);  // force_j, torque_j (and the zero padding)
+  compare(ref.torque_j, got.torque_j, d);
   compare(ref.shear, got.shear, d);
   compare(ref.roll, got.roll, d);
   touch = touching_mismatches(ref.touching, got.touching);
@@ -416,9 +416,8 @@ Coverage wall_coverage(const WallScene& sc, const KernelParams& kp) {
 
 std::string describe(const KernelParams& kp) {
   char buf[160];
-  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s stream=%d", to_string(kp.rolling), kp.friction,
-                kp.damping, kp.update_history, kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts",
-                kp.stream_jside);
+  std::snprintf(buf, sizeof buf, "%-5s fric=%d damp=%d update=%d %-8s", to_string(kp.rolling), kp.friction, kp.damping,
+                kp.update_history, kp.lifetime == HistoryLifetime::Contact ? "contact" : "liggghts");
   return buf;
 }
 
@@ -437,7 +436,6 @@ std::vector<KernelParams> all_flag_combinations() {
             kp.damping = damping;
             kp.update_history = update;
             kp.lifetime = life;
-            kp.stream_jside = out.size() % 2 == 1;  // half the cases: non-temporal j-side stores
             out.push_back(kp);
           }
   return out;
