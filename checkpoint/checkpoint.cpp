@@ -391,7 +391,11 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
       write3(g.loc, "roll", pl.roll);
       write3(g.loc, "force", pl.force);
       write3(g.loc, "torque_i", pl.torque_i);
-      // force_j (= -force, not kept in memory) is written for readers of the file.
+      // jslot (the identity) and force_j (= -force; neither is kept in memory) are
+      // written for older builds, which read them, and for other readers of the file.
+      std::vector<std::uint32_t> slot(pl.size());
+      for (std::size_t k = 0; k < slot.size(); ++k) slot[k] = static_cast<std::uint32_t>(k);
+      write1(g.loc, "jslot", slot);
       std::array<std::vector<double>, 3> fj;
       for (int a = 0; a < 3; ++a) {
         fj[a].resize(pl.size());
@@ -408,6 +412,7 @@ void write_file(const System& sys, const std::string& file, const CheckpointInfo
                         {"roll", "N m"},
                         {"force", "N"},
                         {"torque_i", "N m"},
+                        {"jslot", "1"},
                         {"force_j", "N"},
                         {"torque_j", "N m"},
                         {"touching", "1"}});
@@ -779,7 +784,7 @@ void read_file(const std::string& file, System& s, CheckpointInfo& info) {
       pl.torque_i = read3<double>(g.loc, "torque_i", np);
       pl.torque_j = read3<double>(g.loc, "torque_j", np);
       // Files of engines that grouped the j-side outputs by particle hold torque_j at
-      // slot jslot[k] (and a jslot dataset; later files have none: slot k is pair k).
+      // slot jslot[k]; later files write jslot as the identity.
       if (H5Lexists(g.loc.id, "jslot", H5P_DEFAULT) > 0) {
         const auto slot = read1<std::uint32_t>(g.loc, "jslot", np);
         std::array<std::vector<double>, 3> moved = pl.torque_j;

@@ -483,7 +483,8 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
       tz += Tz[k];
     }
     for (std::uint32_t e = jstart_[i]; e < jstart_[i + 1]; ++e) {
-      // The force on j is -F: x - F is x + (-F) exactly, as when -F was stored.
+      // The force on j is -F: x - F is x + (-F) exactly (any non-NaN F), as when -F was
+      // stored.
       const std::uint32_t k = jadj_[e];
       if (e + 16 < nj) {
         const std::uint32_t q = jadj_[e + 16];

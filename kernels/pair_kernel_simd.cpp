@@ -70,15 +70,13 @@ inline B gather(const double* base, const Lanes& l) {
 inline B gather(const std::vector<double>& a, const Lanes& l) { return gather(a.data(), l); }
 
 // Packed particle state (one 96-byte record per particle, refreshed once per pair
-// evaluation): the pair kernel gathers i and j from 2 cache lines each instead of 13.
-// The last field holds the type (low 32 bits) and 1 << 32 when the particle is glued
-// or frozen, as an int64.
+// evaluation): the pair kernel reads i and j from 2 cache lines each instead of 13
+// arrays. The last field holds the type (low 32 bits) and 1 << 32 when the particle is
+// glued or frozen, as an int64.
 constexpr std::int64_t kPackStride = 12;
 static_assert(kPackStride * sizeof(double) == kSimdPackedBytesPerParticle);
 enum PackField : int { kPx = 0, kPy, kPz, kPr, kPvx, kPvy, kPvz, kPm, kPwx, kPwy, kPwz, kPtag };
 constexpr std::int64_t kGluedTag = std::int64_t{1} << 32;
-// The AVX-512 loads read 8 doubles from a record's field 8 on: 4 past its end.
-constexpr std::size_t kPackTail = 4;
 // Lane l reads pk[l.idx[l] + field]: idx holds particle index * kPackStride (the
 // hardware gather's scale is at most 8 bytes).
 using PackedLanes = Lanes;
@@ -174,11 +172,12 @@ inline model::simd::PairConstantsB<B> gather_constants(const PairConstants* pc, 
 // ---------------------------------------------------------------------------------
 
 // The packed fields of the W lanes' records, loaded as whole records and transposed
-// (AVX-512: two 64-byte loads per lane and 8x8 transposes instead of one hardware
-// gather per field; the bits are only moved). Elsewhere: gathers.
+// (AVX-512: two 64-byte loads per lane, fields 0-7 and 4-11, and 8x8 transposes
+// instead of one hardware gather per field; the bits are only moved). Elsewhere:
+// gathers.
 struct PackedState {
-  B x, y, z, r, vx, vy, vz, m;  // record line 0
-  B wx, wy, wz;                 // record line 1 (when Omega)
+  B x, y, z, r, vx, vy, vz, m;  // fields 0-7
+  B wx, wy, wz;                 // fields 8-10 (when Omega)
 };
 #if XSIMD_WITH_AVX512F
 // (Masked forms for the same reason as in gather.)
@@ -210,16 +209,16 @@ template <bool Omega>
 inline PackedState load_state(const double* pk, const Lanes& l) {
   PackedState s;
 #if XSIMD_WITH_AVX512F
-  static_assert(W == 8 && kPackStride == 12);
+  static_assert(W == 8 && kPackStride == 12 && kPwx == 8 && kPtag == 11);
   __m512d row[8], col[8];
   for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_loadu_pd(pk + l.idx[q]);
   transpose8(row, col);
   s.x = col[0], s.y = col[1], s.z = col[2], s.r = col[3];
   s.vx = col[4], s.vy = col[5], s.vz = col[6], s.m = col[7];
   if constexpr (Omega) {
-    for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_loadu_pd(pk + l.idx[q] + 8);
+    for (std::size_t q = 0; q < 8; ++q) row[q] = _mm512_loadu_pd(pk + l.idx[q] + 4);  // within the record
     transpose8(row, col);
-    s.wx = col[0], s.wy = col[1], s.wz = col[2];
+    s.wx = col[4], s.wy = col[5], s.wz = col[6];
   }
 #else
   s.x = gatherp(pk, l, kPx), s.y = gatherp(pk, l, kPy), s.z = gatherp(pk, l, kPz), s.r = gatherp(pk, l, kPr);
@@ -242,9 +241,7 @@ const double* pack_particles(const Particles& p, std::int64_t parallel_min) {
   const std::size_t n = p.size();
   if (n > buf.capacity) {
     ::operator delete[](buf.data, std::align_val_t{64});
-    buf.data = static_cast<double*>(
-        ::operator new[]((n * kPackStride + kPackTail) * sizeof(double), std::align_val_t{64}));
-    for (std::size_t q = 0; q < kPackTail; ++q) buf.data[n * kPackStride + q] = 0.0;
+    buf.data = static_cast<double*>(::operator new[](n* kPackStride * sizeof(double), std::align_val_t{64}));
     buf.capacity = n;
   }
   double* pk = buf.data;

@@ -500,10 +500,11 @@ TEST(Checkpoint, RefusesForgedExtentsAndLinksOutOfTheFile) {
   expect_refused(linked, "/particles/radius is a link out of the file");
 }
 
-// Files of engines that kept the pairs' j-side outputs in per-particle slots hold a
-// jslot dataset and torque_j at slot jslot[k]: the reader moves each back to its pair
-// (here a reversed order, as such an engine could have written), and refuses a slot
-// past the list. Files written now have no jslot.
+// Files of engines that kept the pairs' j-side outputs in per-particle slots hold
+// torque_j at slot jslot[k]: the reader moves each back to its pair (here a rotation
+// by one, as such an engine could have written; not its own inverse, so a reader
+// moving the wrong way fails too), and refuses a slot past the list. Files written
+// now hold jslot as the identity, for older builds.
 TEST(Checkpoint, ReadsTheJSlotsOfOlderFiles) {
   const qs::System s = scene_at(kSqueeze);
   const std::string path = tmp_path("jslot.h5");
@@ -513,24 +514,21 @@ TEST(Checkpoint, ReadsTheJSlotsOfOlderFiles) {
   std::size_t torqued = 0;
   for (std::size_t k = 0; k < np; ++k) torqued += s.pairs.torque_j[0][k] != 0.0;
   ASSERT_GT(torqued, 10u) << "no j-side torques to move";
-  auto forge = [&](const std::string& name, std::uint32_t last_slot) {
+  auto forge = [&](const std::string& name, std::uint32_t first_slot) {
     const std::string file = copy_of(path, name);
     const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-    EXPECT_EQ(H5Lexists(f, "/contacts/pairs/jslot", H5P_DEFAULT), 0) << "a new file holds no jslot";
+    const hid_t ds = H5Dopen2(f, "/contacts/pairs/jslot", H5P_DEFAULT);
     std::vector<std::uint32_t> slot(np);
+    EXPECT_GE(H5Dread(ds, H5T_NATIVE_UINT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, slot.data()), 0);
+    for (std::size_t k = 0; k < np; ++k) EXPECT_EQ(slot[k], k) << "a new file's jslot is the identity";
     std::vector<double> tj(3 * np);  // P x 3, row-major
     for (std::size_t k = 0; k < np; ++k) {
-      slot[k] = static_cast<std::uint32_t>(np - 1 - k);
+      slot[k] = static_cast<std::uint32_t>((k + 1) % np);
       for (std::size_t a = 0; a < 3; ++a) tj[3 * slot[k] + a] = s.pairs.torque_j[a][k];
     }
-    slot[0] = last_slot;
-    const hsize_t dims[1] = {np};
-    const hid_t space = H5Screate_simple(1, dims, nullptr);
-    const hid_t ds = H5Dcreate2(f, "/contacts/pairs/jslot", H5T_NATIVE_UINT32, space, H5P_DEFAULT, H5P_DEFAULT,
-                                H5P_DEFAULT);
+    slot[0] = first_slot;
     EXPECT_GE(H5Dwrite(ds, H5T_NATIVE_UINT32, H5S_ALL, H5S_ALL, H5P_DEFAULT, slot.data()), 0);
     H5Dclose(ds);
-    H5Sclose(space);
     const hid_t t = H5Dopen2(f, "/contacts/pairs/torque_j", H5P_DEFAULT);
     EXPECT_GE(H5Dwrite(t, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, tj.data()), 0);
     H5Dclose(t);
@@ -538,7 +536,7 @@ TEST(Checkpoint, ReadsTheJSlotsOfOlderFiles) {
     restamp(file);
     return file;
   };
-  const std::string older = forge("jslot-older.h5", static_cast<std::uint32_t>(np - 1));
+  const std::string older = forge("jslot-older.h5", 1);
   qs::System r;
   qs::read_checkpoint(older, r);
   expect_identical(s, r);
