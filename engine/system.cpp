@@ -464,6 +464,19 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
   const double *Tx = pairs.torque_i[0].data(), *Ty = pairs.torque_i[1].data(), *Tz = pairs.torque_i[2].data();
   const double *Jx = pairs.torque_j[0].data(), *Jy = pairs.torque_j[1].data(), *Jz = pairs.torque_j[2].data();
   const std::size_t nj = jadj_.size();
+  // Prefetch distance of the j-side reads, in index entries (15625 spheres, adaptive
+  // skin, 2 threads: 8 -> 16 -> 32 -> 64 gave force sums of 0.41, 0.35, 0.30, 0.31 s per
+  // 2000 steps; 1 thread the same at all four). No effect on values.
+  constexpr std::size_t kPrefetch = 32;
+  const double *Wfx = wall_contacts.force[0].data(), *Wfy = wall_contacts.force[1].data(),
+               *Wfz = wall_contacts.force[2].data();
+  const double *Wtx = wall_contacts.torque[0].data(), *Wty = wall_contacts.torque[1].data(),
+               *Wtz = wall_contacts.torque[2].data();
+  // Zero gravity adds m * 0 = 0 to sums that are never -0 (they start at +0): skipping
+  // it gives the same bits.
+  const bool gravity = g.x != 0.0 || g.y != 0.0 || g.z != 0.0;
+  const std::int8_t* glue = particles.glue.data();
+  const double* mass = particles.mass.data();
   // With then_kick, the second half kick of advance() follows each particle's sum:
   // v += dt/2 f/m, w += dt/2 tau / (0.4 m r^2), as in kick_and_drift.
   const double* dtfm = dtfm_.data();
@@ -486,8 +499,8 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
       // The force on j is -F: x - F is x + (-F) exactly (any non-NaN F), as when -F was
       // stored.
       const std::uint32_t k = jadj_[e];
-      if (e + 16 < nj) {
-        const std::uint32_t q = jadj_[e + 16];
+      if (e + kPrefetch < nj) {
+        const std::uint32_t q = jadj_[e + kPrefetch];
         __builtin_prefetch(Fx + q), __builtin_prefetch(Fy + q), __builtin_prefetch(Fz + q);
         __builtin_prefetch(Jx + q), __builtin_prefetch(Jy + q), __builtin_prefetch(Jz + q);
       }
@@ -500,15 +513,15 @@ void System::compute_forces(bool setup_pass, bool then_kick) {
     }
     for (std::uint32_t e = wstart_[i]; e < wstart_[i + 1]; ++e) {
       const std::uint32_t k = wadj_[e];
-      fx += wall_contacts.force[0][k];
-      fy += wall_contacts.force[1][k];
-      fz += wall_contacts.force[2][k];
-      tx += wall_contacts.torque[0][k];
-      ty += wall_contacts.torque[1][k];
-      tz += wall_contacts.torque[2][k];
+      fx += Wfx[k];
+      fy += Wfy[k];
+      fz += Wfz[k];
+      tx += Wtx[k];
+      ty += Wty[k];
+      tz += Wtz[k];
     }
-    if (particles.glue[i] == kFree) {
-      const double m = particles.mass[i];
+    if (gravity && glue[i] == kFree) {
+      const double m = mass[i];
       fx += m * g.x;
       fy += m * g.y;
       fz += m * g.z;
