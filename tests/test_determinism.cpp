@@ -6,7 +6,6 @@
 #include <omp.h>
 
 #include <cstring>
-#include <limits>
 #include <random>
 
 #include "engine/system.hpp"
