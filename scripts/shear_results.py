@@ -7,7 +7,14 @@ tests do not yet bracket N_IL = 20 (one below 10 cycles, one above 20), the CSRs
 would (at N = 5 and 35, from the fit through its liquefied tests, or from one test with
 b = 0.25): the next entries of the campaign file's `csr` list.
 
-    /usr/bin/python3 scripts/shear_results.py ROOT [--out results/paper] [--quicksand build/quicksand]
+    /usr/bin/python3 scripts/shear_results.py ROOT [ROOT...] [--out results/paper] [--quicksand build/quicksand] [--replace]
+
+Results written before are kept: a test of OUT/shear.csv that no ROOT holds (a campaign
+root of an earlier machine, since gone) keeps its row, and, when its series is in
+OUT/series/ and its sample's measures in OUT/samples/<sample>.h5, it enters the fits and
+the figures beside the ROOTs' tests (a ROOT's test or sample replaces the kept one of the
+same name). Only finished tests are kept; --replace keeps none. Each ROOT sample's
+sample.h5 is copied to OUT/samples/ (as scripts/table2.py --copy-samples does).
 
 Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL, the
 instability, the fits; docs/analysis.md), from each test's series.h5 (CSR, tau_amp, p0,
@@ -106,24 +113,86 @@ def series_attrs(path):
     return out
 
 
+def kept_tests(out):
+    """Finished tests of OUT/shear.csv (written before), by case id ("<sample>/csr-<CSR>")."""
+    path = os.path.join(out, "shear.csv")
+    if not os.path.exists(path):
+        return {}
+    with open(path, newline="") as f:
+        return {r["case"]: r for r in csv.DictReader(f) if r.get("status") == "done" and r.get("case")}
+
+
+def merged_root(tmp, roots, out, kept):
+    """A folder that `quicksand figures` reads as one campaign: OUT's kept samples and
+    series first, then every ROOT's (replacing those of the same name), as symlinks.
+    Returns (folder, {case id: the root it came from, or None if kept})."""
+    merged = os.path.join(tmp, "merged")
+    os.makedirs(merged)
+    origin = {}
+
+    def link(src, sample, case=None):
+        d = os.path.join(merged, sample, case) if case else os.path.join(merged, sample)
+        os.makedirs(d, exist_ok=True)
+        dst = os.path.join(d, "series.h5" if case else "sample.h5")
+        if os.path.lexists(dst):
+            os.remove(dst)
+        os.symlink(os.path.abspath(src), dst)
+
+    for cid, row in kept.items():
+        sample, case = cid.split("/", 1)  # the sample's folder; series are named by its sample name
+        series = os.path.join(out, "series", f"{row.get('sample') or sample}_{case}.h5")
+        sample_h5 = os.path.join(out, "samples", f"{sample}.h5")
+        if os.path.isfile(series) and os.path.isfile(sample_h5):
+            link(sample_h5, sample)
+            link(series, sample, case)
+            origin[cid] = None
+    for root in roots:
+        for sample in sorted(os.listdir(root)):
+            sdir = os.path.join(root, sample)
+            if not os.path.isfile(os.path.join(sdir, "sample.h5")):
+                continue
+            link(os.path.join(sdir, "sample.h5"), sample)
+            for case in sorted(os.listdir(sdir)):
+                if os.path.isfile(os.path.join(sdir, case, "series.h5")):
+                    link(os.path.join(sdir, case, "series.h5"), sample, case)
+                    origin[f"{sample}/{case}"] = root
+    return merged, origin
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("root", help="campaign root (holds manifest.toml)")
+    ap.add_argument("roots", nargs="+", metavar="root", help="campaign root (holds manifest.toml); several may be given")
     ap.add_argument("--out", default=os.path.join(HERE, "..", "results", "paper"))
     ap.add_argument("--quicksand", default=os.path.join(HERE, "..", "build", "quicksand"))
+    ap.add_argument("--replace", action="store_true", help="keep none of OUT/shear.csv's tests that no ROOT holds")
     args = ap.parse_args()
-    root = os.path.abspath(args.root)
+    roots = [os.path.abspath(r) for r in args.roots]
     os.makedirs(args.out, exist_ok=True)
-    cases = manifest_cases(root)
+    cases = {}
+    for root in roots:
+        cases.update(manifest_cases(root))
+    kept = {} if args.replace else {cid: r for cid, r in kept_tests(args.out).items() if cid not in cases}
 
     with tempfile.TemporaryDirectory() as tmp:
-        r = subprocess.run([args.quicksand, "figures", root, "--out", tmp], capture_output=True, text=True)
+        root, origin = merged_root(tmp, roots, args.out, kept)
+        for cid, r in kept.items():
+            if cid not in origin:
+                print(f"  {cid}: kept from {args.out}/shear.csv without its series or sample there: "
+                      f"its row stays, the fits and figures leave it out")
+        r = subprocess.run([args.quicksand, "figures", root, "--out", os.path.join(tmp, "report")],
+                           capture_output=True, text=True)
         if r.returncode != 0:
             sys.exit(f"shear_results.py: quicksand figures failed ({r.returncode}):\n{r.stdout}{r.stderr}")
-        pngs = sorted(glob.glob(os.path.join(tmp, "fig*.png")))
+        pngs = sorted(glob.glob(os.path.join(tmp, "report", "fig*.png")))
         for p in pngs:
             shutil.copy(p, args.out)
-        summary = h5py.File(os.path.join(tmp, "campaign_summary.h5"), "r")
+        os.makedirs(os.path.join(args.out, "samples"), exist_ok=True)
+        for sroot in roots:
+            for sample in sorted(os.listdir(sroot)):
+                src = os.path.join(sroot, sample, "sample.h5")
+                if os.path.isfile(src):
+                    shutil.copy(src, os.path.join(args.out, "samples", f"{sample}.h5"))
+        summary = h5py.File(os.path.join(tmp, "report", "campaign_summary.h5"), "r")
 
         shear_rows, crr_rows, seen = [], [], set()
         for name in sorted(summary["samples"]):
@@ -135,13 +204,21 @@ def main():
                 ca = {k: c.attrs[k] for k in c.attrs}
                 cid = f"{folder}/{cname}"
                 seen.add(cid)
-                m = cases.get(cid, {})
-                series = os.path.join(root, text(ca["series"]))
+                if cid in cases:
+                    m = cases[cid]
+                elif cid in kept:  # a finished test of an earlier root: its status and CPU time as recorded
+                    cpu = kept[cid].get("cpu_seconds")
+                    m = {"status": kept[cid].get("status"), "cpu_seconds": float(cpu) if cpu else None}
+                else:
+                    m = {}
+                series = os.path.realpath(os.path.join(root, text(ca["series"])))
                 sr = series_attrs(series)
                 # A finished test's series (CSR, p, tau, gamma per row) if small.
-                if m.get("status") == "done" and os.path.getsize(series) < SERIES_MAX_BYTES:
+                dst = os.path.join(args.out, "series", f"{name}_{cname}.h5")
+                if m.get("status") == "done" and os.path.getsize(series) < SERIES_MAX_BYTES and \
+                        os.path.realpath(dst) != series:
                     os.makedirs(os.path.join(args.out, "series"), exist_ok=True)
-                    shutil.copy(series, os.path.join(args.out, "series", f"{name}_{cname}.h5"))
+                    shutil.copy(series, dst)
                 reached = bool(ca.get("reached", False))
                 inst = bool(ca.get("instability", False))
                 shear_rows.append({
@@ -171,6 +248,11 @@ def main():
                 "fit_note": text(sa.get("fit_note", "")),
             })
         summary.close()
+    # Kept tests that could not be analysed again (no series or sample in OUT): their rows as they were.
+    for cid, r in sorted(kept.items()):
+        if cid not in seen:
+            shear_rows.append(dict(r))
+            seen.add(cid)
     # Tests of the manifest without a series yet (pending, or running before its first row).
     for cid, m in sorted(cases.items()):
         if cid in seen:

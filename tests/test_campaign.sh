@@ -44,6 +44,20 @@ if /usr/bin/python3 "$srcdir/scripts/shear_results.py" serial --out results --qu
     ok "shear_results.py: 4 tests done with their CPU time, 2 samples" ||
     bad "shear_results.py: $rows tests ($cpu_ok done with CPU), $srows samples: $(cat results/shear.csv)"
 else bad "shear_results.py failed: $(cat sr.log)"; fi
+# A later run from another root (here: sample B alone, as if A's root were gone) keeps
+# A's finished tests from results/ (their series and sample.h5 there), and re-analyses
+# them: the same rows; --replace drops them.
+mkdir -p partial && ln -s "$PWD/serial/B" partial/B &&
+  /usr/bin/python3 -c 'import re,sys; t=open(sys.argv[1]).read(); print("".join(c for c in re.split(r"(?=^\[\[case\]\])", t, flags=re.M) if "sample = \"B\"" in c))' \
+    serial/manifest.toml > partial/manifest.toml
+cp results/shear.csv shear-before.csv
+if /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" > sr2.log 2>&1 &&
+   cmp -s shear-before.csv results/shear.csv && [ "$(($(wc -l < results/crr.csv) - 1))" -eq 2 ]; then
+  ok "shear_results.py from a second root keeps the first root's tests, the same rows"
+else bad "shear_results.py second root: $(cat sr2.log; diff shear-before.csv results/shear.csv)"; fi
+/usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" --replace > sr3.log 2>&1 &&
+  [ "$(($(wc -l < results/shear.csv) - 1))" -eq 2 ] && ! grep -q "^A," results/shear.csv &&
+  ok "shear_results.py --replace keeps only the roots' tests" || bad "--replace: $(cat sr3.log results/shear.csv)"
 cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds = //p')
 awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report
