@@ -220,7 +220,12 @@ def main():
                     os.makedirs(os.path.join(args.out, "series"), exist_ok=True)
                     shutil.copy(series, dst)
                 reached = bool(ca.get("reached", False))
-                inst = bool(ca.get("instability", False))
+                # A run that ended inside a loading quarter before tau reached tau_amp is a
+                # cyclic instability only if it ended there by liquefying: a test stopped by
+                # max_cycles (or still running) ends a step or two into a quarter, which
+                # says nothing (docs/analysis.md, "Cyclic instability").
+                kind = text(ca.get("instability_kind", ""))
+                inst = bool(ca.get("instability", False)) and (kind != "run_ended" or reached)
                 shear_rows.append({
                     "sample": name, "csr": fmt(sr.get("csr", float(ca.get("csr", math.nan)))),
                     "tau_amp_kPa": fmt(sr.get("tau_amp", math.nan) / 1e3), "p0_kPa": fmt(sr.get("p0", math.nan) / 1e3),
@@ -229,6 +234,7 @@ def main():
                     "liquefied": int(reached),
                     "instability": int(inst),
                     "instability_n": fmt(float(ca.get("instability_cycle", math.nan))) if inst else "",
+                    "instability_kind": kind if inst else "",
                     "cycles_run": fmt(float(ca.get("cycles_run", math.nan))),
                     "cpu_seconds": fmt(m.get("cpu_seconds"), "{:.0f}"),
                     "preset": sr["preset"], "dt": fmt(sr.get("dt")), "gamma_dot": fmt(sr.get("gamma_dot")),
