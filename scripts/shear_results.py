@@ -125,10 +125,10 @@ def kept_tests(out):
 def merged_root(tmp, roots, out, kept):
     """A folder that `quicksand figures` reads as one campaign: OUT's kept samples and
     series first, then every ROOT's (replacing those of the same name), as symlinks.
-    Returns (folder, {case id: the root it came from, or None if kept})."""
+    Returns (folder, the kept case ids it holds, {sample folder: a ROOT's sample.h5})."""
     merged = os.path.join(tmp, "merged")
     os.makedirs(merged)
-    origin = {}
+    entered, root_samples = set(), {}
 
     def link(src, sample, case=None):
         d = os.path.join(merged, sample, case) if case else os.path.join(merged, sample)
@@ -145,18 +145,18 @@ def merged_root(tmp, roots, out, kept):
         if os.path.isfile(series) and os.path.isfile(sample_h5):
             link(sample_h5, sample)
             link(series, sample, case)
-            origin[cid] = None
+            entered.add(cid)
     for root in roots:
         for sample in sorted(os.listdir(root)):
             sdir = os.path.join(root, sample)
             if not os.path.isfile(os.path.join(sdir, "sample.h5")):
                 continue
-            link(os.path.join(sdir, "sample.h5"), sample)
+            root_samples[sample] = os.path.join(sdir, "sample.h5")
+            link(root_samples[sample], sample)
             for case in sorted(os.listdir(sdir)):
                 if os.path.isfile(os.path.join(sdir, case, "series.h5")):
                     link(os.path.join(sdir, case, "series.h5"), sample, case)
-                    origin[f"{sample}/{case}"] = root
-    return merged, origin
+    return merged, entered, root_samples
 
 
 def main():
@@ -174,9 +174,9 @@ def main():
     kept = {} if args.replace else {cid: r for cid, r in kept_tests(args.out).items() if cid not in cases}
 
     with tempfile.TemporaryDirectory() as tmp:
-        root, origin = merged_root(tmp, roots, args.out, kept)
-        for cid, r in kept.items():
-            if cid not in origin:
+        root, entered, root_samples = merged_root(tmp, roots, args.out, kept)
+        for cid in kept:
+            if cid not in entered:
                 print(f"  {cid}: kept from {args.out}/shear.csv without its series or sample there: "
                       f"its row stays, the fits and figures leave it out")
         r = subprocess.run([args.quicksand, "figures", root, "--out", os.path.join(tmp, "report")],
@@ -187,11 +187,8 @@ def main():
         for p in pngs:
             shutil.copy(p, args.out)
         os.makedirs(os.path.join(args.out, "samples"), exist_ok=True)
-        for sroot in roots:
-            for sample in sorted(os.listdir(sroot)):
-                src = os.path.join(sroot, sample, "sample.h5")
-                if os.path.isfile(src):
-                    shutil.copy(src, os.path.join(args.out, "samples", f"{sample}.h5"))
+        for sample, src in root_samples.items():
+            shutil.copy(src, os.path.join(args.out, "samples", f"{sample}.h5"))
         summary = h5py.File(os.path.join(tmp, "report", "campaign_summary.h5"), "r")
 
         shear_rows, crr_rows, seen = [], [], set()
