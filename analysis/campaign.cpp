@@ -26,7 +26,9 @@ SeriesAnalysis analyze_series(const ShearSeries& s, const LiquefactionCriteria& 
   SeriesAnalysis a;
   a.cycles = count_cycles(s.gamma, s.direction);
   a.il = initial_liquefaction(s.r_u, s.p, a.cycles, s.time, c);
-  if (s.tau_amp > 0.0) a.instability = cyclic_instability(s.tau, s.direction, a.cycles, s.tau_amp, tau_tolerance);
+  if (s.tau_amp > 0.0)
+    a.instability = cyclic_instability(s.tau, s.direction, a.cycles, s.tau_amp,
+                                       a.il.reached ? a.il.row : kNotLiquefied, tau_tolerance);
   a.peaks = cycle_peaks(s.gamma, a.cycles);
   a.cycles_run = a.cycles.empty() ? 0.0 : a.cycles.back();
   return a;

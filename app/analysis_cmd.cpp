@@ -82,7 +82,7 @@ const char* instability_text(an::Instability::Kind k) {
     case an::Instability::Kind::StrainReversal:
       return "wall reversed before tau reached tau_amp";
     case an::Instability::Kind::RunEnded:
-      return "run ended before tau reached tau_amp";
+      return "liquefied before tau reached tau_amp, and the run ended";
     default:
       return "none";
   }

@@ -263,7 +263,8 @@ InitialLiquefaction initial_liquefaction(const std::vector<double>& r_u, const s
 }
 
 Instability cyclic_instability(const std::vector<double>& tau, const std::vector<std::int8_t>& direction,
-                               const std::vector<double>& cycles, double tau_amp, double tolerance) {
+                               const std::vector<double>& cycles, double tau_amp, std::size_t liquefied_row,
+                               double tolerance) {
   const std::size_t n = tau.size();
   if (direction.size() != n || cycles.size() != n)
     throw Error("cyclic instability: tau, direction and cycles must have the same number of rows");
@@ -301,8 +302,10 @@ Instability cyclic_instability(const std::vector<double>& tau, const std::vector
   }
   // The run ended inside the last half-cycle: only a loading quarter that had begun
   // counts (from the start it begins at once; after a reversal, a quarter later, at
-  // the return to gamma = 0). A run stopped at a whole or half cycle is not unstable.
-  if (dir != 0 && n > 0) {
+  // the return to gamma = 0), and only if the run liquefied in that half-cycle. A run
+  // stopped at a whole or half cycle, or by max_cycles a step into a quarter, is not
+  // unstable.
+  if (dir != 0 && n > 0 && liquefied_row != kNotLiquefied && liquefied_row >= start && liquefied_row < n) {
     const double loading_from = start == 0 ? cycles[0] : cycles[start] + 0.25;
     if (cycles[n - 1] > loading_from + 1e-9) check(start, n - 1, dir, true);
   }

@@ -233,8 +233,11 @@ InitialLiquefaction initial_liquefaction(const std::vector<double>& r_u, const s
 // A loading half-cycle (from one reversal, or the start, to the next reversal) whose
 // shear stress, in the direction of loading, peaks below (1 - tolerance) tau_amp: the
 // wall was reversed by something else (a strain limit: StrainReversal), or the run
-// ended inside its loading quarter, i.e. after the return to gamma = 0 (RunEnded; a run
-// that stops before that, e.g. at a whole cycle, is not flagged).
+// liquefied inside its loading quarter, i.e. after the return to gamma = 0, and ended
+// there (RunEnded). A run that stops before that quarter (e.g. at a whole cycle), or in
+// it for another reason (max_cycles, a step budget: liquefied_row before that half-cycle
+// or none), is not flagged: it says nothing of what the quarter would have reached.
+// liquefied_row: the row of initial liquefaction, or kNotLiquefied.
 struct Instability {
   bool found = false;
   enum class Kind { None, StrainReversal, RunEnded } kind = Kind::None;
@@ -242,8 +245,10 @@ struct Instability {
   std::size_t row_start = 0, row_end = 0;
   double tau_peak_ratio = kNaN;  // peak tau (signed with the loading) / tau_amp
 };
+inline constexpr std::size_t kNotLiquefied = static_cast<std::size_t>(-1);
 Instability cyclic_instability(const std::vector<double>& tau, const std::vector<std::int8_t>& direction,
-                               const std::vector<double>& cycles, double tau_amp, double tolerance = 0.01);
+                               const std::vector<double>& cycles, double tau_amp, std::size_t liquefied_row,
+                               double tolerance = 0.01);
 
 // ---- sample summary (Table 2 row, written as sample.h5) -------------------------------
 

@@ -217,12 +217,8 @@ def main():
                     os.makedirs(os.path.join(args.out, "series"), exist_ok=True)
                     shutil.copy(series, dst)
                 reached = bool(ca.get("reached", False))
-                # A run that ended inside a loading quarter before tau reached tau_amp is a
-                # cyclic instability only if it ended there by liquefying: a test stopped by
-                # max_cycles (or still running) ends a step or two into a quarter, which
-                # says nothing (docs/analysis.md, "Cyclic instability").
                 kind = text(ca.get("instability_kind", ""))
-                inst = bool(ca.get("instability", False)) and (kind != "run_ended" or reached)
+                inst = bool(ca.get("instability", False))
                 shear_rows.append({
                     "sample": name, "csr": fmt(sr.get("csr", float(ca.get("csr", math.nan)))),
                     "tau_amp_kPa": fmt(sr.get("tau_amp", math.nan) / 1e3), "p0_kPa": fmt(sr.get("p0", math.nan) / 1e3),

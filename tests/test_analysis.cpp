@@ -539,12 +539,21 @@ TEST(Liquefaction, CyclicInstabilityFlagged) {
   EXPECT_EQ(a.instability.kind, an::Instability::Kind::StrainReversal);
   EXPECT_NEAR(a.instability.cycle, 2.75, 1e-12);
   EXPECT_NEAR(a.instability.tau_peak_ratio, 0.8, 1e-12);
-  // A run that ends while heading out before tau_amp: flagged as RunEnded.
-  an::ShearSeries t = synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 2.1);
+  // A run that liquefies while heading out, before tau_amp, and ends there: flagged as
+  // RunEnded (r_u = 0.99 at t = 2.08 T, inside the loading quarter from N = 2).
+  an::ShearSeries t = synthetic_series(100e3, tau_amp, T, A, 0.99 / (2.08 * T), 100, 2.1);
   a = an::analyze_series(t);
+  ASSERT_TRUE(a.il.reached);
+  EXPECT_NEAR(a.il.n_il, 2.08, 1e-9);
   ASSERT_TRUE(a.instability.found);
   EXPECT_EQ(a.instability.kind, an::Instability::Kind::RunEnded);
   EXPECT_NEAR(a.instability.cycle, 1.75, 1e-12);
+  // The same end without liquefying (stopped by max_cycles or a step budget a little
+  // into the quarter), or having liquefied a cycle before and run on: not flagged.
+  EXPECT_FALSE(an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 2.1)).instability.found);
+  const auto late = an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.99 / (1.1 * T), 100, 2.1));
+  ASSERT_TRUE(late.il.reached);
+  EXPECT_FALSE(late.instability.found);
   // Stopped at a whole cycle (gamma = 0, tau = 0, the loading quarter not begun): stable.
   EXPECT_FALSE(an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 2.0)).instability.found);
   EXPECT_FALSE(an::analyze_series(synthetic_series(100e3, tau_amp, T, A, 0.0, 100, 1.9)).instability.found);
