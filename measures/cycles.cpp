@@ -305,7 +305,7 @@ Instability cyclic_instability(const std::vector<double>& tau, const std::vector
   // the return to gamma = 0), and only if the run liquefied in that half-cycle. A run
   // stopped at a whole or half cycle, or by max_cycles a step into a quarter, is not
   // unstable.
-  if (dir != 0 && n > 0 && liquefied_row != kNotLiquefied && liquefied_row >= start && liquefied_row < n) {
+  if (dir != 0 && liquefied_row >= start && liquefied_row < n) {  // kNotLiquefied is never < n
     const double loading_from = start == 0 ? cycles[0] : cycles[start] + 0.25;
     if (cycles[n - 1] > loading_from + 1e-9) check(start, n - 1, dir, true);
   }
