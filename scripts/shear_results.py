@@ -282,8 +282,10 @@ def main():
     write(os.path.join(args.out, "shear.csv"), shear_rows)
     write(os.path.join(args.out, "crr.csv"), crr_rows)
     done = sum(1 for r in shear_rows if r.get("status") == "done")
-    cpu = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds"))
-    print(f"shear_results.py: {len(shear_rows)} tests ({done} done, {cpu / 3600:.2f} CPU hours), {len(crr_rows)} samples, "
+    cpu_all = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds"))
+    cpu_done = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds") and r.get("status") == "done")
+    print(f"shear_results.py: {len(shear_rows)} tests ({done} done in {cpu_done / 3600:.2f} CPU hours, "
+          f"{cpu_all / 3600:.2f} with the unfinished ones that have a CPU time), {len(crr_rows)} samples, "
           f"{len(pngs)} figures -> {os.path.abspath(args.out)}")
 
 
