@@ -19,7 +19,8 @@ sample.h5 is copied to OUT/samples/ (as scripts/table2.py --copy-samples does).
 Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL, the
 instability, the fits; docs/analysis.md), from each test's series.h5 (CSR, tau_amp, p0,
 the case's preset, the engine) and from ROOT/manifest.toml (CPU seconds per test, the
-larger of the reaped processes' time and the case's own account). Tests still running or
+larger of the reaped processes' time and the case's own account; for a test dropped from
+the campaign file, its folder's cpu.toml). Tests still running or
 never run have no series.h5 with a result and are listed as status "running"/"pending"
 with empty measures, so the table says how far the campaign got. The Table 2 files in
 OUT (table2.csv, table2.md: scripts/table2.py) are not touched.
@@ -111,6 +112,16 @@ def series_attrs(path):
         pass
     out["preset"] = preset or "none"
     return out
+
+
+def folder_cpu_seconds(folder):
+    """A test's own CPU account (its cpu.toml) when the manifest has none: a test dropped
+    from the campaign file keeps its folder, and its CPU time still counts."""
+    try:
+        with open(os.path.join(folder, "cpu.toml"), "rb") as f:
+            return float(tomllib.load(f)["cpu_seconds"])
+    except (OSError, KeyError, ValueError, tomllib.TOMLDecodeError):
+        return None
 
 
 def kept_tests(out):
@@ -209,6 +220,8 @@ def main():
                 else:
                     m = {}
                 series = os.path.realpath(os.path.join(root, text(ca["series"])))
+                if not m:  # in a root's folder but no longer in its campaign file
+                    m = {"cpu_seconds": folder_cpu_seconds(os.path.dirname(series))}
                 sr = series_attrs(series)
                 # A finished test's series (CSR, p, tau, gamma per row) if small.
                 dst = os.path.join(args.out, "series", f"{name}_{cname}.h5")

@@ -56,8 +56,20 @@ if /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --q
   ok "shear_results.py from a second root keeps the first root's tests, the same rows"
 else bad "shear_results.py second root: $(cat sr2.log; diff shear-before.csv results/shear.csv)"; fi
 /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" --replace > sr3.log 2>&1 &&
-  [ "$(($(wc -l < results/shear.csv) - 1))" -eq 2 ] && ! grep -q "^A," results/shear.csv &&
+  [ "$(($(wc -l < results/shear.csv) - 1))" -eq 2 ] && ! grep -q "^s5," results/shear.csv &&
   ok "shear_results.py --replace keeps only the roots' tests" || bad "--replace: $(cat sr3.log results/shear.csv)"
+# A test dropped from the campaign file (its folder kept, no manifest entry) is listed
+# as "unknown" with the CPU time of its folder's cpu.toml, which the cost sums count.
+mkdir -p dropped && ln -s "$PWD/serial/B" dropped/B &&
+  /usr/bin/python3 -c 'import re,sys; t=open(sys.argv[1]).read(); print("".join(c for c in re.split(r"(?=^\[\[case\]\])", t, flags=re.M) if "sample = \"B\"" in c and "id = \"B/csr-0.45\"" not in c))' \
+    serial/manifest.toml > dropped/manifest.toml
+want=$(/usr/bin/python3 -c 'import tomllib,sys; c=tomllib.load(open(sys.argv[1],"rb"))["cpu_seconds"]; print(f"{c:.0f}"); sys.exit(c <= 0)' \
+  serial/B/csr-0.45/cpu.toml) &&
+/usr/bin/python3 "$srcdir/scripts/shear_results.py" dropped --out dropped-results --quicksand "$qs" > sr4.log 2>&1 &&
+  row=$(grep '^s6,0.45,' dropped-results/shear.csv) &&
+  [ "$(echo "$row" | cut -d, -f5)" = unknown ] && [ "$(echo "$row" | cut -d, -f12)" = "$want" ] &&
+  ok "shear_results.py: a dropped test keeps its folder's CPU time ($want s)" ||
+  bad "dropped test: want unknown, $want s: $(cat sr4.log; grep '^s6,' dropped-results/shear.csv)"
 cpu=$(grep -A12 'id = "A/prepare"' serial/manifest.toml | sed -n 's/^cpu_seconds = //p')
 awk -v c="$cpu" 'BEGIN { exit !(c > 0) }' && ok "manifest: the preparation's CPU seconds ($cpu)" || bad "cpu_seconds '$cpu'"
 expect rerun-noop 0 "6 cases (6 done before)" -- "$qs" campaign camp.toml --out serial --no-report
