@@ -13,7 +13,9 @@ Results written before are kept: a test of OUT/shear.csv that no ROOT holds (a c
 root of an earlier machine, since gone) keeps its row, and, when its series is in
 OUT/series/ and its sample's measures in OUT/samples/<sample>.h5, it enters the fits and
 the figures beside the ROOTs' tests (a ROOT's test or sample replaces the kept one of the
-same name). Only finished tests are kept; --replace keeps none. Each ROOT sample's
+same name). Only finished tests are kept as tests; an unfinished one that no ROOT holds
+keeps its row as status "lost" with its CPU time, and when a ROOT runs it again, that time
+moves to the new row's cpu_seconds_lost. --replace keeps none. Each ROOT sample's
 sample.h5 is copied to OUT/samples/ (as scripts/table2.py --copy-samples does).
 
 Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL, the
@@ -124,13 +126,26 @@ def folder_cpu_seconds(folder):
         return None
 
 
-def kept_tests(out):
-    """Finished tests of OUT/shear.csv (written before), by case id ("<sample>/csr-<CSR>")."""
+def earlier_rows(out):
+    """The rows of OUT/shear.csv (written before), by case id ("<sample>/csr-<CSR>")."""
     path = os.path.join(out, "shear.csv")
     if not os.path.exists(path):
         return {}
     with open(path, newline="") as f:
-        return {r["case"]: r for r in csv.DictReader(f) if r.get("status") == "done" and r.get("case")}
+        return {r["case"]: r for r in csv.DictReader(f) if r.get("case")}
+
+
+def cpu_of(row, key="cpu_seconds"):
+    try:
+        return float(row.get(key) or 0.0)
+    except ValueError:
+        return 0.0
+
+
+def lost_cpu(row):
+    """The CPU seconds a row carries of attempts lost with an earlier root: its own time when
+    it is a "lost" row, plus what it carried already."""
+    return cpu_of(row, "cpu_seconds_lost") + (cpu_of(row) if row.get("status") == "lost" else 0.0)
 
 
 def merged_root(tmp, roots, out, kept):
@@ -182,7 +197,14 @@ def main():
     cases = {}
     for root in roots:
         cases.update(manifest_cases(root))
-    kept = {} if args.replace else {cid: r for cid, r in kept_tests(args.out).items() if cid not in cases}
+    earlier = {} if args.replace else earlier_rows(args.out)
+    kept = {cid: r for cid, r in earlier.items() if cid not in cases and r.get("status") == "done"}
+    # Unfinished tests of a root since gone, which no ROOT holds: their rows stay, as "lost",
+    # so that their CPU time still counts. One that a ROOT runs again carries that time in
+    # its cpu_seconds_lost.
+    lost = {cid: dict(r, status="lost") for cid, r in earlier.items()
+            if cid not in cases and r.get("status") != "done" and lost_cpu(dict(r, status="lost")) > 0}
+    carried = {cid: lost_cpu(r) for cid, r in earlier.items() if cid in cases and lost_cpu(r) > 0}
 
     with tempfile.TemporaryDirectory() as tmp:
         root, entered, root_samples = merged_root(tmp, roots, args.out, kept)
@@ -260,8 +282,9 @@ def main():
                 "fit_note": text(sa.get("fit_note", "")),
             })
         summary.close()
-    # Kept tests that could not be analysed again (no series or sample in OUT): their rows as they were.
-    for cid, r in sorted(kept.items()):
+    # Kept tests that could not be analysed again (no series or sample in OUT), and the lost
+    # ones: their rows as they were.
+    for cid, r in sorted(list(kept.items()) + list(lost.items())):
         if cid not in seen:
             shear_rows.append(dict(r))
             seen.add(cid)
@@ -272,10 +295,13 @@ def main():
         shear_rows.append({"sample": m.get("sample", ""), "csr": fmt(m.get("csr")), "status": m.get("status", ""),
                            "cpu_seconds": fmt(m.get("cpu_seconds"), "{:.0f}"), "case": cid})
 
+    for r in shear_rows:
+        if r.get("case") in carried:
+            r["cpu_seconds_lost"] = fmt(carried[r["case"]], "{:.0f}")
     shear_rows.sort(key=lambda r: (r.get("sample", ""), float(r["csr"]) if r.get("csr") else 0.0))
     for name in sorted({r["sample"] for r in shear_rows}):
         mine = [r for r in shear_rows if r["sample"] == name and r.get("csr")]
-        queued = [r["csr"] for r in mine if r.get("status") != "done"]
+        queued = [r["csr"] for r in mine if r.get("status") not in ("done", "lost")]
         tests = [(float(r["csr"]), float(r["n_il"]) if r.get("n_il") else None, r.get("status") == "done") for r in mine]
         props, why = next_csrs(tests)
         if queued:
@@ -295,7 +321,7 @@ def main():
     write(os.path.join(args.out, "shear.csv"), shear_rows)
     write(os.path.join(args.out, "crr.csv"), crr_rows)
     done = sum(1 for r in shear_rows if r.get("status") == "done")
-    cpu_all = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds"))
+    cpu_all = sum(cpu_of(r) + cpu_of(r, "cpu_seconds_lost") for r in shear_rows)
     cpu_done = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds") and r.get("status") == "done")
     print(f"shear_results.py: {len(shear_rows)} tests ({done} done in {cpu_done / 3600:.2f} CPU hours, "
           f"{cpu_all / 3600:.2f} with the unfinished ones that have a CPU time), {len(crr_rows)} samples, "

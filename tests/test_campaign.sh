@@ -58,6 +58,32 @@ else bad "shear_results.py second root: $(cat sr2.log; diff shear-before.csv res
 /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" --replace > sr3.log 2>&1 &&
   [ "$(($(wc -l < results/shear.csv) - 1))" -eq 2 ] && ! grep -q "^s5," results/shear.csv &&
   ok "shear_results.py --replace keeps only the roots' tests" || bad "--replace: $(cat sr3.log results/shear.csv)"
+# An unfinished test of a root since gone (here a made-up row of an earlier shear.csv)
+# keeps its row as "lost" with its CPU time; a test a root runs again after its earlier
+# attempt was lost carries that attempt's time in cpu_seconds_lost, once, run after run.
+/usr/bin/python3 - results/shear.csv <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1], newline="")))
+keys = list(rows[0])
+for r in rows:
+    if r["case"] == "B/csr-0.45":
+        r.update(status="lost", cpu_seconds="77")
+rows.append({k: "" for k in keys} | {"sample": "s5", "csr": "0.9", "status": "running", "cpu_seconds": "100", "case": "A/csr-0.9"})
+w = csv.DictWriter(open(sys.argv[1], "w", newline=""), fieldnames=keys)
+w.writeheader()
+w.writerows(rows)
+PY
+lost_check='import csv, sys
+r = {x["case"]: x for x in csv.DictReader(open(sys.argv[1], newline=""))}
+a, b = r.get("A/csr-0.9", {}), r.get("B/csr-0.45", {})
+sys.exit(not (a.get("status") == "lost" and a.get("cpu_seconds") == "100" and
+              b.get("status") == "done" and float(b.get("cpu_seconds") or 0) > 0 and b.get("cpu_seconds_lost") == "77"))'
+/usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" > sr5.log 2>&1 &&
+  /usr/bin/python3 -c "$lost_check" results/shear.csv &&
+  /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" > sr6.log 2>&1 &&
+  /usr/bin/python3 -c "$lost_check" results/shear.csv &&
+  ok "shear_results.py: a lost test keeps its CPU time, and a test run again carries its lost attempt's, once" ||
+  bad "lost tests: $(cat sr5.log sr6.log results/shear.csv)"
 # A test dropped from the campaign file (its folder kept, no manifest entry) is listed
 # as "unknown" with the CPU time of its folder's cpu.toml, which the cost sums count.
 mkdir -p dropped && ln -s "$PWD/serial/B" dropped/B &&
