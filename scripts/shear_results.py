@@ -22,7 +22,8 @@ Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL,
 instability, the fits; docs/analysis.md), from each test's series.h5 (CSR, tau_amp, p0,
 the case's preset, the engine) and from ROOT/manifest.toml (CPU seconds per test, the
 larger of the reaped processes' time and the case's own account; for a test dropped from
-the campaign file, its folder's cpu.toml). Tests still running or
+the campaign file, its folder's cpu.toml; for a test still running, the larger of the
+manifest's and its cpu.toml's, which counts up to its last checkpoint). Tests still running or
 never run have no series.h5 with a result and are listed as status "running"/"pending"
 with empty measures, so the table says how far the campaign got. The Table 2 files in
 OUT (table2.csv, table2.md: scripts/table2.py) are not touched.
@@ -234,8 +235,11 @@ def main():
                 ca = {k: c.attrs[k] for k in c.attrs}
                 cid = f"{folder}/{cname}"
                 seen.add(cid)
-                if cid in cases:
-                    m = cases[cid]
+                if cid in cases:  # a running test's own account (cpu.toml) is ahead of the manifest's
+                    m = dict(cases[cid])
+                    own = folder_cpu_seconds(os.path.dirname(os.path.realpath(os.path.join(root, text(ca["series"])))))
+                    if own is not None and own > float(m.get("cpu_seconds") or 0.0):
+                        m["cpu_seconds"] = own
                 elif cid in kept:  # a finished test of an earlier root: its status and CPU time as recorded
                     cpu = kept[cid].get("cpu_seconds")
                     m = {"status": kept[cid].get("status"), "cpu_seconds": float(cpu) if cpu else None}
