@@ -342,12 +342,24 @@ class Scheduler {
     return -1;
   }
 
-  // Hands out every case whose sample is ready, in file order, to free slots.
+  // Hands out every case whose sample is ready to free slots: first the cases that resume
+  // from a checkpoint (work an interrupted run left goes on before new work starts, so a
+  // CSR added to an earlier sample does not keep a half-run test waiting), then the
+  // others, each in file order.
   bool dispatch() {
     bool event = false;
+    for (const bool resuming : {true, false})
+      if (!dispatch_pass(resuming, event)) break;
+    return event;
+  }
+
+  // One pass of dispatch over the cases that resume (or start fresh); false once the
+  // slots are full or a signal came.
+  bool dispatch_pass(bool resuming, bool& event) {
     for (auto& c : cases_) {
-      if (forwarded_) break;
+      if (forwarded_) return false;
       if (c.status != Status::Pending) continue;
+      if (fs::exists(fs::path(c.dir) / "checkpoint.h5") != resuming) continue;
       if (c.depends >= 0) {
         const auto& d = cases_[static_cast<std::size_t>(c.depends)];
         if (d.status == Status::Failed || d.status == Status::Blocked) {
@@ -359,7 +371,7 @@ class Scheduler {
         if (d.status != Status::Done) continue;
       }
       const int target = free_slot();
-      if (target < 0) break;
+      if (target < 0) return false;
       fs::create_directories(c.dir);
       const auto f = command(c);
       c.status = Status::Running;
@@ -387,7 +399,7 @@ class Scheduler {
       }
       write_manifest(spec_, cases_);
     }
-    return event;
+    return true;
   }
 
   // The other ranks' finished cases.

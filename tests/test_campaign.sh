@@ -139,6 +139,7 @@ wait "$pid" 2>/dev/null
 if [ $killed = 1 ]; then ok "campaign killed during B/prepare"; else bad "the campaign ended before the kill"; fi
 grep -q 'status = "running"' killed/manifest.toml && ok "the manifest shows the interrupted case running" ||
   bad "no running case in the manifest after the kill"
+cp -a killed killed2  # the same interrupted state, for the order check below
 stamp() { stat -c '%i %Y %s' killed/A/prepared.h5 killed/A/csr-0.3/shear_end.h5 killed/A/csr-0.45/series.h5; }
 before=$(stamp)
 out=$("$qs" campaign camp.toml --out killed -j 1 -t 1 --no-report 2>&1); rc=$?
@@ -149,6 +150,13 @@ if grep -q -E "A/(prepare|csr-0.3|csr-0.45) (started|resumes)" <<<"$out"; then b
 else ok "no finished case runs again"; fi
 [ "$(stamp)" = "$before" ] && ok "finished cases' files untouched" || bad "finished cases' files changed"
 same_outputs "interrupted + continued campaign equals the uninterrupted one" serial killed
+# Work an interrupted run left goes on before new work starts: with a CSR added to the
+# (prepared) sample A, one slot, the interrupted B/prepare resumes before A/csr-0.6 starts.
+sed 's/^csr = \[0.3, 0.45\]/csr = [0.3, 0.45, 0.6]/' camp.toml > camp-more.toml
+out=$("$qs" campaign camp-more.toml --out killed2 -j 1 -t 1 --no-report 2>&1); rc=$?
+first=$(grep -o -E "campaign: (B/prepare resumes|A/csr-0.6 started)" <<<"$out" | head -1)
+[ $rc -eq 0 ] && grep -q "8 of 8 cases done" <<<"$out" && [ "$first" = "campaign: B/prepare resumes" ] &&
+  ok "an interrupted case resumes before a newly added one starts" || bad "resume order (rc=$rc, first '$first'): $out"
 
 # A failing sample: reported with its error, its shear cases blocked, not rerun unless asked.
 sed 's/^hold_steps = 200$/hold_steps = 200\nmax_steps = 1000/' s5.toml > s5fail.toml
