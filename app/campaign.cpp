@@ -270,11 +270,14 @@ class Scheduler {
     }
   }
 
+  // A case with a checkpoint in its folder resumes from it.
+  static bool resumes(const Case& c) { return fs::exists(fs::path(c.dir) / "checkpoint.h5"); }
+
   // The task of a case: its id, its log, and the quicksand arguments that run it.
   static std::vector<std::string> command(const Case& c) {
     const std::string log = (fs::path(c.dir) / "log.txt").string();
     // --progress: a line a minute in the case's log.txt, so a long case shows how far it is.
-    if (fs::exists(fs::path(c.dir) / "checkpoint.h5")) return {c.id, log, "resume", c.dir, "--progress"};
+    if (resumes(c)) return {c.id, log, "resume", c.dir, "--progress"};
     // A fresh start: the campaign owns its case folders, so what an earlier failed
     // attempt left there is moved aside (--overwrite), not refused.
     if (c.kind == Kind::Prepare)
@@ -305,6 +308,14 @@ class Scheduler {
     remote_free_.assign(static_cast<std::size_t>(ranks_), 0);
     for (int r = 1; r < ranks_; ++r) remote_free_[static_cast<std::size_t>(r)] = jobs_;
     here_ = t_ ? fmt::format("{} rank 0", console::host_name()) : console::host_name();
+    // Free slots go first to the cases that resume from a checkpoint (work an interrupted
+    // run left goes on before new work starts, so a CSR added to an earlier sample does
+    // not keep a half-run test waiting), then to the others, each in file order. Looked up
+    // once: a case this run starts ends done, interrupted or failed, never pending again.
+    order_.clear();
+    for (const bool resuming : {true, false})
+      for (std::size_t k = 0; k < cases_.size(); ++k)
+        if (resumes(cases_[k]) == resuming) order_.push_back(k);
     const StopSignals catcher(on_signal);
     for (;;) {
       bool event = forward_signal();
@@ -342,24 +353,13 @@ class Scheduler {
     return -1;
   }
 
-  // Hands out every case whose sample is ready to free slots: first the cases that resume
-  // from a checkpoint (work an interrupted run left goes on before new work starts, so a
-  // CSR added to an earlier sample does not keep a half-run test waiting), then the
-  // others, each in file order.
+  // Hands out every case whose sample is ready to free slots, in the order of order_.
   bool dispatch() {
     bool event = false;
-    for (const bool resuming : {true, false})
-      if (!dispatch_pass(resuming, event)) break;
-    return event;
-  }
-
-  // One pass of dispatch over the cases that resume (or start fresh); false once the
-  // slots are full or a signal came.
-  bool dispatch_pass(bool resuming, bool& event) {
-    for (auto& c : cases_) {
-      if (forwarded_) return false;
+    for (const std::size_t k : order_) {
+      Case& c = cases_[k];
+      if (forwarded_) break;
       if (c.status != Status::Pending) continue;
-      if (fs::exists(fs::path(c.dir) / "checkpoint.h5") != resuming) continue;
       if (c.depends >= 0) {
         const auto& d = cases_[static_cast<std::size_t>(c.depends)];
         if (d.status == Status::Failed || d.status == Status::Blocked) {
@@ -371,7 +371,7 @@ class Scheduler {
         if (d.status != Status::Done) continue;
       }
       const int target = free_slot();
-      if (target < 0) return false;
+      if (target < 0) break;
       fs::create_directories(c.dir);
       const auto f = command(c);
       c.status = Status::Running;
@@ -399,7 +399,7 @@ class Scheduler {
       }
       write_manifest(spec_, cases_);
     }
-    return true;
+    return event;
   }
 
   // The other ranks' finished cases.
@@ -504,6 +504,7 @@ class Scheduler {
   const int ranks_;
   std::vector<Case> cases_;
   std::map<std::string, std::size_t> index_;
+  std::vector<std::size_t> order_;  // dispatch order (schedule)
   int skipped_ = 0, jobs_ = 1, threads_ = 1;
   std::optional<LocalSlots> local_;
   std::vector<int> remote_free_;

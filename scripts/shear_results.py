@@ -137,6 +137,7 @@ def earlier_rows(out):
 
 
 def cpu_of(row, key="cpu_seconds"):
+    """A CSV row's (or a manifest case's) CPU seconds under key; 0 when empty."""
     try:
         return float(row.get(key) or 0.0)
     except ValueError:
@@ -203,8 +204,8 @@ def main():
     # Unfinished tests of a root since gone, which no ROOT holds: their rows stay, as "lost",
     # so that their CPU time still counts. One that a ROOT runs again carries that time in
     # its cpu_seconds_lost.
-    lost = {cid: dict(r, status="lost") for cid, r in earlier.items()
-            if cid not in cases and r.get("status") != "done" and lost_cpu(dict(r, status="lost")) > 0}
+    gone = (dict(r, status="lost") for cid, r in earlier.items() if cid not in cases and r.get("status") != "done")
+    lost = {r["case"]: r for r in gone if lost_cpu(r) > 0}
     carried = {cid: lost_cpu(r) for cid, r in earlier.items() if cid in cases and lost_cpu(r) > 0}
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -235,18 +236,16 @@ def main():
                 ca = {k: c.attrs[k] for k in c.attrs}
                 cid = f"{folder}/{cname}"
                 seen.add(cid)
+                series = os.path.realpath(os.path.join(root, text(ca["series"])))
                 if cid in cases:  # a running test's own account (cpu.toml) is ahead of the manifest's
                     m = dict(cases[cid])
-                    own = folder_cpu_seconds(os.path.dirname(os.path.realpath(os.path.join(root, text(ca["series"])))))
-                    if own is not None and own > float(m.get("cpu_seconds") or 0.0):
+                    own = folder_cpu_seconds(os.path.dirname(series))
+                    if own is not None and own > cpu_of(m):
                         m["cpu_seconds"] = own
                 elif cid in kept:  # a finished test of an earlier root: its status and CPU time as recorded
                     cpu = kept[cid].get("cpu_seconds")
                     m = {"status": kept[cid].get("status"), "cpu_seconds": float(cpu) if cpu else None}
-                else:
-                    m = {}
-                series = os.path.realpath(os.path.join(root, text(ca["series"])))
-                if not m:  # in a root's folder but no longer in its campaign file
+                else:  # in a root's folder but no longer in its campaign file
                     m = {"cpu_seconds": folder_cpu_seconds(os.path.dirname(series))}
                 sr = series_attrs(series)
                 # A finished test's series (CSR, p, tau, gamma per row) if small.
@@ -326,7 +325,7 @@ def main():
     write(os.path.join(args.out, "crr.csv"), crr_rows)
     done = sum(1 for r in shear_rows if r.get("status") == "done")
     cpu_all = sum(cpu_of(r) + cpu_of(r, "cpu_seconds_lost") for r in shear_rows)
-    cpu_done = sum(float(r["cpu_seconds"]) for r in shear_rows if r.get("cpu_seconds") and r.get("status") == "done")
+    cpu_done = sum(cpu_of(r) for r in shear_rows if r.get("status") == "done")
     print(f"shear_results.py: {len(shear_rows)} tests ({done} done in {cpu_done / 3600:.2f} CPU hours, "
           f"{cpu_all / 3600:.2f} with the unfinished ones that have a CPU time), {len(crr_rows)} samples, "
           f"{len(pngs)} figures -> {os.path.abspath(args.out)}")
