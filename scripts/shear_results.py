@@ -15,7 +15,10 @@ OUT/series/ and its sample's measures in OUT/samples/<sample>.h5, it enters the 
 the figures beside the ROOTs' tests (a ROOT's test or sample replaces the kept one of the
 same name). Only finished tests are kept as tests; an unfinished one that no ROOT holds
 keeps its row as status "lost" with its CPU time, and when a ROOT runs it again, that time
-moves to the new row's cpu_seconds_lost. --replace keeps none. Each ROOT sample's
+moves to the new row's cpu_seconds_lost. So does the time of an unfinished row that a ROOT
+already runs again from the start, before that row was marked lost (the ROOT's account of
+the test is below the row's: a root's account never falls), and a kept row keeps its
+cpu_seconds_lost. --replace keeps none. Each ROOT sample's
 sample.h5 is copied to OUT/samples/ (as scripts/table2.py --copy-samples does).
 
 Every number comes from `quicksand figures ROOT` (its campaign_summary.h5: N_IL, the
@@ -99,7 +102,7 @@ def manifest_cases(root):
         sys.exit(f"shear_results.py: {path} not found: is {root} a campaign root?")
     with open(path, "rb") as f:
         m = tomllib.load(f)
-    return {c["folder"]: c for c in m.get("case", []) if c.get("kind") == "shear"}
+    return {c["folder"]: dict(c, root=root) for c in m.get("case", []) if c.get("kind") == "shear"}
 
 
 def series_attrs(path):
@@ -144,10 +147,21 @@ def cpu_of(row, key="cpu_seconds"):
         return 0.0
 
 
-def lost_cpu(row):
-    """The CPU seconds a row carries of attempts lost with an earlier root: its own time when
-    it is a "lost" row, plus what it carried already."""
-    return cpu_of(row, "cpu_seconds_lost") + (cpu_of(row) if row.get("status") == "lost" else 0.0)
+def lost_cpu(row, account=None):
+    """The CPU seconds a row carries of attempts lost with an earlier root: what it carried
+    already, plus its own time when it is a "lost" row, or when a ROOT's account of the same
+    test (account) is below it: a root's account of a test never falls, so that time was
+    spent on a root since gone, and the ROOT runs the test again. (Rows hold whole seconds:
+    an account within a second of the row's is the same attempt.)"""
+    gone = row.get("status") == "lost" or (account is not None and account < cpu_of(row) - 1.0)
+    return cpu_of(row, "cpu_seconds_lost") + (cpu_of(row) if gone else 0.0)
+
+
+def case_account(case):
+    """A manifest case's CPU seconds, or its folder's cpu.toml when that is ahead (a running
+    test counts up to its last checkpoint there)."""
+    own = folder_cpu_seconds(os.path.join(case["root"], case.get("folder", "")))
+    return max(cpu_of(case), own or 0.0)
 
 
 def merged_root(tmp, roots, out, kept):
@@ -195,6 +209,9 @@ def main():
     ap.add_argument("--replace", action="store_true", help="keep none of OUT/shear.csv's tests that no ROOT holds")
     args = ap.parse_args()
     roots = [os.path.abspath(r) for r in args.roots]
+    if not (os.path.isfile(args.quicksand) and os.access(args.quicksand, os.X_OK)):
+        sys.exit(f"shear_results.py: no quicksand binary at {args.quicksand}: build it "
+                 "(cmake --build build --target quicksand) or give one with --quicksand")
     os.makedirs(args.out, exist_ok=True)
     cases = {}
     for root in roots:
@@ -206,7 +223,10 @@ def main():
     # its cpu_seconds_lost.
     gone = (dict(r, status="lost") for cid, r in earlier.items() if cid not in cases and r.get("status") != "done")
     lost = {r["case"]: r for r in gone if lost_cpu(r) > 0}
-    carried = {cid: lost_cpu(r) for cid, r in earlier.items() if cid in cases and lost_cpu(r) > 0}
+    # The CPU time of earlier attempts: carried by every row a ROOT holds or that is kept.
+    carried = {cid: lost_cpu(r, case_account(cases[cid])) for cid, r in earlier.items() if cid in cases}
+    carried.update({cid: lost_cpu(r) for cid, r in kept.items()})
+    carried = {cid: t for cid, t in carried.items() if t > 0}
 
     with tempfile.TemporaryDirectory() as tmp:
         root, entered, root_samples = merged_root(tmp, roots, args.out, kept)

@@ -84,6 +84,33 @@ sys.exit(not (a.get("status") == "lost" and a.get("cpu_seconds") == "100" and
   /usr/bin/python3 -c "$lost_check" results/shear.csv &&
   ok "shear_results.py: a lost test keeps its CPU time, and a test run again carries its lost attempt's, once" ||
   bad "lost tests: $(cat sr5.log sr6.log results/shear.csv)"
+# A row still "running" whose test a root runs again from the start (the root's account
+# is below the row's: that attempt's root is gone) carries the row's time in
+# cpu_seconds_lost, once; a kept row (A's, its root gone, back from the rows before
+# --replace: its series and sample are still in results/) keeps the time it carries.
+/usr/bin/python3 - results/shear.csv shear-before.csv <<'PY'
+import csv, sys
+rows = list(csv.DictReader(open(sys.argv[1], newline="")))
+keys = list(rows[0])
+for r in rows:
+    if r["case"] == "B/csr-0.3":
+        r.update(status="running", cpu_seconds="1000000", cpu_seconds_lost="")
+rows += [dict(r, cpu_seconds_lost="55") for r in csv.DictReader(open(sys.argv[2], newline="")) if r["case"] == "A/csr-0.3"]
+w = csv.DictWriter(open(sys.argv[1], "w", newline=""), fieldnames=keys)
+w.writeheader()
+w.writerows(rows)
+PY
+rerun_check='import csv, sys
+r = {x["case"]: x for x in csv.DictReader(open(sys.argv[1], newline=""))}
+a, b = r.get("A/csr-0.3", {}), r.get("B/csr-0.3", {})
+sys.exit(not (a.get("status") == "done" and a.get("cpu_seconds_lost") == "55" and b.get("status") == "done" and
+              0 < float(b.get("cpu_seconds") or 0) < 1e6 and b.get("cpu_seconds_lost") == "1000000"))'
+/usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" > sr7.log 2>&1 &&
+  /usr/bin/python3 -c "$rerun_check" results/shear.csv &&
+  /usr/bin/python3 "$srcdir/scripts/shear_results.py" partial --out results --quicksand "$qs" > sr8.log 2>&1 &&
+  /usr/bin/python3 -c "$rerun_check" results/shear.csv &&
+  ok "shear_results.py: a test run again from the start carries its earlier attempt's time, once; kept rows keep theirs" ||
+  bad "rerun/kept CPU: $(cat sr7.log sr8.log results/shear.csv)"
 # A test dropped from the campaign file (its folder kept, no manifest entry) is listed
 # as "unknown" with the CPU time of its folder's cpu.toml, which the cost sums count.
 mkdir -p dropped && ln -s "$PWD/serial/B" dropped/B &&
